@@ -1,0 +1,5 @@
+defaults:
+  - base_device
+  - _self_
+
+kind: gamepad

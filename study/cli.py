@@ -1,0 +1,106 @@
+"""The ``study`` console script: ``study VERB key=value ...``.
+
+The first word is a verb; the rest are Hydra overrides (``--multirun`` included). Hydra's
+``--multirun`` needs ``@hydra.main``, so the dispatcher strips the verb from ``sys.argv`` and hands
+the rest to that verb's Hydra entry, whose primary config is ``protocols/<verb>.yaml`` found through
+the installed ``protocols`` package (``pkg://protocols``).
+
+``study --help`` lists the verbs; ``study VERB --help`` shows the verb's purpose and its composed
+config.
+"""
+from __future__ import annotations
+
+import importlib
+import os
+import sys
+from dataclasses import dataclass
+
+os.environ.setdefault("MUJOCO_GL", "egl")
+os.environ.setdefault("PYOPENGL_PLATFORM", os.environ["MUJOCO_GL"])
+
+
+@dataclass(frozen=True)
+class Verb:
+    module: str
+    summary: str
+
+
+#: Verb name -> module (with ``run(cfg)``); each verb's config is ``protocols/<verb>.yaml``.
+VERBS: dict[str, Verb] = {
+    "demos": Verb("study.verbs.demos", "record a demonstration dataset with synthetic operators"),
+    "trial": Verb("study.verbs.trial", "run one trial of the apparatus and write its trial file"),
+    "main": Verb("study.verbs.main", "the whole pipeline on the embedded defaults"),
+}
+
+
+def _usage() -> str:
+    width = max(len(v) for v in VERBS)
+    lines = ["usage: study VERB [key=value ...] [--multirun]", "", "verbs:"]
+    lines += [f"  {name:<{width}}  {verb.summary}" for name, verb in VERBS.items()]
+    lines += ["", "study VERB --help shows that verb's config; overrides are Hydra's syntax."]
+    return "\n".join(lines)
+
+
+def _fail(verb: str, message: str) -> "NoReturn":  # noqa: F821
+    print(f"study {verb}: error: {message}", file=sys.stderr)
+    raise SystemExit(2)
+
+
+def main(argv: list[str] | None = None) -> None:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if not argv or argv[0] in ("-h", "--help", "help"):
+        print(_usage())
+        return
+    name, rest = argv[0], argv[1:]
+    if name not in VERBS:
+        _fail(name, f"unknown verb {name!r}; verbs: {', '.join(VERBS)}")
+    module = importlib.import_module(VERBS[name].module)
+
+    from study.config import ConfigError, compose, to_object
+    from study.errors import USER_ERRORS
+
+    multirun = any(a in ("-m", "--multirun") for a in rest)
+    if any(a in ("-h", "--help") for a in rest):
+        overrides = [a for a in rest if not a.startswith("-")]
+        print(f"study {name}: {VERBS[name].summary}\n")
+        print((module.__doc__ or "").strip() + "\n")
+        from omegaconf import OmegaConf
+
+        try:
+            print(OmegaConf.to_yaml(compose(name, overrides)))
+        except Exception as exc:  # composition errors are user errors here
+            _fail(name, str(exc).splitlines()[0])
+        return
+    if not multirun:
+        # Compose once ourselves so a bad key or value is one clear line, before anything runs.
+        try:
+            to_object(compose(name, [a for a in rest if not a.startswith("-")]))
+        except ConfigError as exc:
+            _fail(name, str(exc))
+        except Exception as exc:
+            if type(exc).__name__ in ("ConfigCompositionException", "MissingConfigException",
+                                      "OverrideParseException"):
+                msg = " ".join(str(exc).split("\n")[:2]).replace("To append to your config use",
+                                                                   "(to add a key use")
+                _fail(name, msg + (")" if "(to add" in msg else ""))
+            raise
+
+    import hydra
+
+    from study.config import register_schemas
+
+    register_schemas()
+
+    def task(cfg):
+        try:
+            obj = to_object(cfg)
+            return module.run(obj)
+        except USER_ERRORS as exc:
+            _fail(name, str(exc))
+
+    sys.argv = [f"study {name}", *rest]
+    hydra.main(config_path="pkg://protocols", config_name=name, version_base="1.3")(task)()
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,62 @@
+"""Top-level schemas of each verb and the registration of every component schema.
+
+Groups (DESIGN.md): protocol, apparatus, operator, segmenter, assistance, storage, report. A group
+option's YAML lists ``base_<group>`` (or ``base_<option>`` where options differ in shape) first in
+its defaults, which types it.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any, Optional
+
+from hydra.core.config_store import ConfigStore
+from omegaconf import MISSING
+
+from study.sim.config import ApparatusConfig, AssistanceConfig
+from study.sim.operators.config import SyntheticOperatorConfig, DeviceOperatorConfig
+
+_registered = False
+
+
+@dataclass
+class DemosConfig:
+    """``study demos``: record a demonstration dataset with synthetic operators."""
+
+    apparatus: ApparatusConfig = MISSING
+    operator: SyntheticOperatorConfig = MISSING
+    #: Number of demonstrations.
+    n: int = 14
+    #: Output folder (created; an existing trial file in it is never overwritten).
+    out: str = "demos"
+    #: Seed of the dataset: operator skills, peg pairs and noise all derive from it.
+    seed: int = 0
+    #: Spread of the operators' skill (a multiplier drawn from [1 - spread, 1 + spread]).
+    skill_spread: float = 0.35
+
+    def __post_init__(self) -> None:
+        from study.sim.config import _require
+
+        _require(self.n >= 1, "n", self.n, "must be >= 1")
+        _require(bool(self.out), "out", self.out, "must be a folder path")
+        _require(0 <= self.skill_spread < 1, "skill_spread", self.skill_spread, "must be in [0, 1)")
+
+
+def register_schemas() -> None:
+    """Register every schema with Hydra's ConfigStore (idempotent)."""
+    global _registered
+    if _registered:
+        return
+    cs = ConfigStore.instance()
+    cs.store(group="apparatus", name="base_apparatus", node=ApparatusConfig)
+    cs.store(group="assistance", name="base_assistance", node=AssistanceConfig)
+    cs.store(group="operator", name="base_synthetic", node=SyntheticOperatorConfig)
+    cs.store(group="operator", name="base_device", node=DeviceOperatorConfig)
+    cs.store(name="base_demos", node=DemosConfig)
+    # Later components (protocol, segmenter, storage, report) register theirs in their own modules.
+    for hook in _EXTRA_REGISTRATIONS:
+        hook(cs)
+    _registered = True
+
+
+#: Modules outside this file add ``fn(cs)`` here to register their schemas.
+_EXTRA_REGISTRATIONS: list = []
