@@ -18,8 +18,8 @@ reaction_sd_s: 0.06
 # Fitts' law MT = a + b log2(2D/W) (Fitts, 1954). Teleoperation through a master device and a 2-D
 # endoscope view raises both a and b well above direct pointing (b ~0.1 s/bit); values for
 # telemanipulation are several times larger (e.g. Hoffmann, Ergonomics 1991; Zhai & Milgram 1998).
-fitts_a_s: 0.45
-fitts_b_s_per_bit: 0.38
+fitts_a_s: 0.35
+fitts_b_s_per_bit: 0.30
 fitts_width_m: 0.004
 # Submovement amplitude errors of several per cent give overshoot and corrective submovements
 # (Meyer et al., Psychological Review 1988).
@@ -29,18 +29,18 @@ motor_noise: 0.10
 position_tolerance_m: 0.0012
 perception_pos_sd_m: 0.0006
 # Orientation judged from a monocular 2-D view is much less precise than position.
-perception_rot_sd_deg: 2.5
+perception_rot_sd_deg: 1.5
 rot_threshold_deg: 7.0
 # Rotations are slower than translations and follow a Fitts-like law in angle
 # (Stoelen & Akin, J Motor Behavior 2010: rotation adds its own index of difficulty).
-rot_a_s: 0.7
+rot_a_s: 0.6
 rot_b_s_per_bit: 0.45
 rot_gain_sd: 0.15
 rot_drift_deg_per_sqrt_m: 30.0
 # People coordinate translation and rotation poorly when both are needed: they slow one down
 # (Masliah & Milgram, CHI 2000, on allocation of control across degrees of freedom).
-dual_task_speed: 0.35
-decision_time_s: 0.35
+dual_task_speed: 0.5
+decision_time_s: 0.30
 grip_time_s: 0.45
 # Power law of practice (Newell & Rosenbloom 1981): exponent well below 1 over a few trials.
 learning_rate: 0.08

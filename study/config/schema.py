@@ -6,6 +6,7 @@ its defaults, which types it.
 """
 from __future__ import annotations
 
+import importlib
 from dataclasses import dataclass, field
 from typing import Any, Optional
 
@@ -52,11 +53,11 @@ def register_schemas() -> None:
     cs.store(group="operator", name="base_synthetic", node=SyntheticOperatorConfig)
     cs.store(group="operator", name="base_device", node=DeviceOperatorConfig)
     cs.store(name="base_demos", node=DemosConfig)
-    # Later components (protocol, segmenter, storage, report) register theirs in their own modules.
-    for hook in _EXTRA_REGISTRATIONS:
-        hook(cs)
+    for module_name in SCHEMA_MODULES:
+        importlib.import_module(module_name).register(cs)
     _registered = True
 
 
-#: Modules outside this file add ``fn(cs)`` here to register their schemas.
-_EXTRA_REGISTRATIONS: list = []
+#: Modules with a ``register(cs: ConfigStore)`` function that stores their schemas (protocol,
+#: segmenter, storage, report, verbs). Add a component's module here.
+SCHEMA_MODULES: tuple[str, ...] = ()

@@ -136,9 +136,9 @@ class BoardConfig:
 class RobotConfig:
     """Arm placement, trocar (remote centre of motion) and servo/IK gains."""
 
-    base_position: list[float] = field(default_factory=lambda: [0.0, -0.62, -0.02])
-    base_yaw_deg: float = 90.0
-    trocar: list[float] = field(default_factory=lambda: [0.0, -0.02, 0.16])
+    base_position: list[float] = field(default_factory=lambda: [0.0, 0.62, -0.02])
+    base_yaw_deg: float = -90.0
+    trocar: list[float] = field(default_factory=lambda: [0.0, 0.06, 0.15])
     shaft_length_m: float = 0.32
     servo_kp: float = 800.0
     servo_kv: float = 60.0
@@ -211,8 +211,8 @@ class AssistanceConfig:
     prediction_delay_s: float = 0.046
     #: The fixture yields (for the rest of the segment) when the operator pushes against it with an
     #: orientation rate above ``yield_rate`` for ``yield_time_s``; 0 disables yielding.
-    yield_rate: float = 0.35
-    yield_time_s: float = 0.4
+    yield_rate: float = 0.6
+    yield_time_s: float = 0.25
 
     def __post_init__(self) -> None:
         _require(self.mode in ("none", "assist", "placebo", "wrong_target"), "assistance.mode",

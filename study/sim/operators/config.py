@@ -21,8 +21,8 @@ class SyntheticOperatorConfig:
     reaction_time_s: float = 0.30
     reaction_sd_s: float = 0.06
     #: Fitts' law for a teleoperated reach: MT = a + b log2(2D / W).
-    fitts_a_s: float = 0.45
-    fitts_b_s_per_bit: float = 0.38
+    fitts_a_s: float = 0.35
+    fitts_b_s_per_bit: float = 0.30
     fitts_width_m: float = 0.004
     #: Amplitude error of a submovement (SD of its gain; overshoot above 1, undershoot below).
     gain_sd: float = 0.08
@@ -33,19 +33,19 @@ class SyntheticOperatorConfig:
     #: Perceptual noise on positions seen through the endoscope, m (SD, slowly varying).
     perception_pos_sd_m: float = 0.0006
     #: Perceptual noise on orientations, deg (SD); orientation is hard to judge from a 2-D view.
-    perception_rot_sd_deg: float = 2.5
+    perception_rot_sd_deg: float = 1.5
     #: Orientation is corrected only while the perceived error exceeds this, deg.
     rot_threshold_deg: float = 7.0
     #: Orientation submovements: duration a + b log2(1 + angle / 1 deg), slower than translation.
-    rot_a_s: float = 0.7
+    rot_a_s: float = 0.6
     rot_b_s_per_bit: float = 0.45
     rot_gain_sd: float = 0.15
     #: Orientation drift of the hand while translating, deg per sqrt(m) of path (random walk).
     rot_drift_deg_per_sqrt_m: float = 30.0
     #: Translation slows to this fraction while the operator corrects orientation.
-    dual_task_speed: float = 0.35
+    dual_task_speed: float = 0.5
     #: Time to look and decide before each sub-goal, s.
-    decision_time_s: float = 0.35
+    decision_time_s: float = 0.30
     #: Seconds to close or open the jaws.
     grip_time_s: float = 0.45
     #: Power-law learning across trials: durations and noise scale by (1 + trial_index)^-rate.
