@@ -30,6 +30,11 @@ VERBS: dict[str, Verb] = {
     "demos": Verb("study.verbs.demos", "record a demonstration dataset with synthetic operators"),
     "trial": Verb("study.verbs.trial", "run one trial of the apparatus and write its trial file"),
     "main": Verb("study.verbs.main", "the whole pipeline on the embedded defaults"),
+    "plan": Verb("study.verbs.plan", "show the counterbalanced session plan a protocol gives a participant"),
+    "tlx": Verb("study.verbs.tlx", "take a NASA-TLX form (at the prompt, or a paper form from a file)"),
+    "status": Verb("study.verbs.status", "where a study stands: sessions, trials, missing TLX forms"),
+    "export": Verb("study.verbs.export", "write the tidy trials and TLX tables as CSV and Parquet"),
+    "correct": Verb("study.verbs.correct", "correct a recorded value, kept in the audit log"),
 }
 
 
@@ -44,6 +49,25 @@ def _usage() -> str:
 def _fail(verb: str, message: str) -> "NoReturn":  # noqa: F821
     print(f"study {verb}: error: {message}", file=sys.stderr)
     raise SystemExit(2)
+
+
+def _composition_message(verb: str, exc: Exception) -> str:
+    """One line for a Hydra composition error: the key or value, and what is allowed."""
+    import re
+
+    text = str(exc)
+    m = re.search(r"Could not override '([^']+)'", text)
+    if m:
+        return (f"unknown config key {m.group(1)!r}; 'study {verb} --help' lists the allowed "
+                f"keys")
+    cause = str(exc.__cause__).splitlines()[0] if exc.__cause__ else ""
+    first = text.splitlines()[0]
+    m = re.search(r"Could not find '([^']+)'", text)
+    if m:
+        opts = [o for o in re.findall(r"^\t(\S+)$", text, flags=re.M)
+                if not o.startswith("base_")]
+        return f"no config {m.group(1)!r}" + (f"; available: {', '.join(opts)}" if opts else "")
+    return f"{first}{': ' + cause if cause and cause not in first else ''}"
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -80,9 +104,7 @@ def main(argv: list[str] | None = None) -> None:
         except Exception as exc:
             if type(exc).__name__ in ("ConfigCompositionException", "MissingConfigException",
                                       "OverrideParseException"):
-                msg = " ".join(str(exc).split("\n")[:2]).replace("To append to your config use",
-                                                                   "(to add a key use")
-                _fail(name, msg + (")" if "(to add" in msg else ""))
+                _fail(name, _composition_message(name, exc))
             raise
 
     import hydra

@@ -93,7 +93,8 @@ def arrays_checksum(arrays: dict[str, np.ndarray]) -> str:
         h.update(name.encode())
         h.update(a.dtype.str.encode())
         h.update(repr(a.shape).encode())
-        h.update(memoryview(a).cast("B"))
+        if a.size:
+            h.update(memoryview(a).cast("B"))
     return h.hexdigest()
 
 

@@ -33,6 +33,8 @@ class DemosConfig:
     seed: int = 0
     #: Spread of the operators' skill (a multiplier drawn from [1 - spread, 1 + spread]).
     skill_spread: float = 0.35
+    #: Worker processes recording in parallel.
+    workers: int = 1
 
     def __post_init__(self) -> None:
         from study.sim.config import _require
@@ -40,6 +42,33 @@ class DemosConfig:
         _require(self.n >= 1, "n", self.n, "must be >= 1")
         _require(bool(self.out), "out", self.out, "must be a folder path")
         _require(0 <= self.skill_spread < 1, "skill_spread", self.skill_spread, "must be in [0, 1)")
+
+
+@dataclass
+class TrialVerbConfig:
+    """``study trial``: one trial of the apparatus, written as a trial file."""
+
+    apparatus: ApparatusConfig = MISSING
+    operator: Any = MISSING
+    assistance: AssistanceConfig = MISSING
+    #: Left peg the tube starts on and right peg it goes to (indices into apparatus.board).
+    origin: int = 0
+    target: int = 0
+    #: The operator's noise seed and how many trials it has done before (learning).
+    seed: int = 0
+    trial_index: int = 0
+    out: str = "trials"
+
+    def __post_init__(self) -> None:
+        from study.sim.config import _require
+
+        n_left = len(self.apparatus.board.left_pegs)
+        n_right = len(self.apparatus.board.right_pegs)
+        _require(0 <= self.origin < n_left, "origin", self.origin,
+                 f"must be a left peg index 0..{n_left - 1}")
+        _require(0 <= self.target < n_right, "target", self.target,
+                 f"must be a right peg index 0..{n_right - 1}")
+        _require(self.trial_index >= 0, "trial_index", self.trial_index, "must be >= 0")
 
 
 def register_schemas() -> None:
@@ -53,6 +82,7 @@ def register_schemas() -> None:
     cs.store(group="operator", name="base_synthetic", node=SyntheticOperatorConfig)
     cs.store(group="operator", name="base_device", node=DeviceOperatorConfig)
     cs.store(name="base_demos", node=DemosConfig)
+    cs.store(name="base_trial", node=TrialVerbConfig)
     for module_name in SCHEMA_MODULES:
         importlib.import_module(module_name).register(cs)
     _registered = True
@@ -60,4 +90,7 @@ def register_schemas() -> None:
 
 #: Modules with a ``register(cs: ConfigStore)`` function that stores their schemas (protocol,
 #: segmenter, storage, report, verbs). Add a component's module here.
-SCHEMA_MODULES: tuple[str, ...] = ()
+SCHEMA_MODULES: tuple[str, ...] = (
+    "study.protocol.schema", "study.storage.config", "study.verbs.plan", "study.verbs.tlx",
+    "study.verbs.status", "study.verbs.export", "study.verbs.correct",
+)

@@ -28,6 +28,10 @@ from study.sim.scene import (  # noqa: E402
 )
 
 
+_DIVERGENCE_WARNINGS = (mujoco.mjtWarning.mjWARN_BADQPOS, mujoco.mjtWarning.mjWARN_BADQVEL,
+                        mujoco.mjtWarning.mjWARN_BADQACC)
+
+
 class UnstablePhysics(RuntimeError):
     """The physics diverged (NaN state or a MuJoCo warning); the trial fails with this reason."""
 
@@ -84,6 +88,8 @@ class Apparatus:
         self._tube_body = m.body("tube").id
         self._jaw_body = m.body("jaw_base").id
         self._tip_site = m.site("tip").id
+        self._shaft_top = m.site("shaft_top").id
+        self._shaft_end = m.site("shaft_end").id
         self._weld = m.equality("grasp").id
         self._camera = m.camera("endoscope").id
         self.dt = 1.0 / cfg.control_hz
@@ -180,8 +186,8 @@ class Apparatus:
     def rcm_error(self) -> float:
         """Distance of the *measured* shaft line from the trocar point, m."""
         d = self.data
-        top = d.site_xpos[self.model.site("shaft_top").id]
-        end = d.site_xpos[self.model.site("shaft_end").id]
+        top = d.site_xpos[self._shaft_top]
+        end = d.site_xpos[self._shaft_end]
         a = (end - top) / np.linalg.norm(end - top)
         v = self.trocar - top
         return float(np.linalg.norm(v - a * np.dot(v, a)))
@@ -291,10 +297,9 @@ class Apparatus:
         d.ctrl[self._act_arm] = self.q_des + (self._kv / self._kv_kp) * self.qdot_des
         self.grip_target = float(np.clip(grip, 0.0, GRIP_MAX_RAD))
         d.ctrl[self._act_jaw] = self.grip_target
-        for _ in range(self.substeps):
-            mujoco.mj_step(self.model, d)
-        if (not np.all(np.isfinite(d.qpos))
-                or d.warning[mujoco.mjtWarning.mjWARN_BADQACC].number > 0):
+        mujoco.mj_step(self.model, d, nstep=self.substeps)
+        if not np.all(np.isfinite(d.qpos)) or any(
+                d.warning[w].number > 0 for w in _DIVERGENCE_WARNINGS):
             raise UnstablePhysics("physics diverged (bad accelerations or non-finite state)")
         self.time += dt
         tip = self.tip_position

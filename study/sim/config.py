@@ -107,9 +107,9 @@ class BoardConfig:
         default_factory=lambda: [[0.055, -0.035], [0.060, 0.0], [0.055, 0.035]])
     peg_radius_m: float = 0.002
     peg_height_m: float = 0.022
-    tube_inner_radius_m: float = 0.0036
+    tube_inner_radius_m: float = 0.0031
     tube_outer_radius_m: float = 0.0055
-    tube_length_m: float = 0.012
+    tube_length_m: float = 0.014
     tube_mass_kg: float = 0.002
     #: The centre of the view, where the tool starts and returns to, m.
     view_centre: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.045])
@@ -140,8 +140,8 @@ class RobotConfig:
     base_yaw_deg: float = -90.0
     trocar: list[float] = field(default_factory=lambda: [0.0, 0.06, 0.15])
     shaft_length_m: float = 0.32
-    servo_kp: float = 800.0
-    servo_kv: float = 60.0
+    servo_kp: float = 8000.0
+    servo_kv: float = 400.0
     ik_damping: float = 1e-4
     #: Gain pulling the commanded tip pose back when the IK lags, 1/s.
     ik_pose_gain: float = 8.0
@@ -149,8 +149,8 @@ class RobotConfig:
     max_tip_speed: float = 0.08
     max_angular_speed: float = 2.0
     #: Tip workspace box (min corner, max corner), m; commands past it are clipped.
-    workspace_min: list[float] = field(default_factory=lambda: [-0.10, -0.08, 0.004])
-    workspace_max: list[float] = field(default_factory=lambda: [0.10, 0.08, 0.10])
+    workspace_min: list[float] = field(default_factory=lambda: [-0.09, -0.06, 0.004])
+    workspace_max: list[float] = field(default_factory=lambda: [0.09, 0.05, 0.075])
 
     def __post_init__(self) -> None:
         for key in ("base_position", "trocar", "workspace_min", "workspace_max"):

@@ -24,7 +24,8 @@ N_IK = len(ARM_JOINTS) + len(WRIST_JOINTS)  # 9 joints the IK moves
 def dls_pinv(J: np.ndarray, damping: float) -> np.ndarray:
     """Damped least-squares pseudo-inverse J^T (J J^T + lambda^2 I)^-1."""
     JJt = J @ J.T
-    return J.T @ np.linalg.solve(JJt + (damping ** 2) * np.eye(JJt.shape[0]), np.eye(JJt.shape[0]))
+    JJt[np.diag_indices_from(JJt)] += damping ** 2
+    return J.T @ np.linalg.inv(JJt)
 
 
 class RcmKinematics:
@@ -104,21 +105,48 @@ class RcmIK:
         x1 = self.rcm_gain * e1
         x2 = np.concatenate([v_ff + self.pose_gain * (p_des - p),
                              w_ff + self.pose_gain * rotation_error(R_des, R)])
-        J1p = dls_pinv(J1, self.damping)
-        N1 = np.eye(N_IK) - J1p @ J1
-        dq1 = J1p @ x1
-        J2N1 = J2 @ N1
-        J2N1p = dls_pinv(J2N1, self.damping)
-        dq = dq1 + N1 @ (J2N1p @ (x2 - J2 @ dq1))
-        if self.q_posture is not None and self.posture_gain > 0:
-            J12 = np.vstack([J1, J2])
-            N12 = np.eye(N_IK) - dls_pinv(J12, self.damping) @ J12
-            dq += N12 @ (self.posture_gain * (self.q_posture - q))
-        peak = np.max(np.abs(dq))
-        if peak > self.max_joint_speed:
-            dq *= self.max_joint_speed / peak
+        active = np.ones(N_IK, bool)
+        for _ in range(4):
+            dq = self._solve(J1, J2, x1, x2, q, active)
+            q_next = q + dq * dt
+            hit = active & ((q_next < kin.lower) | (q_next > kin.upper))
+            if not hit.any():
+                break
+            # a joint at its limit is locked and the tasks re-solved with the others, so the
+            # RCM (first priority) is kept by the joints that can still move
+            active &= ~hit
         q_next = np.clip(q + dq * dt, kin.lower, kin.upper)
         return q_next, (q_next - q) / dt
+
+    def _solve(self, J1, J2, x1, x2, q, active) -> np.ndarray:
+        a = np.flatnonzero(active)
+        J1a, J2a = J1[:, a], J2[:, a]
+        n = len(a)
+        J1p = dls_pinv(J1a, self.damping)
+        N1 = np.eye(n) - J1p @ J1a
+        dq1 = J1p @ x1
+        J2N1 = J2a @ N1
+        dq2 = N1 @ (dls_pinv(J2N1, self.damping) @ (x2 - J2a @ dq1))
+        if self.q_posture is not None and self.posture_gain > 0:
+            J12 = np.vstack([J1a, J2a])
+            N12 = np.eye(n) - dls_pinv(J12, self.damping) @ J12
+            dq2 += N12 @ (self.posture_gain * (self.q_posture[a] - q[a]))
+        # joint speed limit: slow the secondary (tip) task first, so the RCM keeps priority
+        lim = self.max_joint_speed
+        peak1 = np.max(np.abs(dq1)) if n else 0.0
+        if peak1 >= lim:
+            dqa = dq1 * (lim / peak1)
+        else:
+            dqa = dq1 + dq2
+            if np.max(np.abs(dqa)) > lim:
+                lo, hi = 0.0, 1.0
+                for _ in range(20):  # largest scale of dq2 within the limit
+                    mid = 0.5 * (lo + hi)
+                    lo, hi = (mid, hi) if np.max(np.abs(dq1 + mid * dq2)) <= lim else (lo, mid)
+                dqa = dq1 + lo * dq2
+        dq = np.zeros(N_IK)
+        dq[a] = dqa
+        return dq
 
     def rcm_error(self, q: np.ndarray) -> float:
         self.kin.set(q)

@@ -146,7 +146,7 @@ def _tube_xml(cfg: ApparatusConfig) -> str:
         pos = (r_mid * np.cos(a), r_mid * np.sin(a), 0.0)
         staves.append(
             f'<geom type="box" size="{half_t:.6g} {half_w:.6g} {half_l:.6g}" pos="{_v(pos)}" '
-            f'quat="{_q(rot_z(a))}" mass="{mass:.6g}" friction="0.6 0.005 0.0001" '
+            f'quat="{_q(rot_z(a))}" mass="{mass:.6g}" friction="0.9 0.005 0.0001" '
             f'rgba="0.95 0.45 0.1 1" condim="3"/>')
     return ('<body name="tube" pos="0 0 0.5"><freejoint name="tube"/>' + "".join(staves) +
             f'<site name="tube_centre" size="0.001"/></body>')
@@ -161,7 +161,7 @@ def _board_xml(cfg: ApparatusConfig) -> str:
             top = b.peg_height_m - b.peg_radius_m
             parts.append(
                 f'<geom name="peg_{side}_{k}" type="capsule" fromto="{x} {y} 0 {x} {y} {top:.6g}" '
-                f'size="{b.peg_radius_m}" rgba="0.15 0.35 0.75 1" friction="0.3 0.005 0.0001"/>')
+                f'size="{b.peg_radius_m}" rgba="0.15 0.35 0.75 1" friction="0.5 0.005 0.0001"/>')
     return "".join(parts)
 
 
