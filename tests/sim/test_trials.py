@@ -107,7 +107,8 @@ def test_timeout_is_a_failure(apparatus_cfg):
     assert rec.manifest["completion_time_s"] is None
 
 
-def test_unstable_physics_is_a_failure(apparatus):
+def test_unstable_physics_is_a_failure(apparatus, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)  # MuJoCo logs the divergence to MUJOCO_LOG.TXT in the cwd
     def corrupt(t, info):
         if t > 1.0:
             apparatus.data.qvel[-6:] = np.nan
