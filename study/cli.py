@@ -29,11 +29,13 @@ class Verb:
 VERBS: dict[str, Verb] = {
     "demos": Verb("study.verbs.demos", "record a demonstration dataset with synthetic operators"),
     "trial": Verb("study.verbs.trial", "run one trial of the apparatus and write its trial file"),
+    "run": Verb("study.verbs.run", "run a participant's session (resume=true continues one)"),
+    "report": Verb("study.verbs.report", "write the study's report (tables, statistics, figures)"),
     "main": Verb("study.verbs.main", "the whole pipeline on the embedded defaults"),
-    "plan": Verb("study.verbs.plan", "show the counterbalanced session plan a protocol gives a participant"),
-    "tlx": Verb("study.verbs.tlx", "take a NASA-TLX form (at the prompt, or a paper form from a file)"),
-    "status": Verb("study.verbs.status", "where a study stands: sessions, trials, missing TLX forms"),
-    "export": Verb("study.verbs.export", "write the tidy trials and TLX tables as CSV and Parquet"),
+    "plan": Verb("study.verbs.plan", "show a participant's counterbalanced session plan"),
+    "tlx": Verb("study.verbs.tlx", "take a NASA-TLX form (at the prompt, or from a paper form)"),
+    "status": Verb("study.verbs.status", "where a study stands: sessions, trials, TLX forms"),
+    "export": Verb("study.verbs.export", "write the tidy tables as CSV and Parquet"),
     "correct": Verb("study.verbs.correct", "correct a recorded value, kept in the audit log"),
 }
 

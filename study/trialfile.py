@@ -19,13 +19,15 @@ tip_error          (N,) float64    distance of the tip from its commanded positi
 assist_active      (N,) int8       1 where the assistance overrode the orientation
 predicted          (N,) int16      segment that drove the assistance (-1: none)
 frame_t            (F,) float64    time of each frame, s
-frames             (F, H, W, 3) u8 endoscope frames (absent when frames are off)
+frames             (F, H, W, 3) u8 endoscope frames (absent with apparatus.frames.enabled=false;
+                                   the other frame arrays are kept whenever frames were rendered)
 frame_labels       (F,) int16      ground-truth segment at each frame
 frame_kinematics   (F, 14) f64     kinematic sample at each frame
 event_t            (E,) float64    time of each event, s
 event_code         (E,) int16      index into manifest ``event_names``
 seg_timings        (F, 4) float64  per-module segmenter seconds (features, standardization,
-                                   prediction, delivery) for frames the segmenter read
+                                   prediction, delivery); NaN where no segmenter read the frame
+frame_predicted    (F,) int16      the online segmenter's prediction at each frame (-1: none)
 =================  ==============  =====================================================
 
 A file is written to a temporary name in the same folder, flushed and ``fsync``-ed, renamed into
@@ -62,6 +64,7 @@ KINEMATIC_UNITS: tuple[str, ...] = ("m",) * 3 + ("m/s",) * 3 + ("rad/s",) * 3 + 
 REQUIRED_ARRAYS = (
     "t", "kinematics", "labels", "rcm_error", "tip_error", "assist_active", "predicted",
     "frame_t", "frame_labels", "frame_kinematics", "event_t", "event_code", "seg_timings",
+    "frame_predicted",
 )
 
 

@@ -92,5 +92,6 @@ def register_schemas() -> None:
 #: segmenter, storage, report, verbs). Add a component's module here.
 SCHEMA_MODULES: tuple[str, ...] = (
     "study.protocol.schema", "study.storage.config", "study.verbs.plan", "study.verbs.tlx",
-    "study.verbs.status", "study.verbs.export", "study.verbs.correct",
+    "study.verbs.status", "study.verbs.export", "study.verbs.correct", "study.verbs.run",
+    "study.verbs.report",
 )

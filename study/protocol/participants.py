@@ -7,7 +7,8 @@ defines, each one of its allowed values; anything else (a ``name`` key, say) is 
 from __future__ import annotations
 
 import re
-from typing import Any, Iterable, Mapping
+import sys
+from typing import Any, Callable, Iterable, Mapping, Optional, TextIO
 
 from study.errors import UserError
 from study.protocol.schema import DEFAULT_ID_PATTERN, ParticipantField
@@ -58,3 +59,47 @@ def fields_from_data(data: Iterable[Mapping]) -> list[ParticipantField]:
     return [ParticipantField(name=d["name"], prompt=d.get("prompt", ""),
                              allowed=list(d["allowed"]), required=bool(d.get("required", True)))
             for d in data]
+
+
+def ask_metadata(fields: Iterable[ParticipantField], ask: Callable[[str], str] = input,
+                 out: Optional[TextIO] = None) -> Optional[dict[str, str]]:
+    """Ask the experimenter each field (a number from the list, or the value itself); a bad
+    answer is asked again with the reason; an empty answer skips an optional field. Returns None
+    at end of input (nothing is recorded)."""
+    out = out or sys.stdout
+    meta: dict[str, str] = {}
+    try:
+        for f in fields:
+            options = "  ".join(f"{i}) {v}" for i, v in enumerate(f.allowed, start=1))
+            out.write(f"{f.prompt or f.name}:  {options}\n")
+            while True:
+                answer = ask(f"  {f.name}{'' if f.required else ' (optional)'}: ").strip()
+                if not answer and not f.required:
+                    break
+                if answer.isdigit() and 1 <= int(answer) <= len(f.allowed):
+                    meta[f.name] = f.allowed[int(answer) - 1]
+                    break
+                if answer in f.allowed:
+                    meta[f.name] = answer
+                    break
+                why = "empty entry" if not answer else f"{answer!r} is not allowed"
+                out.write(f"  not accepted: {why}: type 1-{len(f.allowed)} or one of "
+                          f"{', '.join(f.allowed)}\n")
+    except (EOFError, KeyboardInterrupt):
+        out.write("\nEnd of input: nothing was recorded.\n")
+        return None
+    return meta
+
+
+def ask_consent(ask: Callable[[str], str] = input, out: Optional[TextIO] = None) -> bool:
+    """The experimenter confirms that informed consent was obtained: True only for 'yes'."""
+    out = out or sys.stdout
+    try:
+        answer = ask("Has the participant given informed consent for this study? Type yes to "
+                     "confirm: ").strip().lower()
+    except (EOFError, KeyboardInterrupt):
+        answer = ""
+    if answer != "yes":
+        out.write("Consent not confirmed: nothing is recorded and the session does not start.\n")
+        return False
+    return True

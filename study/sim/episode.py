@@ -81,16 +81,15 @@ def run_episode(apparatus: Apparatus, spec: TrialSpec, operator: Operator,
     operator.reset(spec.trial_index, np.random.default_rng(spec.seed))
 
     frames_cfg = cfg.frames
-    need_frames = frames_cfg.enabled or (seg_source is not None and
-                                         not isinstance(seg_source, OracleSegmenter)) \
-        or getattr(operator, "wants_frames", False)
+    need_frames = (frames_cfg.enabled or getattr(operator, "wants_frames", False)
+                   or (seg_source is not None and not isinstance(seg_source, OracleSegmenter)))
     frame_period = 1.0 / frames_cfg.hz
     next_frame_t = 0.0
 
     rec: dict[str, list] = {k: [] for k in (
         "t", "kinematics", "labels", "rcm_error", "tip_error", "assist_active", "predicted",
         "frame_t", "frames", "frame_labels", "frame_kinematics", "event_t", "event_code",
-        "seg_timings")}
+        "seg_timings", "seg_predicted")}
     events_log: list[tuple[float, str]] = []
 
     def log(t: float, name: str) -> None:
@@ -113,18 +112,21 @@ def run_episode(apparatus: Apparatus, spec: TrialSpec, operator: Operator,
                 frame = ap.render(frames_cfg.width, frames_cfg.height)
                 next_frame_t += frame_period
                 kin = ap.kinematics()
+                # frame times, labels and kinematics are kept whenever frames are rendered; the
+                # pixels only with apparatus.frames.enabled
+                rec["frame_t"].append(t)
+                rec["frame_labels"].append(task.state.segment)
+                rec["frame_kinematics"].append(kin)
                 if frames_cfg.enabled:
-                    rec["frame_t"].append(t)
                     rec["frames"].append(frame)
-                    rec["frame_labels"].append(task.state.segment)
-                    rec["frame_kinematics"].append(kin)
                 if seg_source is not None and not isinstance(seg_source, OracleSegmenter):
                     seg, _, timings = seg_source.step(frame, kin, t)
                     delay.push(t, int(seg))
-                    if frames_cfg.enabled:
-                        rec["seg_timings"].append([timings.features, timings.standardization,
-                                                   timings.prediction, timings.delivery])
-                elif frames_cfg.enabled:
+                    rec["seg_predicted"].append(int(seg))
+                    rec["seg_timings"].append([timings.features, timings.standardization,
+                                               timings.prediction, timings.delivery])
+                else:
+                    rec["seg_predicted"].append(-1)
                     rec["seg_timings"].append([np.nan] * 4)
             else:
                 frame = None if not getattr(operator, "wants_frames", False) else frame
@@ -247,6 +249,7 @@ def _arrays(rec: dict[str, list], frames_cfg) -> dict[str, np.ndarray]:
         "event_t": np.asarray(rec["event_t"], np.float64),
         "event_code": np.asarray(rec["event_code"], np.int16),
         "seg_timings": np.asarray(rec["seg_timings"], np.float64).reshape(-1, 4),
+        "frame_predicted": np.asarray(rec["seg_predicted"], np.int16),
     }
     if frames_cfg.enabled:
         out["frames"] = (np.stack(rec["frames"]) if rec["frames"] else

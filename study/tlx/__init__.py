@@ -5,10 +5,12 @@ from study.tlx.model import (BlockObservations, ParticipantTraits, TlxModelConfi
                              TlxResponseModel, block_rng, participant_rng)
 from study.tlx.paper import paper_form_yaml, read_paper_form
 from study.tlx.scales import (KEYS, PAIRS, SUBSCALES, Pick, TlxError, TlxForm, compare_forms,
-                              presentation, raw_tlx, weighted_workload, weights_from_picks)
+                              presentation, presentation_rng, raw_tlx, weighted_workload,
+                              weights_from_picks)
 
 __all__ = [
     "KEYS", "PAIRS", "SUBSCALES", "Pick", "TlxError", "TlxForm", "compare_forms", "presentation",
+    "presentation_rng",
     "raw_tlx", "weighted_workload", "weights_from_picks", "run_form", "read_paper_form",
     "paper_form_yaml", "BlockObservations", "ParticipantTraits", "TlxModelConfig",
     "TlxResponseModel", "block_rng", "participant_rng",

@@ -157,7 +157,8 @@ class TlxResponseModel:
                       zip(KEYS, rng.normal(0.0, c.importance_sd, size=len(KEYS)))}
         return ParticipantTraits(sensitivity, offset, bias, importance)
 
-    def expected_ratings(self, obs: BlockObservations, traits: ParticipantTraits) -> dict[str, float]:
+    def expected_ratings(self, obs: BlockObservations,
+                         traits: ParticipantTraits) -> dict[str, float]:
         """Ratings before per-form noise, clipping and rounding."""
         c = self.config
         time_term = math.log2(obs.mean_completion_time_s / c.reference_time_s)

@@ -37,7 +37,6 @@ from study.tlx.scales import KEYS, Pick, TlxError, TlxForm
 
 FORMAT = "nasa-tlx-paper/1"
 
-TEMPLATE = __doc__.split("File format (version 1)::\n\n", 1)[1].split("\n\nSubscale keys")[0]
 
 
 def parse_paper_form(data: Any, *, where: str = "form") -> tuple[TlxForm, dict]:
@@ -65,7 +64,8 @@ def parse_paper_form(data: Any, *, where: str = "form") -> tuple[TlxForm, dict]:
         raise TlxError(f"{where}: picks must be a list of 15 [left, right, circled] entries")
     picks = []
     for i, item in enumerate(picks_data, start=1):
-        if not (isinstance(item, list) and len(item) == 3 and all(isinstance(x, str) for x in item)):
+        if not (isinstance(item, list) and len(item) == 3
+                and all(isinstance(x, str) for x in item)):
             raise TlxError(f"{where}: picks[{i}] must be [left, right, circled], got {item!r}")
         picks.append(Pick(i, *(x.strip().lower() for x in item)))
     if len(picks) != 15:
@@ -95,7 +95,8 @@ def read_paper_form(path: str | os.PathLike, *, participant: Optional[str] = Non
         line = f" (line {mark.line + 1})" if mark is not None else ""
         raise TlxError(f"{p}: not valid YAML{line}: {first}") from None
     form, header = parse_paper_form(data, where=str(p))
-    if participant is not None and "participant" in header and str(header["participant"]) != participant:
+    if (participant is not None and "participant" in header
+            and str(header["participant"]) != participant):
         raise TlxError(f"{p}: the file is for participant {header['participant']!r}, not "
                        f"{participant!r}")
     if block is not None and "block" in header and header["block"] != block:
@@ -115,3 +116,17 @@ def paper_form_yaml(form: TlxForm, *, participant: Optional[str] = None,
     text = yaml.safe_dump(data, sort_keys=False)
     text += "picks:\n" + "".join(f"  - [{p.left}, {p.right}, {p.chosen}]\n" for p in form.picks)
     return text
+
+
+def template() -> str:
+    """A complete example file (all 15 pairs, in the canonical order) to copy and fill in."""
+    from study.tlx.scales import PAIRS
+
+    example = TlxForm({"mental": 55, "physical": 20, "temporal": 40, "performance": 25,
+                       "effort": 50, "frustration": 30},
+                      tuple(Pick(i, a, b, a) for i, (a, b) in enumerate(PAIRS, start=1)))
+    head = ("# NASA-TLX paper form, typed in (study tlx ... file=PATH entry=1|2 entered_by=WHO)\n"
+            "# ratings: 0-100 in steps of 5 (on paper: (mark count - 1) x 5); performance runs\n"
+            "# 0 = Good to 100 = Poor. picks: the 15 pairs in the order printed on the sheet,\n"
+            "# each as [left, right, circled].\n")
+    return head + paper_form_yaml(example, participant="P01", block=3)

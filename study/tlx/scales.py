@@ -129,6 +129,11 @@ def presentation(rng: np.random.Generator) -> list[tuple[str, str]]:
     return out
 
 
+def presentation_rng(study_seed: int, participant_index: int, block: int) -> np.random.Generator:
+    """The Generator of the pair order and sides shown to a participant for one block's form."""
+    return np.random.default_rng([int(study_seed), int(participant_index), int(block), 0x71A])
+
+
 def check_picks(picks: Iterable[Pick]) -> list[Pick]:
     """Every one of the 15 pairs exactly once, each pick one of its pair's members."""
     picks = list(picks)

@@ -6,7 +6,6 @@ trial's pegs and seed, NASA-TLX forms and rest breaks. Nothing is recorded.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Optional
 
 from omegaconf import MISSING
 

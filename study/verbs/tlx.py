@@ -65,10 +65,10 @@ def register(cs) -> None:
 
 
 def run(cfg: TlxVerbConfig):
-    from study.tlx.paper import TEMPLATE, read_paper_form
+    from study.tlx.paper import read_paper_form, template
 
     if cfg.template:
-        print(TEMPLATE)
+        print(template(), end="")
         return None
     with open_store(cfg.storage, cfg.study) as store:
         session = store.find_session(cfg.participant, cfg.session)

@@ -1,0 +1,113 @@
+"""Helpers shared by the harness tests and the worker scripts they start as subprocesses."""
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+
+REPO = Path(__file__).resolve().parents[2]
+HERE = Path(__file__).resolve().parent
+
+PERSON_META = {"age_band": "18-24", "handedness": "right", "surgical_experience": "none",
+               "teleoperation_experience": "none"}
+
+
+def env() -> dict:
+    e = dict(os.environ)
+    e["PYTHONPATH"] = os.pathsep.join([str(REPO), str(HERE), e.get("PYTHONPATH", "")])
+    return e
+
+
+def study_cli(*args: str, cwd=None, input: str | None = None, timeout: float = 60):
+    """Run ``study VERB ...`` as a real subprocess."""
+    return subprocess.run([sys.executable, "-m", "study.cli", *args], cwd=cwd or REPO,
+                          env=env(), input=input, capture_output=True, text=True,
+                          timeout=timeout)
+
+
+def seed_protocol():
+    from study.protocol import load_protocol
+
+    return load_protocol("seed")
+
+
+def make_record(spec, n: int = 50, frames: int = 0):
+    """A small valid trial record for a planned attempt (no simulator needed)."""
+    from study.labels import vocabulary
+    from study.trialfile import TrialRecord
+
+    rng = np.random.default_rng(spec.seed)
+    arrays = {
+        "t": np.arange(n) / 50.0, "kinematics": rng.normal(size=(n, 14)),
+        "labels": np.zeros(n, np.int16), "rcm_error": np.abs(rng.normal(size=n)) * 1e-3,
+        "tip_error": np.zeros(n), "assist_active": np.zeros(n, np.int8),
+        "predicted": -np.ones(n, np.int16), "frame_t": np.arange(frames) / 10.0,
+        "frame_labels": np.zeros(frames, np.int16),
+        "frame_kinematics": np.zeros((frames, 14)), "event_t": np.zeros(0),
+        "event_code": np.zeros(0, np.int16), "seg_timings": np.zeros((frames, 4)),
+    }
+    if frames:
+        arrays["frames"] = rng.integers(0, 255, size=(frames, 64, 64, 3), dtype=np.uint8)
+    manifest = {"trial_id": spec.label(), "seed": spec.seed,
+                "pegs": [spec.peg_from, spec.peg_to], "condition": spec.condition,
+                "vocabulary": vocabulary()}
+    return TrialRecord(manifest=manifest, arrays=arrays)
+
+
+def enroll_and_start(store, code: str, *, synthetic: bool = True, study_seed: int = 0,
+                     index: int | None = None):
+    from study.protocol import make_plan, plan_rng
+
+    proto = seed_protocol()
+    p = store.get_participant(code)
+    if p is None:
+        p = store.enroll_participant(
+            code, synthetic=synthetic, fields=proto.participant_fields,
+            metadata={} if synthetic else PERSON_META,
+            consent=None if synthetic else "command_line", participant_index=index)
+    plan = make_plan(proto, p.index, plan_rng(study_seed, p.index), participant=code,
+                     study_seed=study_seed)
+    return p, store.start_session(code, plan, config={"test": True})
+
+
+def run_trial(store, spec, *, frames: int = 0, time_s: float | None = None):
+    from study.outcome import SUCCESS
+    from study.trialfile import write_trial
+
+    write_trial(spec.file_path, make_record(spec, frames=frames))
+    return store.commit_trial(spec, SUCCESS, completion_time_s=time_s or 40.0 + spec.seq,
+                              trial_file=spec.file_path,
+                              metrics={"orientation_corrections": spec.seq % 4, "drops": 0,
+                                       "regrasps": spec.seq % 2})
+
+
+def run_session(store, session_id: int, *, frames: int = 0, on_commit=None) -> int:
+    n = 0
+    while (spec := store.begin_trial(session_id)) is not None:
+        run_trial(store, spec, frames=frames)
+        n += 1
+        if on_commit:
+            on_commit(spec)
+    return n
+
+
+def check_consistent(store) -> None:
+    """Integrity, one final record per planned trial at most, files present with their sums."""
+    from study.trialfile import file_sha256
+
+    assert store.integrity_check() == "ok"
+    assert store.conn.execute("PRAGMA foreign_key_check").fetchall() == []
+    for s in store.sessions():
+        rows = store.trials(s.id)
+        keys = [(r["block"], r["trial"], r["attempt"]) for r in rows]
+        assert len(keys) == len(set(keys))
+        finals = [(r["block"], r["trial"]) for r in rows if r["outcome"] != "aborted"]
+        assert len(finals) == len(set(finals))
+        for r in rows:
+            if r["trial_file"]:
+                path = store.folder / r["trial_file"]
+                assert path.is_file(), path
+                assert file_sha256(path) == r["file_sha256"]

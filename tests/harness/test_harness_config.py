@@ -1,0 +1,78 @@
+"""Bad configuration gives one clear line naming the key (composition via study.config.compose,
+and through the real command line)."""
+from __future__ import annotations
+
+import pytest
+from harness_helpers import study_cli
+
+from study.config import ConfigError, compose, to_object
+
+
+def _compose_error(config: str, overrides: list[str]) -> str:
+    with pytest.raises(Exception) as info:
+        to_object(compose(config, overrides))
+    return str(info.value)
+
+
+def test_unknown_protocol_key_is_rejected():
+    msg = _compose_error("plan", ["protocol.blocks.0.trails=3"])
+    assert "trails" in msg
+    msg = _compose_error("plan", ["protocol.conditons=[a]"])
+    assert "conditons" in msg
+
+
+@pytest.mark.parametrize("override, key", [
+    ("protocol.blocks.0.condition=assited", "protocol.blocks[0].condition"),
+    ("protocol.blocks.1.phase=warmup", "protocol.blocks[1].phase"),
+    ("protocol.blocks.2.trials=0", "protocol.blocks[2].trials"),
+    ("protocol.counterbalance=random", "protocol.counterbalance"),
+    ("protocol.n_left_pegs=0", "protocol.n_left_pegs"),
+    ("protocol.participant_fields.0.name=name", "protocol.participant_fields[0].name"),
+    ("protocol.participant_id_pattern='(P'", "protocol.participant_id_pattern"),
+    ("protocol.blocks.3.trials=5", "protocol.blocks"),
+])
+def test_bad_protocol_values_name_the_key(override, key):
+    with pytest.raises(ConfigError) as info:
+        to_object(compose("plan", [override]))
+    msg = str(info.value)
+    assert msg.startswith(key) and "\n" not in msg
+
+
+def test_wrong_type_is_rejected():
+    msg = _compose_error("plan", ["protocol.blocks.0.trials=three"])
+    assert "trials" in msg
+
+
+@pytest.mark.parametrize("config, overrides, key", [
+    ("status", [], "study="),
+    ("tlx", ["study=s", "participant=P01"], "block="),
+    ("tlx", ["study=s", "participant=P01", "block=3", "entry=3"], "entry="),
+    ("export", ["study=s", "formats=[xlsx]"], "formats="),
+    ("correct", ["study=s", "target=everything"], "target="),
+    ("correct", ["study=s", "target=tlx", "participant=P01", "block=3", "field=mental",
+                 "value=50", "by=AB"], "reason="),
+    ("status", ["study=s", "storage.busy_timeout_s=-1"], "storage.busy_timeout_s="),
+    ("status", ["study=../x"], "study="),
+])
+def test_verb_configs_name_the_key(config, overrides, key):
+    with pytest.raises(ConfigError) as info:
+        obj = to_object(compose(config, overrides))
+        if config == "status":  # the study name is checked when the store opens
+            from study.storage import check_study_name
+
+            check_study_name(obj.study)
+    assert str(info.value).startswith(key)
+
+
+def test_cli_gives_one_line_errors(tmp_path):
+    for args, needle in [
+        (["plan", "protocol.blocks.0.trails=3"], "protocol.blocks.0.trails"),
+        (["plan", "protocol.blocks.0.condition=assited"], "protocol.blocks[0].condition"),
+        (["status", f"storage.root={tmp_path}", "study=nostudy"], "no study 'nostudy'"),
+        (["tlx", f"storage.root={tmp_path}", "study=s", "participant=P01"], "block="),
+    ]:
+        r = study_cli(*args)
+        assert r.returncode == 2, (args, r.stdout, r.stderr)
+        lines = r.stderr.strip().splitlines()
+        assert len(lines) == 1 and needle in lines[0], (args, r.stderr)
+        assert "Traceback" not in r.stderr

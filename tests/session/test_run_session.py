@@ -1,0 +1,104 @@
+"""`study run` as a user runs it: real subprocesses, a real SQLite store, SIGKILL mid-trial."""
+import os
+import signal
+import sqlite3
+import subprocess
+import sys
+import time
+
+import pytest
+
+from study.storage import StudyStore
+from study.trialfile import read_trial
+
+STUDY = [sys.executable, "-m", "study.cli"]
+SMALL = ["protocol.blocks=[{phase:test,condition:unassisted,trials:2,tlx:true},"
+         "{phase:test,condition:assisted_oracle,trials:2,tlx:true}]"]
+
+
+def _env():
+    return dict(os.environ, MUJOCO_GL="egl", OMP_NUM_THREADS="1")
+
+
+def _run(args, cwd, timeout=300):
+    return subprocess.run(STUDY + args, cwd=cwd, capture_output=True, text=True, env=_env(),
+                          timeout=timeout)
+
+
+def _n_trials(db):
+    if not db.exists():
+        return 0
+    try:
+        with sqlite3.connect(f"file:{db}?mode=ro", uri=True, timeout=5) as c:
+            return c.execute("SELECT COUNT(*) FROM trials").fetchone()[0]
+    except sqlite3.Error:
+        return 0
+
+
+def test_session_runs_counterbalanced_and_refuses_a_rerun(tmp_path):
+    for pid in ("P01", "P02"):
+        r = _run(["run", "study=s", f"participant={pid}", *SMALL], tmp_path)
+        assert r.returncode == 0, r.stderr
+        assert "trial 4 of 4" in r.stdout
+    with StudyStore.open(tmp_path / "studies", "s", create=False) as store:
+        trials = store.trials_table()
+        tlx = store.tlx_table()
+    assert len(trials) == 8 and set(trials.outcome) == {"success"}
+    first = trials.sort_values("seq").groupby("participant").condition.first().to_dict()
+    assert first == {"P01": "unassisted", "P02": "assisted_oracle"}  # AB / BA
+    # same peg pairs and seeds in both conditions, within a participant
+    for _, g in trials.groupby("participant"):
+        sets = {c: sorted(zip(d.peg_from, d.peg_to, d.seed)) for c, d in g.groupby("condition")}
+        assert sets["unassisted"] == sets["assisted_oracle"]
+    assert len(tlx) == 4 and tlx.synthetic.all()
+    # every trial file is there and matches its record
+    for f in trials.trial_file:
+        m = read_trial(tmp_path / "studies" / "s" / f).manifest
+        assert m["outcome"]["kind"] == "success"
+    r = _run(["run", "study=s", "participant=P01", *SMALL], tmp_path)
+    assert r.returncode == 2 and "already finished session 1" in r.stderr
+
+
+def test_sigkill_mid_trial_then_resume_loses_and_duplicates_nothing(tmp_path):
+    db = tmp_path / "studies" / "k" / "study.sqlite"
+    proc = subprocess.Popen(STUDY + ["run", "study=k", "participant=P01", *SMALL], cwd=tmp_path,
+                            env=_env(), stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    deadline = time.time() + 240
+    while _n_trials(db) < 1 and time.time() < deadline and proc.poll() is None:
+        time.sleep(0.05)
+    time.sleep(0.8)  # well inside the second trial
+    assert proc.poll() is None, proc.stderr.read().decode()
+    os.kill(proc.pid, signal.SIGKILL)
+    proc.wait(timeout=30)
+    with StudyStore.open(tmp_path / "studies", "k", create=False) as store:
+        committed = store.trials_table()
+    assert len(committed) >= 1
+    before = committed[["block", "trial", "attempt", "outcome", "completion_time_s",
+                        "trial_file", "file_sha256"]].reset_index(drop=True)
+    r = _run(["run", "study=k", "participant=P01", *SMALL], tmp_path)
+    assert r.returncode == 2 and "resume=true" in r.stderr
+    r = _run(["run", "study=k", "participant=P01", "resume=true", *SMALL], tmp_path)
+    assert r.returncode == 0, r.stderr
+    assert "recorded as aborted" in r.stdout
+    with StudyStore.open(tmp_path / "studies", "k", create=False) as store:
+        after = store.trials_table()
+        assert store.integrity_check() == "ok"
+    # what was committed before the kill is unchanged
+    kept = after[["block", "trial", "attempt", "outcome", "completion_time_s", "trial_file",
+                  "file_sha256"]].reset_index(drop=True).iloc[:len(before)]
+    assert kept.equals(before)
+    final = after[after.outcome != "aborted"]
+    assert len(final) == 4                                   # every planned trial, once
+    assert not final.duplicated(["block", "trial"]).any()
+    aborted = after[after.outcome == "aborted"]
+    assert len(aborted) == 1 and aborted.reason.iloc[0] == "crash"
+    rerun = final[(final.block == aborted.block.iloc[0]) & (final.trial == aborted.trial.iloc[0])]
+    assert rerun.attempt.iloc[0] == 2 and rerun.seed.iloc[0] == aborted.seed.iloc[0]
+
+
+def test_missing_model_is_one_clear_line_and_records_nothing(tmp_path):
+    r = _run(["run", "study=m", "participant=P01"], tmp_path)
+    assert r.returncode == 2
+    assert "no segmenter model" in r.stderr and "study fit" in r.stderr
+    assert r.stderr.strip().count("\n") == 0
+    assert not (tmp_path / "studies" / "m" / "study.sqlite").exists()
