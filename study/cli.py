@@ -29,6 +29,9 @@ class Verb:
 VERBS: dict[str, Verb] = {
     "demos": Verb("study.verbs.demos", "record a demonstration dataset with synthetic operators"),
     "trial": Verb("study.verbs.trial", "run one trial of the apparatus and write its trial file"),
+    "fit": Verb("study.verbs.fit", "train the study's segmenter on recorded demonstrations"),
+    "evaluate": Verb("study.verbs.evaluate",
+                     "the segmenter's accuracy (Table I) and latency (Table II) vs baselines"),
     "run": Verb("study.verbs.run", "run a participant's session (resume=true continues one)"),
     "report": Verb("study.verbs.report", "write the study's report (tables, statistics, figures)"),
     "main": Verb("study.verbs.main", "the whole pipeline on the embedded defaults"),

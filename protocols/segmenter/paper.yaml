@@ -40,7 +40,7 @@ clustering:
   kinematic_k_min: 1
   kinematic_k_max: 4
   flat_k_max: 24
-  covariance_type: full
+  covariance_type: diag   # full: see segmenter.config.ClusteringConfig
   reg_covar: 0.001
   max_iter: 100
   n_init: 1

@@ -93,5 +93,6 @@ def register_schemas() -> None:
 SCHEMA_MODULES: tuple[str, ...] = (
     "study.protocol.schema", "study.storage.config", "study.verbs.plan", "study.verbs.tlx",
     "study.verbs.status", "study.verbs.export", "study.verbs.correct", "study.verbs.run",
-    "study.verbs.report",
+    "study.verbs.report", "study.verbs.fit", "study.verbs.evaluate", "segmenter.config",
+    "study.verbs.main",
 )

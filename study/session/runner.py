@@ -92,14 +92,14 @@ def model_path(cfg) -> Path:
 
 def load_online_segmenter(path: Path):
     """The study's fitted segmenter as an online predictor, or one clear line on how to make it."""
-    from segmenter import ModelFileError, load_model
+    from segmenter import ModelFileError, SegmenterError, load_model
 
     if not path.exists():
         raise UserError(f"no segmenter model at {path}: assisted trials need one; train it with "
                         f"'study fit study=NAME demos=DIR' (demonstrations from 'study demos')")
     try:
         model = load_model(path)
-    except ModelFileError as exc:
+    except (ModelFileError, SegmenterError) as exc:
         raise UserError(f"{path}: {exc}; retrain it with 'study fit'") from None
     return model.online()
 

@@ -48,6 +48,7 @@ def make_record(spec, n: int = 50, frames: int = 0):
         "frame_labels": np.zeros(frames, np.int16),
         "frame_kinematics": np.zeros((frames, 14)), "event_t": np.zeros(0),
         "event_code": np.zeros(0, np.int16), "seg_timings": np.zeros((frames, 4)),
+        "frame_predicted": -np.ones(frames, np.int16),
     }
     if frames:
         arrays["frames"] = rng.integers(0, 255, size=(frames, 64, 64, 3), dtype=np.uint8)

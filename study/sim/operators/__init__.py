@@ -25,9 +25,16 @@ def make_operator(cfg, apparatus: Apparatus, origin: int, target: int):
     if isinstance(cfg, SyntheticOperatorConfig):
         return SyntheticOperator(cfg, task_knowledge(apparatus, origin, target))
     if isinstance(cfg, DeviceOperatorConfig):
-        from study.errors import UserError
+        # the participant's station (a window with keyboard, gamepad or network input); imported
+        # here so the simulation runs without pygame
+        import sys
 
-        raise UserError(f"operator={cfg.kind} needs the participant's station (a window with "
-                        f"keyboard or gamepad input), which is not built yet; use "
-                        f"operator=synthetic")
+        from study.station import DeviceOperator, shared_station
+
+        if not apparatus.cfg.realtime:
+            # a person is in the loop: the trial runs on the wall clock
+            print(f"operator={cfg.kind}: pacing the trial to the wall clock "
+                  f"(apparatus.realtime=true)", file=sys.stderr)
+            apparatus.cfg.realtime = True
+        return DeviceOperator(cfg, apparatus, shared_station(cfg))
     raise TypeError(f"unknown operator config {type(cfg).__name__}")

@@ -79,7 +79,8 @@ class SyntheticOperatorConfig:
 #: Control: ``ready`` starts a trial and continues after one, ``pause`` pauses and resumes,
 #: ``abort`` asks to abort (press it again to confirm) and stops the session on the complete screen.
 MOTION_ACTIONS: tuple[str, ...] = (
-    "x+", "x-", "y+", "y-", "z+", "z-", "pitch+", "pitch-", "yaw+", "yaw-", "roll+", "roll-",
+    "x_pos", "x_neg", "y_pos", "y_neg", "z_pos", "z_neg", "pitch_pos", "pitch_neg",
+    "yaw_pos", "yaw_neg", "roll_pos", "roll_neg",
     "open", "close", "slow", "fast")
 CONTROL_ACTIONS: tuple[str, ...] = ("ready", "pause", "abort")
 KEY_ACTIONS: tuple[str, ...] = MOTION_ACTIONS + CONTROL_ACTIONS
@@ -87,12 +88,12 @@ KEY_ACTIONS: tuple[str, ...] = MOTION_ACTIONS + CONTROL_ACTIONS
 #: The default key map (pygame key names): left hand translates and works the jaws, right hand
 #: turns the wrist. ``operator.key_map`` overrides single actions; a list binds several keys.
 DEFAULT_KEY_MAP: dict[str, list[str]] = {
-    "x+": ["d", "right"], "x-": ["a", "left"],
-    "y+": ["w", "up"], "y-": ["s", "down"],
-    "z+": ["r"], "z-": ["f"],
-    "pitch+": ["i"], "pitch-": ["k"],
-    "yaw+": ["l"], "yaw-": ["j"],
-    "roll+": ["o"], "roll-": ["u"],
+    "x_pos": ["d", "right"], "x_neg": ["a", "left"],
+    "y_pos": ["w", "up"], "y_neg": ["s", "down"],
+    "z_pos": ["r"], "z_neg": ["f"],
+    "pitch_pos": ["i"], "pitch_neg": ["k"],
+    "yaw_pos": ["l"], "yaw_neg": ["j"],
+    "roll_pos": ["o"], "roll_neg": ["u"],
     "open": ["q"], "close": ["e"],
     "slow": ["left shift"], "fast": ["left ctrl"],
     "ready": ["space", "return"], "pause": ["p"], "abort": ["escape"],
@@ -140,8 +141,9 @@ class GamepadConfig:
     """Gamepad bindings (SDL joystick indices; the defaults suit an XInput pad on Linux).
 
     ``axes``: action axis -> stick axis index as a string, '-' inverts ("-1": push up = +).
-    ``triggers``: one direction of an action axis ("z+") -> an analog trigger axis (rests at -1).
-    ``buttons``: one direction ("roll+"), a held mode (slow, fast), the jaws (open, close) or a
+    ``triggers``: one direction of an action axis ("z_pos") -> an analog trigger axis (rests
+    at -1), or the jaws (open, close).
+    ``buttons``: one direction ("roll_pos"), a held mode (slow, fast), the jaws (open, close) or a
     control (ready, pause, abort) -> button index.
     """
 
@@ -152,9 +154,9 @@ class GamepadConfig:
     #: Overall speed scale of the gamepad on top of linear_speed / angular_speed.
     scale: float = 1.0
     axes: dict = field(default_factory=lambda: {"x": "0", "y": "-1", "yaw": "3", "pitch": "-4"})
-    triggers: dict = field(default_factory=lambda: {"z+": 5, "z-": 2})
+    triggers: dict = field(default_factory=lambda: {"z_pos": 5, "z_neg": 2})
     buttons: dict = field(default_factory=lambda: {
-        "roll-": 4, "roll+": 5, "close": 0, "open": 1, "slow": 2, "fast": 3,
+        "roll_neg": 4, "roll_pos": 5, "close": 0, "open": 1, "slow": 2, "fast": 3,
         "pause": 6, "ready": 7})
 
     def __post_init__(self) -> None:
@@ -168,17 +170,17 @@ class GamepadConfig:
             s = str(spec).strip()
             _require(s.lstrip("+-").isdigit(), f"operator.gamepad.axes.{name}", spec,
                      "must be a stick axis index, '-' to invert (e.g. '-1')")
-        directions = [f"{a}{s}" for a in GAMEPAD_AXES if a != "grip" for s in "+-"]
+        directions = [f"{a}_{s}" for a in GAMEPAD_AXES if a != "grip" for s in ("pos", "neg")]
         for name, idx in dict(self.triggers).items():
             _require(name in directions + ["open", "close"], f"operator.gamepad.triggers.{name}",
-                     idx, "unknown action; allowed: x+ .. roll-, open, close")
+                     idx, "unknown action; allowed: x_pos .. roll_neg, open, close")
             _require(isinstance(idx, int) and idx >= 0, f"operator.gamepad.triggers.{name}", idx,
                      "must be an axis index >= 0")
         allowed = directions + ["open", "close", "slow", "fast", *CONTROL_ACTIONS]
         for name, idx in dict(self.buttons).items():
             _require(name in allowed, f"operator.gamepad.buttons.{name}", idx,
-                     "unknown action; allowed: x+ .. roll-, open, close, slow, fast, ready, "
-                     "pause, abort")
+                     "unknown action; allowed: x_pos .. roll_neg, open, close, slow, fast, "
+                     "ready, pause, abort")
             _require(isinstance(idx, int) and idx >= 0, f"operator.gamepad.buttons.{name}", idx,
                      "must be a button index >= 0")
 
@@ -189,7 +191,7 @@ class NetworkConfig:
 
     host: str = "127.0.0.1"
     port: int = 47800
-    #: Accepted message encodings: auto (JSON or binary, told apart by the first byte), json, binary.
+    #: Accepted encodings: auto (JSON or binary, told apart by the first bytes), json, binary.
     format: str = "auto"
     #: A message whose sender time ``t`` is older (or further ahead) than this is stale, s.
     max_age_s: float = 0.25
@@ -230,8 +232,10 @@ class DeviceOperatorConfig:
     #: board, z up) or ``world``. Rotations: ``tool`` (the jaw frame) or ``view``.
     translation_frame: str = "view"
     rotation_frame: str = "tool"
-    #: Action -> key name or list of key names; overrides DEFAULT_KEY_MAP action by action.
-    key_map: dict = field(default_factory=dict)
+    #: Action -> key name or list of key names (default: DEFAULT_KEY_MAP; an action left out
+    #: keeps its default keys).
+    key_map: dict = field(default_factory=lambda: {a: list(k) for a, k in
+                                                   DEFAULT_KEY_MAP.items()})
     window: StationWindowConfig = field(default_factory=StationWindowConfig)
     gamepad: GamepadConfig = field(default_factory=GamepadConfig)
     network: NetworkConfig = field(default_factory=NetworkConfig)

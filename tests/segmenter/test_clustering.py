@@ -1,0 +1,119 @@
+"""Planted clusters are recovered; k = 1 is chosen where there is one; estimator conventions."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from sklearn.base import clone
+
+from segmenter.baselines import (ElapsedTimePrior, GripperRule, LabelledGMM, SupervisedClassifier,
+                                 TransitionStateClustering)
+from segmenter.features import FeatureSet
+from segmenter.gmm import MixtureScorer, select_and_fit
+from segmenter.hierarchical import HierarchicalTSC
+
+
+def planted(rng, n_per=60):
+    """3 visual clusters; inside each, 2 kinematic sub-clusters with their own label (6 labels).
+    Visual cluster c holds labels 2c and 2c + 1."""
+    V, K, y = [], [], []
+    for c in range(3):
+        for s in range(2):
+            V.append(rng.normal(0, 0.3, (n_per, 4)) + 8.0 * np.eye(4)[c])
+            K.append(rng.normal(0, 0.3, (n_per, 3)) + (6.0 * s - 3.0) * np.eye(3)[c % 3])
+            y.append(np.full(n_per, 2 * c + s))
+    V, K, y = np.vstack(V), np.vstack(K), np.concatenate(y)
+    n = len(y)
+    fs = FeatureSet(V, K, np.zeros((n, 14)), np.arange(n) * 0.1, [n], ["planted"])
+    return fs, y
+
+
+def test_planted_hierarchy_is_recovered(rng):
+    fs, y = planted(rng)
+    model = HierarchicalTSC(visual_k_max=6, kinematic_k_max=4, random_state=0).fit(fs, y)
+    assert model.visual_k_ == 3
+    assert model.kinematic_k_ == [2, 2, 2]
+    assert model.n_leaves_ == 6
+    assert np.mean(model.predict(fs) == y) == 1.0
+    leaves = model.predict_leaves(fs)
+    assert len(np.unique(leaves)) == 6
+    # each visual cluster's leaves name the two labels planted in it
+    assert sorted(np.concatenate(model.leaf_labels_).tolist()) == [0, 1, 2, 3, 4, 5]
+    fresh, y2 = planted(np.random.default_rng(1))
+    assert np.mean(model.predict(fresh) == y2) > 0.99
+
+
+def test_k1_is_chosen_for_one_gaussian(rng):
+    X = rng.normal(size=(300, 3))
+    for rule in ("bic", "silhouette_threshold"):
+        scorer, sel = select_and_fit(X, 1, 6, k1_rule=rule, k1_silhouette_threshold=0.5)
+        assert sel.k == 1, (rule, sel)
+        assert "k = 1" in sel.reason
+    X2 = np.vstack([X, X + 20])
+    _, sel = select_and_fit(X2, 1, 6)
+    assert sel.k == 2 and sel.silhouettes[2] == max(sel.silhouettes.values())
+
+
+def test_k_is_capped_by_frames_and_range(rng):
+    X = rng.normal(size=(25, 2))
+    _, sel = select_and_fit(X, 1, 10, min_cluster_frames=10)
+    assert max(sel.silhouettes) <= 2
+
+
+def test_empty_components_are_pruned(rng):
+    from sklearn.mixture import GaussianMixture
+
+    X = rng.normal(size=(200, 2))
+    gmm = GaussianMixture(3, random_state=0).fit(X)
+    full = MixtureScorer(gmm)
+    pruned = MixtureScorer(gmm, keep=np.array([0, 2]))
+    assert pruned.n_components == 2
+    assert np.allclose(np.exp(pruned.log_weights).sum(), 1.0)
+    # the scorer reproduces sklearn's predict exactly
+    assert np.array_equal(full.predict(X), gmm.predict(X))
+    assert set(np.unique(pruned.predict(X))) <= {0, 1}
+
+
+@pytest.mark.parametrize("ct", ["full", "diag", "tied", "spherical"])
+def test_scorer_matches_sklearn(rng, ct):
+    from sklearn.mixture import GaussianMixture
+
+    X = np.vstack([rng.normal(size=(100, 3)), rng.normal(size=(100, 3)) + 4])
+    gmm = GaussianMixture(3, covariance_type=ct, random_state=0).fit(X)
+    assert np.allclose(MixtureScorer(gmm).log_prob(X), gmm._estimate_weighted_log_prob(X))
+
+
+ESTIMATORS = [HierarchicalTSC(visual_k_max=5), LabelledGMM(features="kinematic", k_max=5),
+              TransitionStateClustering(n_regimes=4), ElapsedTimePrior(bin_s=0.5),
+              GripperRule(), SupervisedClassifier(C=0.5)]
+
+
+@pytest.mark.parametrize("est", ESTIMATORS, ids=lambda e: type(e).__name__)
+def test_clone_and_get_params(est, rng):
+    params = est.get_params()
+    c = clone(est)
+    assert c is not est and c.get_params() == params
+    c.set_params(**params)
+    fs, y = planted(rng, n_per=30)
+    fs.kinematic_raw[:, 13] = np.where(y % 2, 0.05, 0.6)  # a grip signal for the rule
+    fitted = c.fit(fs, y)
+    assert fitted is c
+    assert any(k.endswith("_") and not k.startswith("_") for k in vars(c))
+    pred = c.predict(fs)
+    assert pred.shape == y.shape
+    assert not any(k.endswith("_") for k in vars(clone(c)))  # clone drops fitted state
+
+
+def test_feature_level_estimators_from_segmenter_also_clone(config):
+    from segmenter.features import FeaturePipeline, VisualFeatureExtractor
+    from segmenter.model import Segmenter
+
+    for est in (Segmenter(config), FeaturePipeline(config.visual, config.autoencoder),
+                VisualFeatureExtractor(config.visual, config.autoencoder, random_state=3)):
+        c = clone(est)
+        assert c.get_params().keys() == est.get_params().keys()
+
+
+def test_a_node_with_one_frame_gets_one_gaussian():
+    scorer, sel = select_and_fit(np.ones((1, 3)), 1, 4)
+    assert sel.k == 1 and "only 1 frame" in sel.reason
+    assert scorer.predict(np.zeros((2, 3))).tolist() == [0, 0]

@@ -1,0 +1,85 @@
+"""Task-order decoding: forward moves only, back to reach after a drop, online = batch."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from segmenter.decoding import TaskOrderDecoder, decode, default_drop_returns_to
+
+
+def truth_sequence(drop: bool = False) -> np.ndarray:
+    seq = [0] * 6 + [1] * 4 + [2] * 6
+    if drop:
+        seq += [0] * 5 + [1] * 4 + [2] * 6   # a drop in transport: back to reach_left
+    seq += [3] * 4 + [4] * 5 + [5] * 6 + [6] * 4 + [7] * 6 + [8] * 5
+    return np.array(seq)
+
+
+def fitted_decoder(mode="task_order", **kw) -> TaskOrderDecoder:
+    # 20 training sequences, one with a drop: drops are rare, as in real demonstrations
+    y = [np.repeat(truth_sequence(), 2)] * 19 + [np.repeat(truth_sequence(drop=True), 2)]
+    return TaskOrderDecoder(9, mode=mode, **kw).fit(y, y)
+
+
+def test_seed_drop_rule():
+    assert default_drop_returns_to(9) == [0, 0, 0, 0, 0, 5, 5, 5, 5]
+    assert default_drop_returns_to(4) == [0, 0, 0, 0]
+
+
+def test_argmax_passes_through():
+    raw = np.array([0, 3, 3, 1])
+    dec = TaskOrderDecoder(9, mode="argmax")
+    assert decode(raw, dec).tolist() == raw.tolist()
+    dec.reset()
+    assert dec.step(0) == (0, None)
+    assert dec.step(3) == (3, (0, 3))
+
+
+def test_task_order_ignores_impossible_and_brief_jumps():
+    dec = fitted_decoder()
+    truth = np.repeat(truth_sequence(), 2)
+    raw = truth.copy()
+    raw[3] = 7          # an impossible jump ahead
+    raw[25] = 0         # a one-frame flicker back during transport (no drop happened)
+    out = decode(raw, dec)
+    assert out[3] == 0 and out[25] == 2
+    assert np.all(np.diff(out) >= 0)                      # no backward moves without a drop
+    assert np.mean(out == truth) > 0.9
+
+
+def test_task_order_follows_a_drop_back_to_reach():
+    dec = fitted_decoder()
+    truth = np.repeat(truth_sequence(drop=True), 2)
+    out = decode(truth, dec)
+    assert np.mean(out == truth) > 0.95
+    assert (2, 0) in {(int(a), int(b)) for a, b in zip(out[:-1], out[1:]) if a != b}
+
+
+def test_persistence_needs_consecutive_frames():
+    dec = TaskOrderDecoder(9, mode="persistence", switch_frames=3)
+    out = decode(np.array([0, 1, 0, 1, 1, 1, 1, 5, 5, 5, 2, 2, 2]), dec)
+    assert out.tolist() == [0, 0, 0, 0, 0, 1, 1, 1, 1, 1, 1, 1, 2]
+
+
+def test_step_reports_transitions_and_matches_batch():
+    dec = fitted_decoder()
+    raw = np.repeat(truth_sequence(drop=True), 2)
+    batch = decode(raw, dec)
+    dec.reset()
+    stream, transitions = [], []
+    for r in raw:
+        s, tr = dec.step(r)
+        stream.append(s)
+        if tr is not None:
+            transitions.append(tr)
+    assert stream == batch.tolist()
+    assert transitions[0] == (0, 1) and (2, 0) in transitions and transitions[-1] == (7, 8)
+
+
+def test_unfitted_filter_and_bad_drop_map():
+    with pytest.raises(ValueError, match="not fitted"):
+        TaskOrderDecoder(9).step(0)
+    with pytest.raises(ValueError, match="9 segments"):
+        TaskOrderDecoder(9, drop_returns_to=[0, 0])
+    with pytest.raises(ValueError, match="allowed"):
+        TaskOrderDecoder(9, mode="viterbi")
