@@ -1,5 +1,6 @@
 # A faster segmenter for CI and the main job (schema: segmenter.config.SegmenterConfig): the paper
-# preset with frames resized to 64x64, a shorter backbone training, no Optuna tuning.
+# preset with frames resized to 64x64 (about a third of the paper preset's per-frame time on this
+# machine), more but cheaper backbone epochs, no Optuna tuning.
 defaults:
   - base_segmenter
   - _self_
@@ -8,7 +9,7 @@ preset: fast
 seed: 0
 visual:
   image_size: 64
-  epochs: 3
+  epochs: 6
   frames_per_epoch: 1500
 autoencoder:
   epochs: 40

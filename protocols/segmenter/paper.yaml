@@ -15,7 +15,7 @@ visual:
   image_size: 224
   weights: null
   backbone_training: supervised
-  epochs: 2              # backbone epochs over frames_per_epoch sampled training frames
+  epochs: 3              # backbone epochs over frames_per_epoch sampled training frames
   lr: 0.001
   batch_size: 32
   frames_per_epoch: 1000

@@ -240,24 +240,40 @@ def _run_trials(store, session_id, cfg: RunConfig, participant, segmenter, say, 
                              condition=spec.condition, trial_index=spec.seq - 1,
                              extra={"participant": cfg.participant, "block": spec.block,
                                     "phase": spec.phase, "attempt": spec.attempt})
-            record = run_episode(ap, ep, operator, assist,
-                                 segmenter=segmenter if assist.source == "segmenter" else None)
+            seg = segmenter if assist.source == "segmenter" else None
+            go_on = True
+            if cfg.synthetic:
+                record = run_episode(ap, ep, operator, assist, segmenter=seg)
+            else:
+                # a person at the station: ready and complete screens, "trial k of n", the
+                # segmenter in its own thread (its real latency is the delay, so none is added)
+                from study.station.session import run_station_trial
+
+                if seg is not None:
+                    assist = replace(assist, prediction_delay_s=0.0)
+                record, go_on = run_station_trial(ap, ep, operator, assist, seg, k=spec.seq,
+                                                  n=spec.n_trials)
             outcome = Outcome.from_dict(record.manifest["outcome"])
-            if outcome.kind == "aborted" and outcome.reason == "interrupted":
-                store.commit_trial(spec, outcome)
-                raise KeyboardInterrupt
-            write_trial(spec.file_path, record)
-            store.commit_trial(spec, outcome,
-                               completion_time_s=record.manifest["completion_time_s"],
-                               trial_file=spec.file_rel, metrics=trial_metrics(record))
+            if outcome.kind == "aborted" and (outcome.reason == "interrupted" or not go_on):
+                _commit(store, spec, outcome, record, write_trial)
+                say(f"  trial {spec.seq} of {spec.n_trials}: aborted ({outcome.reason}); the "
+                    f"session stops here; continue it with resume=true")
+                raise SessionStopped(outcome.reason)
+            _commit(store, spec, outcome, record, write_trial)
             done += 1
             ct = record.manifest["completion_time_s"]
             say(f"  trial {spec.seq} of {spec.n_trials} ({spec.phase}, {spec.condition}): "
                 f"{outcome.kind}{'' if ct is None else f' in {ct:.1f} s'}"
                 f"{'' if spec.attempt == 1 else f' (attempt {spec.attempt})'}; "
                 f"elapsed {time.perf_counter() - t_session:.0f} s")
-            if spec.is_last_of_block and spec.block_tlx:
+            if spec.is_last_of_block and spec.block_tlx and outcome.kind != "aborted":
                 _take_tlx(store, session_id, spec, cfg, ask, out, say)
+            if not go_on:
+                say("  the experimenter stopped the session; continue it with resume=true")
+                raise SessionStopped("experimenter")
+    except SessionStopped:
+        return {"participant": cfg.participant, "session": store.session(session_id).number,
+                "trials_run": done, "stopped": True}
     finally:
         ap.close()
     session = store.session(session_id)
@@ -267,6 +283,21 @@ def _run_trials(store, session_id, cfg: RunConfig, participant, segmenter, say, 
         store.finish_session(session_id)
         say(f"{cfg.participant}: session {session.number} finished")
     return {"participant": cfg.participant, "session": session.number, "trials_run": done}
+
+
+class SessionStopped(Exception):
+    """The session stops early (Ctrl-C, the experimenter); it is continued with resume=true."""
+
+
+def _commit(store, spec, outcome: Outcome, record, write_trial) -> None:
+    """Write the trial file (synced, renamed into place), then commit the row that refers to it.
+    An aborted attempt with no steps has no file."""
+    if outcome.kind == "aborted" and not len(record.arrays["t"]):
+        store.commit_trial(spec, outcome)
+        return
+    write_trial(spec.file_path, record)
+    store.commit_trial(spec, outcome, completion_time_s=record.manifest["completion_time_s"],
+                       trial_file=spec.file_rel, metrics=trial_metrics(record))
 
 
 def _take_tlx(store, session_id, spec, cfg: RunConfig, ask, out, say) -> None:

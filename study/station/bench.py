@@ -1,12 +1,13 @@
 """Benchmark of the participant's station: ``python -m study.station.bench``.
 
 1. Frame rate of the window in trials paced to the wall clock (``apparatus.realtime``), driven by
-   the scripted participant through posted key events: unassisted, and assisted with a segmenter
+   the scripted participant through posted key events, recording 224x224 frames at 10 Hz as every
+   trial does (``apparatus.frames``): unassisted, and assisted with a segmenter
    that costs ``--segmenter-ms`` of CPU per frame (numpy work that releases the GIL, like feature
    extraction; default 22 ms, the fast preset's mean per frame on this machine, one thread), run
-   in its own thread (:class:`study.station.AsyncSegmenter`) with the recorded 224x224 frames at
-   10 Hz. Reports frames per second, frame-interval percentiles, render time,
-   and how much of the trial ran behind real time.
+   in its own thread (:class:`study.station.AsyncSegmenter`) reading those frames. Reports
+   frames per second, frame-interval percentiles, render time, and how much of the trial ran
+   more than two control steps behind real time.
 2. Input-to-motion latency: with the tool at rest, a thread posts a key press (or sends a network
    message) at a random moment; the latency is the time from that event to the first view frame
    on screen in which the tool has moved (frames compared pixel by pixel with the one before the
@@ -82,7 +83,7 @@ def _post_key(key: int, down: bool) -> None:
 def frame_rate(args, assisted: bool) -> dict:
     cfg = ApparatusConfig()
     cfg.realtime = True
-    cfg.frames.enabled = assisted  # the recorded frames the segmenter reads
+    # the recorded 224x224 frames at 10 Hz, as in every real trial (apparatus default)
     cfg.task.timeout_s = args.seconds
     ap = Apparatus(cfg)
     oc = _op_cfg(args)
@@ -115,6 +116,7 @@ def frame_rate(args, assisted: bool) -> dict:
         "render_ms_mean": 1000 * float(np.mean(list(st.render_s)[-len(ft):])),
         "draw_ms_mean": 1000 * float(np.mean(list(st.draw_s)[-len(ft):])),
         "behind_realtime_s": lag,
+        "view_frames_skipped": m["operator_stats"]["view_frames_skipped"],
         "realtime_factor": m["realtime_factor"],
     }
     if assisted:
@@ -286,7 +288,8 @@ def _print(name: str, d: dict) -> None:
         print(f"{name:>11}: {d['fps']:.1f} fps (target {d['target_fps']:.0f}), frame interval "
               f"p50 {fi['p50']:.1f} / p95 {fi['p95']:.1f} / max {fi['max']:.1f} ms, render "
               f"{d['render_ms_mean']:.1f} ms, draw {d['draw_ms_mean']:.1f} ms, behind real time "
-              f"{d['behind_realtime_s']:.2f} s of {d['sim_s']:.1f} s"
+              f"{d['behind_realtime_s']:.2f} s of {d['sim_s']:.1f} s, "
+              f"{d['view_frames_skipped']} frames dropped"
               + (f", segmenter {d['segmenter_features_ms_mean']:.0f} ms/frame in its thread, "
                  f"{d['segmenter']['completed']}/{d['segmenter']['submitted']} frames done"
                  if d.get("segmenter") else ""))

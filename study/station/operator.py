@@ -1,7 +1,9 @@
 """The device operator: a person at the station, through keyboard, gamepad or network input.
 
 Per control step :meth:`DeviceOperator.act` (1) shows a view frame when one is due (every
-``round(control_hz / display_hz)`` steps, so the frame rate is steady), (2) reads the window's
+``round(control_hz / display_hz)`` steps, so the frame rate is steady; on the wall clock, a due
+frame is dropped while the loop is more than two steps behind, at most two in a row, so a busy
+machine slows the view rather than the tool: counted in ``view_frames_skipped``), (2) reads the window's
 events and the network, as late as possible before the step, (3) handles the experimenter's
 controls (pause, abort) and an unplugged gamepad (pause, with a message), and (4) returns the
 command. A key released before step k gives a zero command at step k.
@@ -31,6 +33,10 @@ from study.sim.episode import AbortTrial
 from study.sim.operators.config import DeviceOperatorConfig
 from study.station.inputs import Intent
 from study.station.window import AMBER, GREEN, GREY, RED, WHITE, Station
+
+
+#: At most this many view frames in a row are dropped while the loop is behind the wall clock.
+MAX_SKIPPED_FRAMES = 2
 
 
 class PausableClock:
@@ -105,7 +111,9 @@ class DeviceOperator:
         self.last_command = Command()
         self.last_intent = Intent()
         self._t = 0.0
-        self._stats = {"input": self.cfg.kind, "pauses": [], "paused_s": 0.0, "view_frames": 0}
+        self._skipped = 0
+        self._stats = {"input": self.cfg.kind, "pauses": [], "paused_s": 0.0, "view_frames": 0,
+                       "view_frames_skipped": 0}
 
     def reset(self, trial_index: int, rng: np.random.Generator) -> None:
         st = self.station
@@ -176,8 +184,16 @@ class DeviceOperator:
         st = self.station
         self._t = perception.t
         if self.steps % self.frame_every == 0:
-            st.show_view(self.ap, self._overlay(perception))
-            self._stats["view_frames"] += 1
+            behind = self.ap.cfg.realtime and perception.t - self.clock.now() < -2 * self.dt
+            if behind and self._skipped < MAX_SKIPPED_FRAMES:
+                # the loop is behind the wall clock (a busy machine): drop this view frame so
+                # the tool keeps its real-time speed; the trial's timing matters more
+                self._skipped += 1
+                self._stats["view_frames_skipped"] += 1
+            else:
+                self._skipped = 0
+                st.show_view(self.ap, self._overlay(perception))
+                self._stats["view_frames"] += 1
         self.steps += 1
         self._controls(st.pump())
         if self.cfg.kind == "gamepad" and not st.gamepad.connected and self.paused is None:

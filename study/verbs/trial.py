@@ -37,7 +37,8 @@ def run(cfg: TrialVerbConfig) -> dict:
     m = record.manifest
     ct = m["completion_time_s"]
     print(f"{path}: {m['outcome']['kind']} ({m['outcome']['reason']})"
-          f"{'' if ct is None else f', completion time {ct:.2f} s'}, "
-          f"max RCM error {1000 * m['rcm_error_max_m']:.2f} mm, "
-          f"{m['realtime_factor']:.1f}x real time")
+          f"{'' if ct is None else f', completion time {ct:.2f} s'}"
+          + (f", max RCM error {1000 * m['rcm_error_max_m']:.2f} mm, "
+             f"{m['realtime_factor']:.1f}x real time" if m["rcm_error_max_m"] is not None
+             else ""))
     return m

@@ -83,3 +83,18 @@ def test_unfitted_filter_and_bad_drop_map():
         TaskOrderDecoder(9, drop_returns_to=[0, 0])
     with pytest.raises(ValueError, match="allowed"):
         TaskOrderDecoder(9, mode="viterbi")
+
+
+def test_filter_on_cluster_observations():
+    """Leaves whose majority label is wrong still inform the filter through P(leaf | segment)."""
+    truth = np.repeat(truth_sequence(), 2)
+    # observation: leaf = segment // 2 (each leaf shared by two consecutive segments), so a
+    # per-frame majority label can never separate the pair; the task order can
+    leaves = truth // 2
+    raw = np.array([2 * (leaf) for leaf in leaves])          # each leaf's "majority" segment
+    dec = TaskOrderDecoder(9).fit([raw] * 10, [truth] * 10, [leaves] * 10, n_obs=5)
+    out = decode(raw, dec, leaves)
+    assert np.mean(raw == truth) < 0.6
+    assert np.mean(out == truth) > 0.8
+    with pytest.raises(ValueError, match="pass obs"):
+        dec.reset() or dec.step(0)

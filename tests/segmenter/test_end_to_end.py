@@ -59,6 +59,11 @@ def test_timings_match_the_harness_interface():
         Timings().features = 1.0
 
 
+def test_online_segmenter_satisfies_the_harness_protocol(fitted):
+    interfaces = pytest.importorskip("study.interfaces")
+    assert isinstance(fitted.online(), interfaces.OnlineSegmenter)
+
+
 def test_online_rejects_bad_samples(fitted, demos):
     online = fitted.online()
     d = demos[0]

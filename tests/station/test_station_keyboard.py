@@ -167,7 +167,13 @@ def test_paced_to_the_wall_clock_the_view_runs_at_its_steady_rate(make_station):
     assert m["outcome"]["reason"] == "timeout" and m["wall_time_s"] >= 1.45
     ft = np.array(op.station.frame_times)
     fps = (len(ft) - 1) / (ft[-1] - ft[0])
-    assert fps == pytest.approx(25, rel=0.2)
+    s = m["operator_stats"]
+    assert s["view_frames"] + s["view_frames_skipped"] == pytest.approx(
+        len(rec.arrays["t"]) / op.frame_every, abs=1)
+    if s["view_frames_skipped"] == 0:
+        assert fps == pytest.approx(25, rel=0.2)
+    else:  # a busy machine: due frames were dropped to keep the tool on the wall clock
+        assert fps >= 25 / 3 * 0.8
 
 
 def test_the_view_scales_to_a_resized_window(apparatus, make_station):
@@ -179,3 +185,35 @@ def test_the_view_scales_to_a_resized_window(apparatus, make_station):
     assert px.shape[:2] == (900, 600)
     assert px[:40].max() == 0 and px[-40:].max() == 0  # bars left and right (aspect kept)
     assert px[100:800].std() > 5  # the view fills the middle
+
+
+def test_a_slow_view_drops_frames_rather_than_slowing_the_tool(make_station):
+    """If showing a frame takes longer than the control budget (a busy machine), due frames are
+    dropped (at most two in a row) and the trial stays on the wall clock."""
+    import time
+
+    from study.sim.apparatus import Apparatus
+    from study.sim.config import ApparatusConfig
+
+    cfg = ApparatusConfig()
+    cfg.frames.enabled = False
+    cfg.realtime = True
+    cfg.task.timeout_s = 1.5
+    ap = Apparatus(cfg)
+    oc = small_cfg()
+    oc.window.display_hz = 50
+    st = make_station(oc)
+    st.frame_hook = lambda img, t: time.sleep(0.045)  # each frame costs 2+ control steps
+    op = DeviceOperator(oc, ap, st)
+    start()
+    try:
+        rec = run_episode(ap, TrialSpec("slow", 0, 0, 0), op, AssistanceConfig())
+    finally:
+        ap.close()
+    s = rec.manifest["operator_stats"]
+    assert s["view_frames_skipped"] > 0.4 * s["view_frames"]
+    assert s["view_frames"] >= len(rec.arrays["t"]) / 3 - 1  # never more than 2 dropped in a row
+    # A view that blocked the loop would take >= 75 steps x 45 ms = 3.4 s of wall time for these
+    # 1.5 s; dropping frames keeps it near 1.5 s. The bound leaves room for a loaded machine
+    # (speed itself is measured by the benchmark, not asserted here).
+    assert rec.manifest["wall_time_s"] < 2.6

@@ -1,0 +1,62 @@
+"""The whole pipeline as the main job runs it, on tiny settings: demos -> fit -> evaluate ->
+an assisted session driven by the online segmenter -> report. Real subprocesses throughout."""
+import json
+import os
+import subprocess
+import sys
+
+import pandas as pd
+import pytest
+
+from study.storage import StudyStore
+from study.trialfile import read_trial
+
+STUDY = [sys.executable, "-m", "study.cli"]
+FRAMES = ["apparatus.frames.width=64", "apparatus.frames.height=64", "apparatus.frames.hz=5"]
+TINY = ["segmenter.visual.image_size=32", "segmenter.visual.epochs=1",
+        "segmenter.visual.frames_per_epoch=150", "segmenter.autoencoder.epochs=5",
+        "segmenter.clustering.visual_k_max=4", "segmenter.clustering.kinematic_k_max=3"]
+
+
+def _run(args, cwd, timeout=600):
+    env = dict(os.environ, MUJOCO_GL="egl", OMP_NUM_THREADS="1")
+    r = subprocess.run(STUDY + args, cwd=cwd, capture_output=True, text=True, env=env,
+                       timeout=timeout)
+    assert r.returncode == 0, (args, r.stdout[-2000:], r.stderr[-2000:])
+    return r
+
+
+@pytest.mark.slow
+def test_demos_fit_evaluate_run_report(tmp_path):
+    _run(["demos", "n=3", "out=demos", "workers=2", *FRAMES], tmp_path)
+    _run(["fit", "study=p", "demos=demos", *TINY], tmp_path)
+    model = tmp_path / "studies" / "p" / "segmenter.pt"
+    assert model.exists()
+    summary = json.loads(model.with_suffix(".json").read_text())
+    assert summary["n_train"] == 3 and summary["visual_k"] >= 1
+    _run(["evaluate", "study=p", "demos=demos", "segmenter.evaluation.n_test=1",
+          "segmenter.evaluation.min_train=2", "segmenter.evaluation.latency_frames=50",
+          "segmenter.evaluation.methods=[hierarchical,flat_gmm,gripper_rule]", *TINY], tmp_path)
+    ev = tmp_path / "studies" / "p" / "evaluation"
+    t1 = pd.read_csv(ev / "table1.csv")
+    assert {"hierarchical", "flat_gmm", "gripper_rule"} <= set(t1.method)
+    assert t1.accuracy_mean.between(0, 1).all()
+    lat = pd.read_csv(ev / "latency.csv")
+    assert len(lat)
+    blocks = ("protocol.blocks=[{phase:test,condition:unassisted,trials:1,tlx:true},"
+              "{phase:test,condition:assisted,trials:1,tlx:true}]")
+    _run(["run", "study=p", "participant=P01", blocks, *FRAMES], tmp_path)
+    with StudyStore.open(tmp_path / "studies", "p", create=False) as store:
+        trials = store.trials_table()
+    assisted = trials[trials.condition == "assisted"]
+    assert len(assisted) == 1
+    rec = read_trial(tmp_path / "studies" / "p" / assisted.trial_file.iloc[0])
+    a = rec.arrays
+    read = a["frame_predicted"] >= 0
+    assert read.all() and len(read) > 20          # the segmenter read every frame
+    assert (a["seg_timings"][read] > 0).all(axis=0)[0]   # feature extraction was timed
+    assert a["assist_active"].any()               # its predictions drove the assistance
+    _run(["report", "study=p"], tmp_path)
+    report = (tmp_path / "reports" / "p" / "report.md").read_text()
+    assert "Closed loop" in report and "Completion time" in report
+    assert (tmp_path / "reports" / "p" / "report.html").stat().st_size > 10_000
