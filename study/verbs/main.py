@@ -2,7 +2,8 @@
 
 1. ``study demos``: record 14 demonstrations with synthetic operators (frames 224x224 at 10 Hz);
 2. ``study fit``: train the segmenter (the ``fast`` preset by default) on them;
-3. ``study evaluate``: Table I (the seed's 14/5 split, with baselines) and Table II (latency);
+3. ``study evaluate``: Table I (the seed's 14/5 split; the seed's method against the flat GMM,
+   the gripper rule and the time prior: ``evaluate_methods``) and Table II (latency);
 4. ``study run``: a simulated study of 4 synthetic participants through the seed protocol
    (3 familiarisation + 3 test trials per condition, NASA-TLX after each test condition),
    assisted trials driven by the online segmenter, two participants at a time;
@@ -17,7 +18,7 @@ import json
 import os
 import time
 from concurrent.futures import ProcessPoolExecutor
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -43,6 +44,9 @@ class MainConfig:
     workers: int = 2
     #: Record the study trials' frames too (14 MB per simulated minute each).
     study_frames: bool = False
+    #: Methods the main job's evaluation compares (``study evaluate`` alone runs every baseline).
+    evaluate_methods: list = field(default_factory=lambda: [
+        "hierarchical", "flat_gmm", "gripper_rule", "time_prior"])
 
     def __post_init__(self) -> None:
         check_study_name(self.study)
@@ -98,7 +102,7 @@ def run(cfg: MainConfig) -> Path:
         threads=cfg.workers)))
     stage("evaluate", lambda: evaluate_verb.run(evaluate_verb.EvaluateConfig(
         study=cfg.study, demos=str(demo_dir), segmenter=cfg.segmenter, storage=cfg.storage,
-        threads=cfg.workers)))
+        methods=list(cfg.evaluate_methods), threads=cfg.workers)))
     apparatus = replace(cfg.apparatus, frames=replace(cfg.apparatus.frames,
                                                       enabled=cfg.study_frames))
     run_cfg = RunConfig(study=cfg.study, participant="P01", protocol=cfg.protocol,

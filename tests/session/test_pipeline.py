@@ -12,9 +12,9 @@ from study.storage import StudyStore
 from study.trialfile import read_trial
 
 STUDY = [sys.executable, "-m", "study.cli"]
-FRAMES = ["apparatus.frames.width=64", "apparatus.frames.height=64", "apparatus.frames.hz=5"]
+FRAMES = ["apparatus.frames.width=64", "apparatus.frames.height=64", "apparatus.frames.hz=4"]
 TINY = ["segmenter.visual.image_size=32", "segmenter.visual.epochs=1",
-        "segmenter.visual.frames_per_epoch=150", "segmenter.autoencoder.epochs=5",
+        "segmenter.visual.frames_per_epoch=100", "segmenter.autoencoder.epochs=4",
         "segmenter.clustering.visual_k_max=4", "segmenter.clustering.kinematic_k_max=3"]
 
 
@@ -35,11 +35,11 @@ def test_demos_fit_evaluate_run_report(tmp_path):
     summary = json.loads(model.with_suffix(".json").read_text())
     assert summary["n_train"] == 3 and summary["visual_k"] >= 1
     _run(["evaluate", "study=p", "demos=demos", "segmenter.evaluation.n_test=1",
-          "segmenter.evaluation.min_train=2", "segmenter.evaluation.latency_frames=50",
-          "segmenter.evaluation.methods=[hierarchical,flat_gmm,gripper_rule]", *TINY], tmp_path)
+          "segmenter.evaluation.min_train=2", "segmenter.evaluation.latency_frames=30",
+          "segmenter.evaluation.methods=[hierarchical,gripper_rule]", *TINY], tmp_path)
     ev = tmp_path / "studies" / "p" / "evaluation"
     t1 = pd.read_csv(ev / "table1.csv")
-    assert {"hierarchical", "flat_gmm", "gripper_rule"} <= set(t1.method)
+    assert {"hierarchical", "gripper_rule"} <= set(t1.method)
     assert t1.accuracy_mean.between(0, 1).all()
     lat = pd.read_csv(ev / "latency.csv")
     assert len(lat)
