@@ -28,7 +28,7 @@ from study.session.conditions import assistance_for, needs_segmenter
 from study.sim.config import ApparatusConfig, AssistanceConfig, _require
 from study.storage.config import StorageConfig, check_study_name
 
-MODEL_FILE = "segmenter.pt"
+from study.studyfiles import model_file
 
 
 @dataclass
@@ -82,12 +82,8 @@ def default_index(participant: str) -> int:
     return max(0, int(m.group(1)) - 1)
 
 
-def study_folder(cfg: RunConfig) -> Path:
-    return Path(cfg.storage.root) / cfg.study
-
-
 def model_path(cfg) -> Path:
-    return Path(cfg.model) if cfg.model else study_folder(cfg) / MODEL_FILE
+    return model_file(cfg.storage.root, cfg.study, cfg.model)
 
 
 def load_online_segmenter(path: Path):

@@ -81,8 +81,10 @@ def run_episode(apparatus: Apparatus, spec: TrialSpec, operator: Operator,
     operator.reset(spec.trial_index, np.random.default_rng(spec.seed))
 
     frames_cfg = cfg.frames
-    need_frames = (frames_cfg.enabled or getattr(operator, "wants_frames", False)
-                   or (seg_source is not None and not isinstance(seg_source, OracleSegmenter)))
+    wants_frames = bool(getattr(operator, "wants_frames", False))
+    oracle = isinstance(seg_source, OracleSegmenter)
+    reads_frames = seg_source is not None and not oracle  # an online segmenter of frames
+    need_frames = frames_cfg.enabled or wants_frames or reads_frames
     frame_period = 1.0 / frames_cfg.hz
     next_frame_t = 0.0
 
@@ -119,7 +121,7 @@ def run_episode(apparatus: Apparatus, spec: TrialSpec, operator: Operator,
                 rec["frame_kinematics"].append(kin)
                 if frames_cfg.enabled:
                     rec["frames"].append(frame)
-                if seg_source is not None and not isinstance(seg_source, OracleSegmenter):
+                if reads_frames:
                     seg, _, timings = seg_source.step(frame, kin, t)
                     delay.push(t, int(seg))
                     rec["seg_predicted"].append(int(seg))
@@ -129,14 +131,14 @@ def run_episode(apparatus: Apparatus, spec: TrialSpec, operator: Operator,
                     rec["seg_predicted"].append(-1)
                     rec["seg_timings"].append([np.nan] * 4)
             else:
-                frame = None if not getattr(operator, "wants_frames", False) else frame
-            if isinstance(seg_source, OracleSegmenter):
+                frame = frame if wants_frames else None
+            if oracle:
                 seg, _, _ = seg_source.step(None, None, t)
                 delay.push(t, int(seg))
             perception = Perception(
                 t=t, tool_position=ap.tip_position, tool_rotation=ap.tip_rotation, grip=ap.grip,
                 tube_position=ap.tube_position, tube_rotation=ap.tube_rotation,
-                frame=frame if getattr(operator, "wants_frames", False) else None)
+                frame=frame if wants_frames else None)
             cmd: Command = operator.act(perception)
             if t_first is None and cmd.is_motion():
                 t_first = t

@@ -34,7 +34,7 @@ from study.errors import UserError
 from study.sim.config import _require
 from study.storage.config import StorageConfig, check_study_name
 
-EVALUATION_DIR = "evaluation"
+from study.studyfiles import evaluation_dir
 
 
 @dataclass
@@ -65,7 +65,7 @@ def run(cfg: EvaluateConfig) -> Path:
     from study.demodata import load_demonstrations
 
     torch.set_num_threads(cfg.threads)
-    out = Path(cfg.storage.root) / cfg.study / EVALUATION_DIR
+    out = evaluation_dir(cfg.storage.root, cfg.study)
     if out.exists() and any(out.iterdir()) and not cfg.overwrite:
         raise UserError(f"{out} holds an earlier evaluation; pass overwrite=true to replace it")
     demos, segments, skipped = load_demonstrations(cfg.demos, frames=cfg.segmenter.visual.enabled)

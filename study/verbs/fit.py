@@ -23,7 +23,7 @@ from study.errors import UserError
 from study.sim.config import _require
 from study.storage.config import StorageConfig, check_study_name
 
-MODEL_FILE = "segmenter.pt"
+from study.studyfiles import model_file as _model_file
 
 
 @dataclass
@@ -49,7 +49,7 @@ def register(cs) -> None:
 
 
 def model_file(cfg) -> Path:
-    return Path(cfg.out) if cfg.out else Path(cfg.storage.root) / cfg.study / MODEL_FILE
+    return _model_file(cfg.storage.root, cfg.study, cfg.out)
 
 
 def run(cfg: FitConfig) -> Path:

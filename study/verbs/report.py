@@ -20,7 +20,7 @@ from study.errors import UserError
 from study.storage.config import StorageConfig
 from study.verbs._records import open_store, require_study
 
-EVALUATION_DIR = "evaluation"
+from study.studyfiles import EVALUATION_DIR, MODEL_FILE
 
 
 @dataclass
@@ -82,7 +82,7 @@ def run(cfg: ReportConfig) -> Path:
         raise UserError(f"study {study!r} has no recorded trials yet; run 'study run "
                         f"study={study} participant=ID' first")
     protocols = sorted({s.plan.get("protocol", "?") for s in sessions})
-    model_file = folder / "segmenter.pt"
+    model_file = folder / MODEL_FILE
     provenance = {
         "study": study,
         "protocol": ", ".join(protocols),
