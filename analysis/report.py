@@ -214,8 +214,10 @@ def _segmentation_blocks(w: _Writer, seg: Mapping) -> None:
     if seg.get("accuracy") is not None and len(seg["accuracy"]):
         acc = seg["accuracy"]
         w.csv(acc, "segmentation_per_sequence")
-        w.table(tables.accuracy_table(acc), "segmentation_accuracy",
-                "Segmentation per sequence, mean and SD by split (accuracy 0-1; edit and F1 0-100)", digits=3)
+        by = [c for c in ("method", "decoding", "split") if c in acc.columns] or ["split"]
+        w.table(tables.accuracy_table(acc, by=by), "segmentation_accuracy",
+                "Segmentation of held-out and training demonstrations (seed Table I): mean and SD over "
+                f"sequences per {' x '.join(by)} (accuracy 0-1; edit and F1 0-100)", digits=3)
     if seg.get("closed_loop") is not None and len(seg["closed_loop"]):
         cl = seg["closed_loop"]
         w.csv(cl, "closed_loop_per_trial")
@@ -226,8 +228,15 @@ def _segmentation_blocks(w: _Writer, seg: Mapping) -> None:
     if seg.get("latency") is not None and len(seg["latency"]):
         lat = seg["latency"]
         w.csv(tables.latency_long(lat), "latency_per_frame")
-        w.table(tables.latency_table(lat), "latency", "Online time per frame by module (ms)", digits=2)
+        w.table(tables.latency_table(lat), "latency", "Online time per frame by module (ms; seed Table II), "
+                "streaming held-out demonstrations", digits=2)
         w.figure(figures.latency_figure(lat), "latency", "Online segmentation time per frame, by module")
+    live = seg.get("live_latency")
+    if live is not None and len(live):
+        live = live.drop(columns=[c for c in ("trial_id",) if c in live.columns])
+        w.csv(tables.latency_long(live), "live_latency_per_frame")
+        w.table(tables.latency_table(live), "live_latency", "Online time per frame by module (ms), in the "
+                "study's own assisted trials (the segmenter ran beside the simulation)", digits=2)
     tl = seg.get("timeline")
     if tl is not None:
         w.figure(figures.segmentation_timeline(tl["truth"], tl["predicted"], tl["times"], list(tl["segments"]),

@@ -14,6 +14,7 @@ full precision.
 from __future__ import annotations
 
 import math
+from typing import Sequence
 from pathlib import Path
 
 import numpy as np
@@ -112,13 +113,21 @@ def tlx_summary_table(tlx: pd.DataFrame) -> pd.DataFrame:
     return summary_table(pd.concat(vals, ignore_index=True), list(units.TLX_MEASURES))
 
 
-def accuracy_table(per_sequence: pd.DataFrame, by: str = "split") -> pd.DataFrame:
+#: Per-sequence columns that are bookkeeping, not segmentation metrics.
+_NOT_METRICS = ("fold", "n_frames", "n_true_transitions", "n_pred_transitions")
+
+
+def accuracy_table(per_sequence: pd.DataFrame, by: str | Sequence[str] = "split") -> pd.DataFrame:
     """Segmentation accuracy like the seed's Table I: mean and SD over sequences of every numeric
-    metric column (accuracy 0-1; edit and F1 0-100), per ``by`` group (e.g. training / testing)."""
-    metrics = [c for c in per_sequence.columns if c != by and pd.api.types.is_numeric_dtype(per_sequence[c])]
+    metric column (accuracy 0-1; edit and F1 0-100), per ``by`` group (e.g. training / testing,
+    or method x decoding x split when several methods were scored)."""
+    keys = [by] if isinstance(by, str) else list(by)
+    metrics = [c for c in per_sequence.columns if c not in keys and c not in _NOT_METRICS
+               and pd.api.types.is_numeric_dtype(per_sequence[c])]
     rows = []
-    for g, d in per_sequence.groupby(by, sort=False):
-        row = {by: g, "sequences": int(len(d))}
+    for g, d in per_sequence.groupby(keys, sort=False):
+        g = g if isinstance(g, tuple) else (g,)
+        row = {**dict(zip(keys, g)), "sequences": int(len(d))}
         for m in metrics:
             row[f"{m}_mean"] = float(d[m].mean())
             row[f"{m}_sd"] = float(d[m].std(ddof=1)) if len(d) > 1 else np.nan

@@ -113,6 +113,24 @@ class FittedSplit:
             out[key] = _concat([self.cache[(key, d.name)] for d in demos])
         return out
 
+    def segmenter(self, method: str, train: Sequence[Demonstration]):
+        """The fitted :class:`segmenter.model.Segmenter` of ``method`` on this split (the same
+        objects that were scored, not a refit): what Table II times and a study may deploy."""
+        from segmenter.data import fingerprint
+        from segmenter.model import Segmenter
+
+        if method not in self.models or METHODS[method].visual_source != "main":
+            raise ValueError(f"method {method!r} was not fit on the main features of this split")
+        seg = Segmenter(self.cfg, method=method)
+        seg.features_ = self.pipelines["main"]
+        seg.model_ = self.models[method]
+        seg.decoder_ = self.decoders[method]
+        seg.segments_ = list(self.segments)
+        seg.fingerprint_ = fingerprint(train)
+        seg.train_names_ = [d.name for d in train]
+        seg.fit_seconds_ = self.fit_seconds["features_main"] + self.fit_seconds[method]
+        return seg
+
     def predict(self, demos: Sequence[Demonstration]) -> dict:
         """{(method, decoding): list of (F,) arrays}, plus {(method, "leaves"): ...} for the
         clustering methods."""
@@ -248,6 +266,9 @@ class Evaluation:
     predictions: dict          # fold -> {(method, decoding): list of arrays} on the test demos
     test_names: dict           # fold -> list of test demonstration names
     fit_seconds: dict          # fold -> {part: seconds}
+    #: The first split's fitted pipelines and methods (``first_split.segmenter(method, train)``)
+    first_split: Optional[FittedSplit] = None
+    first_train: list = field(default_factory=list)
 
 
 def _selection_rows(fitted: FittedSplit, fold: int) -> list[dict]:
@@ -283,8 +304,11 @@ def evaluate(demos: Sequence[Demonstration], segments: Sequence[str],
     else:
         splits = [split_demonstrations(demos, ev.n_test, ev.min_train, ev.split_seed)]
     table, per_demo, sel, preds, names, secs = [], [], [], {}, {}, {}
+    first = None
     for fold, (train, test) in enumerate(splits):
         fitted = fit_split(train, segments, cfg, methods)
+        if fold == 0:
+            first = (fitted, list(train))
         for split, ds in (("train", train), ("test", test)):
             t, p, pr = score_split(fitted, ds, split, fold)
             table += t
@@ -294,7 +318,7 @@ def evaluate(demos: Sequence[Demonstration], segments: Sequence[str],
         secs[fold] = dict(fitted.fit_seconds)
         sel += _selection_rows(fitted, fold)
     return Evaluation(pd.DataFrame(table), pd.DataFrame(per_demo), pd.DataFrame(sel), preds,
-                      names, secs)
+                      names, secs, first[0], first[1])
 
 
 METRICS = ("accuracy_mean", "edit_mean", "f1_10", "f1_25", "f1_50", "transition_precision",
@@ -365,11 +389,12 @@ def latency_from_timings(timings: np.ndarray, preset: str = "", machine: Optiona
 
 
 def latency_table(model, demos: Sequence[Demonstration], n_frames: int = 1000,
-                  warmup: int = 20, delivery=None) -> pd.DataFrame:
+                  warmup: int = 20, delivery=None, per_frame: bool = False):
     """Stream at least ``n_frames`` frames (cycling through ``demos``) through the online
     segmenter of a fitted :class:`segmenter.model.Segmenter` and, interleaved frame by frame,
     time a bare ResNet18 forward (``backbone.features`` on the already preprocessed frame) of the
-    same backbone and image size."""
+    same backbone and image size. ``per_frame=True`` also returns the per-frame module times
+    (a DataFrame with one column per module) of the same stream."""
     from segmenter.features import preprocess
     from segmenter.online import MODULES
 
@@ -411,4 +436,6 @@ def latency_table(model, demos: Sequence[Demonstration], n_frames: int = 1000,
         extra = _rows_from_seconds({"bare_resnet18_forward": bare}, model.cfg.preset, machine,
                                    image_size, torch.get_num_threads())
         df = pd.concat([df, extra], ignore_index=True)
+    if per_frame:
+        return df, pd.DataFrame({m: sec[m] for m in MODULES})
     return df

@@ -39,6 +39,8 @@ VERBS: dict[str, Verb] = {
     "tlx": Verb("study.verbs.tlx", "take a NASA-TLX form (at the prompt, or from a paper form)"),
     "status": Verb("study.verbs.status", "where a study stands: sessions, trials, TLX forms"),
     "export": Verb("study.verbs.export", "write the tidy tables as CSV and Parquet"),
+    "import": Verb("study.verbs.import_records",
+                   "bring in tidy tables of a study run elsewhere (validated, all or nothing)"),
     "correct": Verb("study.verbs.correct", "correct a recorded value, kept in the audit log"),
 }
 

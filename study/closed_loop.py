@@ -54,9 +54,13 @@ def study_closed_loop(study_folder: Path, trials: pd.DataFrame) -> tuple[pd.Data
                                                                          pd.DataFrame]:
     """Closed-loop rows and per-frame latencies over a study's segmenter-driven trials."""
     rows, lat = [], []
-    sel = trials[(trials.condition == "assisted") & trials.trial_file.notna()]
-    for f in sel.trial_file:
-        r, t = trial_closed_loop(Path(study_folder) / f)
+    files = trials.trial_file.astype(object).where(trials.trial_file.notna(), "").astype(str)
+    sel = files[(trials.condition == "assisted").to_numpy() & (files != "").to_numpy()]
+    for f in sel:
+        path = Path(study_folder) / f
+        if not path.is_file():  # an imported study without its trial files
+            continue
+        r, t = trial_closed_loop(path)
         rows.append(r)
         lat.append(t)
     cl = pd.DataFrame(rows)

@@ -229,6 +229,39 @@ IMMUTABLE: dict[str, tuple[str, ...]] = {
     "tlx_forms": ("id", "session_id", "block_id", "block", "entry", "entered_by", "entered_at",
                   "source", "model_output", "model_json", "source_file", "source_sha256"),
 }
+#: Tables of the first schema version (their audit triggers are created by migration 1).
+V1_AUDITED = ("study", "participants", "sessions", "blocks", "trial_starts", "trials",
+              "tlx_forms")
+
+#: Migration 2: records gathered outside the harness (``study import``). An import is one row of
+#: ``imports`` (sources with their SHA-256, who, when, each table's column order) and one
+#: ``imported_rows`` row per table row, holding the validated row as a JSON object so every column
+#: a lab's table carries survives unchanged. A study holds either harness records or one import,
+#: never both (the store refuses to mix them).
+V2_TABLES = """
+CREATE TABLE imports (
+  id INTEGER PRIMARY KEY,
+  imported_at TEXT NOT NULL,
+  actor TEXT NOT NULL CHECK (length(actor) > 0),
+  code_version TEXT NOT NULL,
+  sources_json TEXT NOT NULL CHECK (json_valid(sources_json)
+                                    AND json_type(sources_json) = 'object'),
+  columns_json TEXT NOT NULL CHECK (json_valid(columns_json)
+                                    AND json_type(columns_json) = 'object')
+);
+CREATE TABLE imported_rows (
+  id INTEGER PRIMARY KEY,
+  import_id INTEGER NOT NULL REFERENCES imports(id),
+  table_name TEXT NOT NULL CHECK (table_name IN ('trials', 'tlx', 'participants')),
+  row_number INTEGER NOT NULL CHECK (row_number >= 1),
+  row_json TEXT NOT NULL CHECK (json_valid(row_json) AND json_type(row_json) = 'object'),
+  UNIQUE (import_id, table_name, row_number)
+);
+CREATE INDEX imported_rows_by_table ON imported_rows (table_name, import_id, row_number);
+"""
+IMMUTABLE["imports"] = ("id", "imported_at", "actor", "code_version", "sources_json",
+                        "columns_json")
+IMMUTABLE["imported_rows"] = ("id", "import_id", "table_name", "row_number", "row_json")
 AUDITED = tuple(IMMUTABLE)
 
 
@@ -288,10 +321,18 @@ def split_sql(script: str) -> list[str]:
 def _v1(conn: sqlite3.Connection) -> None:
     for stmt in split_sql(V1_TABLES):
         conn.execute(stmt)
-    for table in AUDITED:
+    for table in V1_AUDITED:
         for stmt in audit_triggers(conn, table):
             conn.execute(stmt)
     conn.execute(f"PRAGMA application_id = {APPLICATION_ID}")
+
+
+def _v2(conn: sqlite3.Connection) -> None:
+    for stmt in split_sql(V2_TABLES):
+        conn.execute(stmt)
+    for table in ("imports", "imported_rows"):
+        for stmt in audit_triggers(conn, table):
+            conn.execute(stmt)
 
 
 @dataclass(frozen=True)
@@ -305,5 +346,6 @@ class Migration:
 MIGRATIONS: tuple[Migration, ...] = (
     Migration(1, "initial schema: participants, sessions, blocks, trials, NASA-TLX forms, "
                  "audit log", _v1),
+    Migration(2, "imported records: imports, imported_rows (study import)", _v2),
 )
 LATEST_VERSION = MIGRATIONS[-1].version

@@ -30,6 +30,8 @@ import re
 import socket
 import sqlite3
 import uuid
+
+import numpy as np
 from contextlib import contextmanager
 from dataclasses import dataclass, field
 from datetime import datetime, timezone
@@ -42,6 +44,7 @@ from study.protocol.participants import (check_metadata, check_participant_id, f
                                          fields_to_data)
 from study.protocol.plan import validate_plan
 from study.protocol.schema import DEFAULT_ID_PATTERN, ParticipantField
+from study.storage import imports as _imports
 from study.storage import schema as S
 from study.storage.config import StorageConfig, check_study_name
 from study.storage.version import code_version as _code_version
@@ -195,8 +198,18 @@ class StudyStatus:
     schema_version: int
     participants: list[ParticipantStatus] = field(default_factory=list)
     unreferenced_files: list[str] = field(default_factory=list)
+    #: :meth:`StudyStore.import_info` of an imported study.
+    imported: Optional[dict] = None
 
     def lines(self) -> list[str]:
+        if self.imported is not None:
+            imp = self.imported
+            src = ", ".join(f"{k} {v.get('path', '?')}" for k, v in imp["sources"].items())
+            return [f"study {self.study} ({self.path}, schema v{self.schema_version}): imported "
+                    f"{imp['imported_at']} by {imp['actor']} from {src}",
+                    f"  {imp['rows']['trials']} trial row(s), {imp['rows']['tlx']} NASA-TLX "
+                    f"form(s), {imp['rows']['participants'] or 'no'} participant row(s); "
+                    "sessions were run outside this harness"]
         n_syn = sum(p.synthetic for p in self.participants)
         out = [f"study {self.study} ({self.path}, schema v{self.schema_version}): "
                f"{len(self.participants)} participant(s), {n_syn} synthetic"]
@@ -402,6 +415,55 @@ class StudyStore:
                 conn.execute("ROLLBACK")
             raise
 
+    # -- imported records (study import) ---------------------------------------------------------
+    @property
+    def imported(self) -> bool:
+        """Whether this study's records were imported (``study import``), not recorded here."""
+        return _imports.has_import(self.conn)
+
+    def import_info(self) -> Optional[dict]:
+        return _imports.import_info(self.conn)
+
+    def _refuse_imported(self, what: str) -> None:
+        info = _imports.import_info(self.conn)
+        if info is not None:
+            raise StorageError(f"study {self.name} holds records imported on "
+                               f"{info['imported_at']} (study import); it cannot also {what}: "
+                               "use another study=NAME for sessions run here")
+
+    def record_import(self, tables: Mapping[str, Any], sources: Mapping[str, Any], *,
+                      actor: str) -> dict:
+        """Record validated tables (name -> DataFrame, from :data:`imports.IMPORT_TABLES`; trials
+        required) as this study's records, in one transaction. Refused when the study already
+        has participants or an import: nothing is ever merged or replaced."""
+        if "trials" not in tables:
+            raise StorageError("an import needs a trials table")
+        unknown = set(tables) - set(_imports.IMPORT_TABLES)
+        if unknown:
+            raise StorageError(f"unknown imported table(s) {', '.join(sorted(unknown))}; allowed: "
+                               + ", ".join(_imports.IMPORT_TABLES))
+        with self._write(actor, "study import: " + ", ".join(
+                f"{k}={v.get('path', '?')}" for k, v in sources.items())):
+            self._refuse_imported("take a second import")
+            n = self.conn.execute("SELECT COUNT(*) FROM participants").fetchone()[0]
+            if n:
+                raise StorageError(f"study {self.name} already has {n} participant(s) recorded "
+                                   "here; import into a new study=NAME (records are never "
+                                   "merged)")
+            cur = self.conn.execute(
+                "INSERT INTO imports (imported_at, actor, code_version, sources_json, "
+                "columns_json) VALUES (?, ?, ?, ?, ?)",
+                (now_iso(), actor, _code_version(), _json(dict(sources)),
+                 _json({k: _imports.column_types(df) for k, df in tables.items()})))
+            import_id = cur.lastrowid
+            for name, df in tables.items():
+                self.conn.executemany(
+                    "INSERT INTO imported_rows (import_id, table_name, row_number, row_json) "
+                    "VALUES (?, ?, ?, ?)",
+                    ((import_id, name, i + 1, _imports.row_json(row))
+                     for i, row in enumerate(df.to_dict(orient="records"))))
+        return self.import_info()  # type: ignore[return-value]
+
     def integrity_check(self) -> str:
         return str(self.conn.execute("PRAGMA integrity_check").fetchone()[0])
 
@@ -433,6 +495,7 @@ class StudyStore:
                                    "consent=confirmed on the command line)")
             method, confirmed_at = consent, consent_confirmed_at or now_iso()
         with self._write(actor, f"enrol participant {code}"):
+            self._refuse_imported(f"enrol participant {code}")
             if self.conn.execute("SELECT 1 FROM participants WHERE code = ?", (code,)).fetchone():
                 raise StorageError(f"participant {code} is already enrolled in study {self.name}")
             if participant_index is None:
@@ -1083,7 +1146,10 @@ class StudyStore:
 
     # -- status ----------------------------------------------------------------------------------
     def status(self) -> StudyStatus:
-        st = StudyStatus(self.name, str(self.db_path), self.schema_version)
+        st = StudyStatus(self.name, str(self.db_path), self.schema_version,
+                         imported=self.import_info())
+        if st.imported is not None:
+            return st
         referenced = {r[0] for r in self.conn.execute(
             "SELECT trial_file FROM trials WHERE trial_file IS NOT NULL")}
         for p in self.participants():
@@ -1131,8 +1197,13 @@ class StudyStore:
 
     # -- tidy tables -----------------------------------------------------------------------------
     def trials_table(self):
-        """One row per recorded trial attempt (DESIGN.md tidy trials table, extended)."""
+        """One row per recorded trial attempt (DESIGN.md tidy trials table, extended); for an
+        imported study, the imported table as it was read."""
         import pandas as pd
+
+        imported = _imports.imported_table(self.conn, "trials")
+        if imported is not None:
+            return imported
 
         df = pd.read_sql_query(
             "SELECT ? AS study, p.code AS participant, s.number AS session, t.block, t.phase, "
@@ -1157,6 +1228,10 @@ class StudyStore:
         ``include_unconfirmed`` lists every entry, with its status."""
         import pandas as pd
 
+        if self.imported:
+            imported = _imports.imported_table(self.conn, "tlx")
+            return imported if imported is not None else pd.DataFrame(
+                columns=["study", "participant", "block", "condition"])
         where = "" if include_unconfirmed else "WHERE f.status = 'confirmed' AND f.entry = 1"
         df = pd.read_sql_query(
             "SELECT ? AS study, p.code AS participant, f.block, b.condition, "
@@ -1176,6 +1251,15 @@ class StudyStore:
         the protocol's metadata fields."""
         import pandas as pd
 
+        if self.imported:
+            imported = _imports.imported_table(self.conn, "participants")
+            if imported is not None:
+                return imported
+            t = _imports.imported_table(self.conn, "trials")
+            first = t.drop_duplicates("participant")
+            return pd.DataFrame({"study": self.name, "participant": first.participant.to_numpy(),
+                                 "participant_index": np.arange(len(first)),
+                                 "synthetic": first.synthetic.to_numpy()})
         rows = []
         for p in self.participants():
             rows.append({"study": self.name, "participant": p.code, "participant_index": p.index,

@@ -34,7 +34,7 @@ from study.errors import UserError
 from study.sim.config import _require
 from study.storage.config import StorageConfig, check_study_name
 
-from study.studyfiles import evaluation_dir
+from study.studyfiles import evaluation_dir, model_file
 
 
 @dataclass
@@ -47,6 +47,11 @@ class EvaluateConfig:
     methods: Optional[list[str]] = None
     overwrite: bool = False
     threads: int = 2
+    #: Also save the evaluated seed's-method model (trained on the split's training
+    #: demonstrations only) as the study's ``segmenter.pt``, so the model that drives assisted
+    #: trials is exactly the one Table I scored (what ``study main`` does). An existing model is
+    #: replaced only with ``overwrite=true``.
+    deploy: bool = False
 
     def __post_init__(self) -> None:
         _require(bool(self.study), "study", self.study, "required: study=NAME")
@@ -68,19 +73,27 @@ def run(cfg: EvaluateConfig) -> Path:
     out = evaluation_dir(cfg.storage.root, cfg.study)
     if out.exists() and any(out.iterdir()) and not cfg.overwrite:
         raise UserError(f"{out} holds an earlier evaluation; pass overwrite=true to replace it")
+    model_path = model_file(cfg.storage.root, cfg.study)
+    if cfg.deploy and model_path.exists() and not cfg.overwrite:
+        raise UserError(f"{model_path} exists; pass overwrite=true to replace the study's model "
+                        "with the evaluated one")
     demos, segments, skipped = load_demonstrations(cfg.demos, frames=cfg.segmenter.visual.enabled)
     ev = cfg.segmenter.evaluation
     t0 = time.perf_counter()
+    methods = list(cfg.methods if cfg.methods is not None else ev.methods)
+    if methods not in (["all"], []) and "hierarchical" not in methods:
+        methods.insert(0, "hierarchical")  # Table II times the very model Table I scored
     try:
-        result = evaluate(demos, segments, cfg.segmenter, methods=cfg.methods)
-        # Table II: online latency of the seed's method, trained on the training split only
+        result = evaluate(demos, segments, cfg.segmenter, methods=methods)
         train, test = split_demonstrations(demos, ev.n_test, ev.min_train, ev.split_seed)
-        model = Segmenter(cfg.segmenter, method="hierarchical").fit(train, segments)
+        if ev.cv_folds >= 2:  # Table II on the seed's split, trained on its training part
+            model = Segmenter(cfg.segmenter, method="hierarchical").fit(train, segments)
+        else:
+            model = result.first_split.segmenter("hierarchical", result.first_train)
     except (SegmenterError, ValueError) as exc:
         raise UserError(str(exc).splitlines()[0]) from None
     eval_s = time.perf_counter() - t0
-    latency = latency_table(model, test, n_frames=ev.latency_frames)
-    per_frame = _per_frame_latency(model, test, ev.latency_frames)
+    latency, per_frame = latency_table(model, test, n_frames=ev.latency_frames, per_frame=True)
     stage = out.with_name(f".{out.name}.tmp")
     shutil.rmtree(stage, ignore_errors=True)
     stage.mkdir(parents=True)
@@ -102,26 +115,16 @@ def run(cfg: EvaluateConfig) -> Path:
     if out.exists():
         shutil.rmtree(out)
     os.replace(stage, out)
+    if cfg.deploy:
+        from study.verbs.fit import save_study_model
+
+        save_study_model(model, model_path, demos_folder=cfg.demos,
+                         fit_wall_s=model.fit_seconds_, deployed_from="study evaluate (the "
+                         "seed's split: training demonstrations only)")
+        print(f"deployed the evaluated model as {model_path}", flush=True)
     t1 = table_one(result.table) if hasattr(result, "table") else result.table
     with pd.option_context("display.width", 160, "display.max_columns", 20):
         print(t1.to_string(index=False))
         print(latency.to_string(index=False))
     print(f"evaluation written to {out}/ in {eval_s:.0f} s", flush=True)
     return out
-
-
-def _per_frame_latency(model, demos, n_frames: int) -> pd.DataFrame:
-    online = model.online()
-    rows = []
-    while len(rows) < n_frames:
-        for d in demos:
-            online.reset()
-            for f in range(d.n_frames):
-                _, _, tm = online.step(d.frames[f] if d.frames is not None else None,
-                                       d.kinematics[f], float(d.t[f]))
-                rows.append(tm.as_tuple())
-                if len(rows) >= n_frames:
-                    break
-            if len(rows) >= n_frames:
-                break
-    return pd.DataFrame(rows, columns=["features", "standardization", "prediction", "delivery"])

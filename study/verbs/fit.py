@@ -55,7 +55,7 @@ def model_file(cfg) -> Path:
 def run(cfg: FitConfig) -> Path:
     import torch
 
-    from segmenter import Segmenter, SegmenterError, save_model
+    from segmenter import Segmenter, SegmenterError
     from study.demodata import load_demonstrations
 
     torch.set_num_threads(cfg.threads)
@@ -71,19 +71,30 @@ def run(cfg: FitConfig) -> Path:
     except (SegmenterError, ValueError) as exc:
         raise UserError(str(exc).splitlines()[0]) from None
     seconds = time.perf_counter() - t0
+    summary = save_study_model(model, path, demos_folder=cfg.demos, fit_wall_s=seconds)
+    ks = {k: v for k, v in summary.items() if "k" in k.split("_")}
+    print(f"saved {path} in {seconds:.1f} s; chosen: {ks}", flush=True)
+    return path
+
+
+def save_study_model(model, path: Path, *, demos_folder, fit_wall_s: float,
+                     **extra) -> dict:
+    """Save a fitted segmenter as a study's model (``segmenter.pt``) with its readable summary
+    (``segmenter.json``: chosen k's, fingerprint, training demonstrations, time). The caller has
+    decided that replacing an existing model is allowed."""
+    from segmenter import save_model
+
     path.parent.mkdir(parents=True, exist_ok=True)
     if path.exists():
         path.unlink()
     save_model(model, path)
     summary = {**_plain(model.summary()), "fingerprint": model.fingerprint_,
-               "training_demonstrations": model.train_names_, "fit_wall_s": seconds,
-               "demos_folder": str(cfg.demos)}
+               "training_demonstrations": model.train_names_, "fit_wall_s": fit_wall_s,
+               "demos_folder": str(demos_folder), **extra}
     tmp = path.with_suffix(".json.tmp")
     tmp.write_text(json.dumps(summary, indent=1))
     os.replace(tmp, path.with_suffix(".json"))
-    ks = {k: v for k, v in summary.items() if "k" in k.split("_")}
-    print(f"saved {path} in {seconds:.1f} s; chosen: {ks}", flush=True)
-    return path
+    return summary
 
 
 def _plain(d: dict) -> dict:

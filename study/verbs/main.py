@@ -1,13 +1,16 @@
 """The whole pipeline on the embedded defaults, as ``make main`` runs it:
 
 1. ``study demos``: record 14 demonstrations with synthetic operators (frames 224x224 at 10 Hz);
-2. ``study fit``: train the segmenter (the ``fast`` preset by default) on them;
-3. ``study evaluate``: Table I (the seed's 14/5 split; the seed's method against the flat GMM,
-   the gripper rule and the time prior: ``evaluate_methods``) and Table II (latency);
-4. ``study run``: a simulated study of 4 synthetic participants through the seed protocol
+2. ``study evaluate deploy=true``: train the segmenter (the ``fast`` preset by default) on the
+   seed's 9 training demonstrations, score it on the 5 held out (Table I; the seed's method
+   against the flat GMM, the gripper rule and the time prior: ``evaluate_methods``), time it
+   online (Table II), and deploy exactly that model as the study's ``segmenter.pt``. The model
+   that drives the assisted trials is so the one whose held-out accuracy the report gives, and
+   it is trained once (``study fit`` on all 14 would be a second, unevaluated model);
+3. ``study run``: a simulated study of 4 synthetic participants through the seed protocol
    (3 familiarisation + 3 test trials per condition, NASA-TLX after each test condition),
    assisted trials driven by the online segmenter, two participants at a time;
-5. ``study report``: the report in ``reports/<study>/``.
+4. ``study report``: the report in ``reports/<study>/``.
 
 Each stage's wall time is printed and kept in ``<storage.root>/<study>/main_timings.json``. The
 study folder must not exist yet (recorded data is never overwritten): pass ``study=OTHER``.
@@ -75,7 +78,6 @@ def run(cfg: MainConfig) -> Path:
     from study.session.runner import RunConfig
     from study.verbs import demos as demos_verb
     from study.verbs import evaluate as evaluate_verb
-    from study.verbs import fit as fit_verb
     from study.verbs import report as report_verb
 
     folder = Path(cfg.storage.root) / cfg.study
@@ -97,12 +99,9 @@ def run(cfg: MainConfig) -> Path:
     stage("demos", lambda: demos_verb.run(DemosConfig(
         apparatus=cfg.apparatus, operator=cfg.operator, n=cfg.n_demos, out=str(demo_dir),
         seed=cfg.seed, workers=cfg.workers)))
-    stage("fit", lambda: fit_verb.run(fit_verb.FitConfig(
+    stage("fit_evaluate", lambda: evaluate_verb.run(evaluate_verb.EvaluateConfig(
         study=cfg.study, demos=str(demo_dir), segmenter=cfg.segmenter, storage=cfg.storage,
-        threads=cfg.workers)))
-    stage("evaluate", lambda: evaluate_verb.run(evaluate_verb.EvaluateConfig(
-        study=cfg.study, demos=str(demo_dir), segmenter=cfg.segmenter, storage=cfg.storage,
-        methods=list(cfg.evaluate_methods), threads=cfg.workers)))
+        methods=list(cfg.evaluate_methods), threads=cfg.workers, deploy=True)))
     apparatus = replace(cfg.apparatus, frames=replace(cfg.apparatus.frames,
                                                       enabled=cfg.study_frames))
     run_cfg = RunConfig(study=cfg.study, participant="P01", protocol=cfg.protocol,

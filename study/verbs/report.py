@@ -60,8 +60,9 @@ def segmentation_inputs(folder: Path, trials: pd.DataFrame) -> Optional[dict]:
     cl, live_latency = study_closed_loop(folder, trials)
     if len(cl):
         seg["closed_loop"] = cl
-        seg["live_latency"] = live_latency
-        if "latency" not in seg:
+        if "latency" in seg:  # offline (evaluation) and live (this study's trials) side by side
+            seg["live_latency"] = live_latency
+        else:
             seg["latency"] = live_latency.drop(columns=["trial_id"])
     return seg or None
 
@@ -75,6 +76,7 @@ def run(cfg: ReportConfig) -> Path:
         trials = store.trials_table()
         tlx = store.tlx_table()
         sessions = store.sessions()
+        imported = store.import_info()
         folder = store.folder
         n_people = int((~trials.groupby("participant").synthetic.first()).sum()) if len(trials) \
             else 0
@@ -94,6 +96,14 @@ def run(cfg: ReportConfig) -> Path:
         "sessions": len(sessions),
         "records": str(store.db_path),
     }
+    if imported is not None:  # sessions were run elsewhere: say where the records came from
+        provenance["protocol"] = "not on record (imported study)"
+        provenance["code_version"] = f"imported with {imported['code_version']}"
+        provenance["sessions"] = "run outside this harness"
+        provenance["records"] = (f"{store.db_path}, imported {imported['imported_at']} by "
+                                 f"{imported['actor']} from " + ", ".join(
+                                     f"{v['path']} (sha256 {v['sha256'][:12]})"
+                                     for k, v in imported["sources"].items() if "sha256" in v))
     seg = segmentation_inputs(folder, trials)
     try:
         path = write_report(out, trials, tlx, provenance, segmentation=seg,

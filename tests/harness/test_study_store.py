@@ -67,28 +67,47 @@ def test_newer_schema_is_refused(store, tmp_path):
 def test_migrations_apply_in_order(store):
     store.close()
     applied = []
+    n = S.LATEST_VERSION
 
-    def v2(conn):
-        applied.append(2)
+    def next1(conn):
+        applied.append(n + 1)
         conn.execute("ALTER TABLE participants ADD COLUMN notes TEXT")
 
-    def v3(conn):
-        applied.append(3)
+    def next2(conn):
+        applied.append(n + 2)
         conn.execute("CREATE TABLE extra (id INTEGER PRIMARY KEY)")
 
-    migrations = S.MIGRATIONS + (S.Migration(2, "notes", v2), S.Migration(3, "extra", v3))
+    migrations = S.MIGRATIONS + (S.Migration(n + 1, "notes", next1),
+                                 S.Migration(n + 2, "extra", next2))
     conn = sqlite3.connect(store.db_path, isolation_level=None)
-    assert migrate(conn, store.db_path, migrations) == 3
-    assert applied == [2, 3]
+    assert migrate(conn, store.db_path, migrations) == n + 2
+    assert applied == [n + 1, n + 2]
     assert [r[0] for r in conn.execute("SELECT version FROM schema_version ORDER BY version")] \
-        == [1, 2, 3]
-    assert conn.execute("PRAGMA user_version").fetchone()[0] == 3
-    assert migrate(conn, store.db_path, migrations) == 3 and applied == [2, 3]  # idempotent
+        == list(range(1, n + 3))
+    assert conn.execute("PRAGMA user_version").fetchone()[0] == n + 2
+    assert migrate(conn, store.db_path, migrations) == n + 2 and applied == [n + 1, n + 2]
     conn.close()
+
+
+def test_a_version_1_database_is_upgraded_in_place(tmp_path):
+    """A study recorded before ``study import`` existed (schema v1) gains the import tables on
+    open, keeping its records."""
+    folder = tmp_path / "old"
+    folder.mkdir()
+    conn = sqlite3.connect(folder / "study.sqlite", isolation_level=None)
+    assert migrate(conn, folder / "study.sqlite", S.MIGRATIONS[:1]) == 1
+    conn.close()
+    with StudyStore.open(tmp_path, "old") as st:
+        assert st.schema_version == S.LATEST_VERSION >= 2
+        names = {r[0] for r in st.conn.execute("SELECT name FROM sqlite_master")}
+        assert {"imports", "imported_rows", "audit_imported_rows_insert"} <= names
+        st.enroll_participant("P01", synthetic=True)
+        assert [p.code for p in st.participants()] == ["P01"]
 
 
 def test_a_failed_migration_changes_nothing(store):
     store.close()
+    n = S.LATEST_VERSION
 
     def broken(conn):
         conn.execute("CREATE TABLE half (id INTEGER)")
@@ -96,8 +115,8 @@ def test_a_failed_migration_changes_nothing(store):
 
     conn = sqlite3.connect(store.db_path, isolation_level=None)
     with pytest.raises(RuntimeError):
-        migrate(conn, store.db_path, S.MIGRATIONS + (S.Migration(2, "broken", broken),))
-    assert conn.execute("SELECT MAX(version) FROM schema_version").fetchone()[0] == 1
+        migrate(conn, store.db_path, S.MIGRATIONS + (S.Migration(n + 1, "broken", broken),))
+    assert conn.execute("SELECT MAX(version) FROM schema_version").fetchone()[0] == n
     assert not conn.execute("SELECT 1 FROM sqlite_master WHERE name = 'half'").fetchone()
     conn.close()
 

@@ -102,3 +102,42 @@ def test_missing_model_is_one_clear_line_and_records_nothing(tmp_path):
     assert "no segmenter model" in r.stderr and "study fit" in r.stderr
     assert r.stderr.strip().count("\n") == 0
     assert not (tmp_path / "studies" / "m" / "study.sqlite").exists()
+
+
+TINY = ["protocol.blocks=[{phase:test,condition:unassisted,trials:1,tlx:true},"
+        "{phase:test,condition:assisted_oracle,trials:1,tlx:true}]"]
+
+
+@pytest.mark.slow
+def test_multirun_joblib_runs_participants_in_parallel_into_one_study(tmp_path):
+    r = _run(["run", "--multirun", "study=par", "participant=P01,P02,P03",
+              "hydra/launcher=joblib", "hydra.launcher.n_jobs=2",
+              f"hydra.sweep.dir={tmp_path / 'sweep'}", *TINY], tmp_path, timeout=600)
+    assert r.returncode == 0, r.stderr[-3000:]
+    with StudyStore.open(tmp_path / "studies", "par", create=False) as store:
+        assert store.integrity_check() == "ok"
+        assert store.conn.execute("PRAGMA foreign_key_check").fetchall() == []
+        trials, tlx = store.trials_table(), store.tlx_table()
+        sessions = store.sessions()
+        indexes = sorted(p.index for p in store.participants())
+    assert sorted(trials.participant.unique()) == ["P01", "P02", "P03"]
+    assert len(trials) == 6 and set(trials.outcome) == {"success"}
+    assert not trials.duplicated(["participant", "block", "trial", "attempt"]).any()
+    assert len(tlx) == 6 and all(s.status == "completed" for s in sessions)
+    assert indexes == [0, 1, 2]  # counterbalancing indexes were handed out once each
+
+
+def test_slurm_launcher_config_composes(tmp_path):
+    """The included Slurm config (protocols/hydra/launcher/slurm.yaml) selects submitit's Slurm
+    launcher with one CPU per participant."""
+    from hydra import compose, initialize_config_module
+
+    from study.config.schema import register_schemas
+
+    register_schemas()
+    with initialize_config_module("protocols", version_base=None):
+        cfg = compose("run", overrides=["study=s", "participant=P01", "hydra/launcher=slurm"],
+                      return_hydra_config=True)
+    launcher = cfg.hydra.launcher
+    assert launcher._target_.endswith("SlurmLauncher")
+    assert launcher.cpus_per_task == 1 and "export OMP_NUM_THREADS=1" in launcher.setup

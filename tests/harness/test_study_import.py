@@ -1,0 +1,167 @@
+"""``study import``: tidy tables of a study run elsewhere, validated all-or-nothing, recorded so
+that report, status and export work on them, and export -> import round-trips a study unchanged."""
+from __future__ import annotations
+
+import sqlite3
+
+import pandas as pd
+import pytest
+
+from harness_helpers import enroll_and_start, run_session, study_cli
+from study.storage import StudyStore
+from study.storage.store import StorageError
+
+
+@pytest.fixture
+def exported(tmp_path):
+    """A study of two synthetic participants (12 trials each, model TLX after the test blocks)
+    recorded by the harness and exported as CSV and Parquet."""
+    root = tmp_path / "lab"
+    with StudyStore.open(root, "ext") as store:
+        for code in ("S01", "S02"):
+            _, session = enroll_and_start(store, code)
+            run_session(store, session.id)
+            for b in session.plan["blocks"]:
+                if b["tlx"]:
+                    store.add_model_tlx(session.id, b["block"])
+            store.finish_session(session.id)
+    out = tmp_path / "export"
+    r = study_cli("export", f"storage.root={root}", "study=ext", f"out={out}")
+    assert r.returncode == 0, r.stderr
+    return root, out
+
+
+def _import(root, *args):
+    return study_cli("import", f"storage.root={root}", "study=ext", *args)
+
+
+def test_export_then_import_round_trips_a_study_unchanged(exported, tmp_path):
+    lab, out = exported
+    here = tmp_path / "here"
+    r = _import(here, f"trials={out / 'trials.csv'}", f"tlx={out / 'tlx.csv'}",
+                f"participants={out / 'participants.csv'}", f"trial_files={lab / 'ext'}")
+    assert r.returncode == 0, r.stderr
+    assert "24 trial row(s), 4 NASA-TLX form(s), 2 participant row(s), 24 trial file(s)" \
+        in r.stdout
+    again = tmp_path / "again"
+    r = study_cli("export", f"storage.root={here}", "study=ext", f"out={again}")
+    assert r.returncode == 0, r.stderr
+    for name in ("trials", "tlx", "participants"):
+        assert (again / f"{name}.csv").read_bytes() == (out / f"{name}.csv").read_bytes(), name
+    # the trial files came along, byte for byte, where the rows point
+    t = pd.read_csv(out / "trials.csv")
+    for f in t.trial_file.dropna():
+        assert (here / "ext" / f).read_bytes() == (lab / "ext" / f).read_bytes()
+    with StudyStore.open(here, "ext", create=False) as st:
+        assert st.integrity_check() == "ok" and st.imported
+        audit = st.audit_log("imported_rows")
+        assert len(audit) == 24 + 4 + 2 and {a["actor"] for a in audit} == {"experimenter"}
+        # an imported study takes no sessions of its own: records are never mixed
+        with pytest.raises(StorageError, match="imported"):
+            st.enroll_participant("S03", synthetic=True)
+    r = study_cli("status", f"storage.root={here}", "study=ext")
+    assert r.returncode == 0 and "imported" in r.stdout and "24 trial row(s)" in r.stdout
+
+
+def test_parquet_round_trip_keeps_types_and_an_import_without_files_gets_a_report(exported,
+                                                                                  tmp_path):
+    """Parquet carries column types (CSV cannot: an all-empty column reads back as numbers), so
+    a Parquet export imported again exports identical frames."""
+    _, out = exported
+    here = tmp_path / "here"
+    r = _import(here, f"trials={out / 'trials.parquet'}", f"tlx={out / 'tlx.parquet'}",
+                f"participants={out / 'participants.parquet'}")
+    assert r.returncode == 0, r.stderr
+    again = tmp_path / "again"
+    assert study_cli("export", f"storage.root={here}", "study=ext", f"out={again}",
+                     "formats=[parquet]").returncode == 0
+    for name in ("trials", "tlx", "participants"):
+        pd.testing.assert_frame_equal(pd.read_parquet(again / f"{name}.parquet"),
+                                      pd.read_parquet(out / f"{name}.parquet"))
+    reports = tmp_path / "reports"
+    r = study_cli("report", f"storage.root={here}", "study=ext", f"out={reports}",
+                  cwd=tmp_path, timeout=180)
+    assert r.returncode == 0, r.stderr
+    md = (reports / "report.md").read_text()
+    assert "imported" in md and "sha256" in md and "Workload" in md
+
+
+def test_trials_alone_are_enough(exported, tmp_path):
+    _, out = exported
+    here = tmp_path / "here"
+    assert _import(here, f"trials={out / 'trials.csv'}").returncode == 0
+    with StudyStore.open(here, "ext", create=False) as st:
+        assert len(st.trials_table()) == 24 and len(st.tlx_table()) == 0
+        assert list(st.participants_table().participant) == ["S01", "S02"]
+
+
+def _bad(df: pd.DataFrame, what: str) -> pd.DataFrame:
+    df = df.copy()
+    if what == "condition":
+        df.loc[4, "condition"] = "asissted"
+    elif what == "duplicate":
+        df = pd.concat([df, df.iloc[[6]]], ignore_index=True)
+    elif what == "rating":
+        df.loc[2, "mental"] = 105
+    elif what == "wwl":
+        df.loc[1, "wwl"] = df.loc[1, "wwl"] + 3
+    elif what == "other_study":
+        df.loc[3, "study"] = "elsewhere"
+    return df
+
+
+@pytest.mark.parametrize("table,what,row,words", [
+    ("trials", "condition", 5, "condition 'asissted'"),
+    ("trials", "duplicate", 25, "duplicate"),
+    ("tlx", "rating", 3, "mental 105"),
+    ("tlx", "wwl", 2, "wwl"),
+    ("trials", "other_study", 4, "study 'elsewhere'"),
+])
+def test_bad_rows_are_named_and_nothing_is_imported(exported, tmp_path, table, what, row, words):
+    _, out = exported
+    tables = {n: pd.read_csv(out / f"{n}.csv", keep_default_na=False, na_values=[""])
+              for n in ("trials", "tlx")}
+    tables[table] = _bad(tables[table], what)
+    for n, df in tables.items():
+        df.to_csv(tmp_path / f"{n}.csv", index=False)
+    here = tmp_path / "here"
+    r = _import(here, f"trials={tmp_path / 'trials.csv'}", f"tlx={tmp_path / 'tlx.csv'}")
+    assert r.returncode == 2, r.stdout
+    err = r.stderr.strip()
+    assert len(err.splitlines()) == 1, err
+    assert f"{table}.csv" in err and f"{table} row {row}:" in err and words in err, err
+    assert "nothing was imported" in err
+    assert not (here / "ext" / "study.sqlite").exists()
+
+
+def test_an_import_never_merges_into_recorded_or_imported_studies(exported, tmp_path):
+    lab, out = exported
+    r = _import(lab, f"trials={out / 'trials.csv'}")  # the study that has its own records
+    assert r.returncode == 2 and "already holds records" in r.stderr
+    here = tmp_path / "here"
+    assert _import(here, f"trials={out / 'trials.csv'}").returncode == 0
+    r = _import(here, f"trials={out / 'trials.csv'}")
+    assert r.returncode == 2 and "already holds records" in r.stderr
+    with sqlite3.connect(here / "ext" / "study.sqlite") as c:
+        assert c.execute("SELECT COUNT(*) FROM imports").fetchone()[0] == 1
+
+
+def test_a_corrupt_trial_file_stops_the_import(exported, tmp_path):
+    lab, out = exported
+    t = pd.read_csv(out / "trials.csv")
+    victim = lab / "ext" / t.trial_file.dropna().iloc[3]
+    victim.write_bytes(victim.read_bytes()[:-10] + b"0123456789")
+    here = tmp_path / "here"
+    r = _import(here, f"trials={out / 'trials.csv'}", f"trial_files={lab / 'ext'}")
+    assert r.returncode == 2 and "trials row 4" in r.stderr and "file_sha256" in r.stderr
+    assert not (here / "ext").exists()
+
+
+def test_unreadable_and_missing_files_are_one_line_errors(tmp_path):
+    (tmp_path / "t.xlsx").write_text("x")
+    for arg, words in ((f"trials={tmp_path / 'none.csv'}", "no such file"),
+                       (f"trials={tmp_path / 't.xlsx'}", "allowed: .csv, .parquet"),
+                       ("tlx=x.csv", "trials=")):
+        r = _import(tmp_path / "here", arg)
+        assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1, r.stderr
+        assert words in r.stderr, r.stderr
