@@ -34,15 +34,24 @@ def test_demos_fit_evaluate_run_report(tmp_path):
     assert model.exists()
     summary = json.loads(model.with_suffix(".json").read_text())
     assert summary["n_train"] == 3 and summary["visual_k"] >= 1
-    _run(["evaluate", "study=p", "demos=demos", "segmenter.evaluation.n_test=1",
-          "segmenter.evaluation.min_train=2", "segmenter.evaluation.latency_frames=30",
-          "segmenter.evaluation.methods=[hierarchical,gripper_rule]", *TINY], tmp_path)
+    evaluate = ["evaluate", "study=p", "demos=demos", "segmenter.evaluation.n_test=1",
+                "segmenter.evaluation.min_train=2", "segmenter.evaluation.latency_frames=30",
+                "segmenter.evaluation.methods=[gripper_rule]", "deploy=true", *TINY]
+    r = subprocess.run(STUDY + evaluate, cwd=tmp_path, capture_output=True, text=True,
+                       env=dict(os.environ, MUJOCO_GL="egl"), timeout=600)
+    assert r.returncode == 2 and "overwrite=true" in r.stderr  # never replaces a model silently
+    _run(evaluate + ["overwrite=true"], tmp_path)
     ev = tmp_path / "studies" / "p" / "evaluation"
     t1 = pd.read_csv(ev / "table1.csv")
-    assert {"hierarchical", "gripper_rule"} <= set(t1.method)
+    assert {"hierarchical", "gripper_rule"} <= set(t1.method)  # the seed's method always scored
     assert t1.accuracy_mean.between(0, 1).all()
     lat = pd.read_csv(ev / "latency.csv")
     assert len(lat)
+    # the deployed model is the one Table I scored: trained on the training split only
+    deployed = json.loads(model.with_suffix(".json").read_text())
+    test_names = json.loads((ev / "summary.json").read_text())["test_demonstrations"]
+    assert deployed["n_train"] == 2 and "deployed_from" in deployed
+    assert not set(deployed["training_demonstrations"]) & set(test_names)
     blocks = ("protocol.blocks=[{phase:test,condition:unassisted,trials:1,tlx:true},"
               "{phase:test,condition:assisted,trials:1,tlx:true}]")
     _run(["run", "study=p", "participant=P01", blocks, *FRAMES], tmp_path)
