@@ -147,6 +147,37 @@ def write_trial(path: str | os.PathLike, record: TrialRecord, *, compresslevel: 
     return checksum
 
 
+def remove_stale_partial_writes(folder: str | os.PathLike) -> list[Path]:
+    """Delete the temporary files (``.NAME.trial.zip.PID.tmp``) that a writer killed mid-write
+    left under ``folder``, when that process is gone; return what was removed. Nothing they
+    hold was ever referenced by a record (a trial file is linked into place before its row is
+    committed), so removing them loses nothing."""
+    removed = []
+    for tmp in Path(folder).rglob(f".*{SUFFIX}.*.tmp"):
+        try:
+            pid = int(tmp.name.rsplit(".", 2)[-2])
+        except ValueError:
+            continue
+        if pid == os.getpid() or _alive(pid):
+            continue
+        try:
+            tmp.unlink()
+            removed.append(tmp)
+        except FileNotFoundError:
+            pass
+    return removed
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
+
+
 def read_manifest(path: str | os.PathLike) -> dict[str, Any]:
     """Read only the manifest (cheap: frames are not decompressed)."""
     path = Path(path)

@@ -156,6 +156,11 @@ def run_participant(cfg: RunConfig, *, ask=input, out=None) -> dict:
             aborted = store.mark_aborted_in_progress(session.id, "crash")
             for spec in aborted:
                 say(f"resume: {spec.label()} was interrupted; recorded as aborted, run again")
+            from study.storage.store import TRIALS_DIR
+            from study.trialfile import remove_stale_partial_writes
+
+            for tmp in remove_stale_partial_writes(store.folder / TRIALS_DIR / cfg.participant):
+                say(f"resume: removed {tmp.name}, a trial file cut off mid-write (never recorded)")
         elif session is not None and not cfg.new_session:
             raise UserError(f"participant {cfg.participant} has already finished session "
                             f"{session.number}; pass new_session=true to start another")

@@ -4,8 +4,8 @@
    the scripted participant through posted key events, recording 224x224 frames at 10 Hz as every
    trial does (``apparatus.frames``): unassisted, and assisted with a segmenter
    that costs ``--segmenter-ms`` of CPU per frame (numpy work that releases the GIL, like feature
-   extraction; default 22 ms, the fast preset's mean per frame on this machine, one thread), run
-   in its own thread (:class:`study.station.AsyncSegmenter`) reading those frames. Reports
+   extraction; default 22 ms, the fast preset's mean per frame on this machine, one thread), or
+   with a real model file (``--model studies/main/segmenter.pt``), run in its own thread (:class:`study.station.AsyncSegmenter`) reading those frames. Reports
    frames per second, frame-interval percentiles, render time, and how much of the trial ran
    more than two control steps behind real time.
 2. Input-to-motion latency: with the tool at rest, a thread posts a key press (or sends a network
@@ -25,6 +25,7 @@ import os
 import platform
 import threading
 import time
+from pathlib import Path
 
 if not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
     os.environ.setdefault("SDL_VIDEODRIVER", "dummy")
@@ -75,6 +76,19 @@ class BusySegmenter:
         return 0, None, SegmenterTimings(features=time.perf_counter() - t0)
 
 
+def _segmenter(args):
+    """The assisted trial's segmenter: a real model file (``--model``, e.g. a study's
+    ``segmenter.pt``), torch on one thread as in a session, or the CPU-burning stand-in."""
+    if not args.model:
+        return BusySegmenter(args.segmenter_ms)
+    import torch
+
+    from study.session.runner import load_online_segmenter
+
+    torch.set_num_threads(1)
+    return load_online_segmenter(Path(args.model))
+
+
 def _post_key(key: int, down: bool) -> None:
     pygame.event.post(pygame.event.Event(pygame.KEYDOWN if down else pygame.KEYUP, key=key,
                                          mod=0))
@@ -91,7 +105,7 @@ def frame_rate(args, assisted: bool) -> dict:
     op = DeviceOperator(oc, ap, st)
     p = ScriptedParticipant(ap, 0, 0)
     kd = KeyDriver(p, st, oc)
-    seg = AsyncSegmenter(BusySegmenter(args.segmenter_ms)) if assisted else None
+    seg = AsyncSegmenter(_segmenter(args)) if assisted else None
     acfg = AssistanceConfig(mode="assist", source="segmenter", prediction_delay_s=0.0) \
         if assisted else AssistanceConfig()
     _post_key(pygame.K_SPACE, True)
@@ -107,7 +121,8 @@ def frame_rate(args, assisted: bool) -> dict:
     lag = sum(b - a for a, b in m["below_realtime_stretches_s"])
     out = {
         "assisted": assisted,
-        "segmenter_ms": args.segmenter_ms if assisted else None,
+        "segmenter_ms": None if not assisted or args.model else args.segmenter_ms,
+        "segmenter_model": args.model if assisted else None,
         "outcome": m["outcome"]["kind"], "sim_s": m["duration_s"], "wall_s": m["wall_time_s"],
         "fps": (len(ft) - 1) / (ft[-1] - ft[0]) if len(ft) > 1 else 0.0,
         "target_fps": ap.cfg.control_hz / op.frame_every,
@@ -254,6 +269,9 @@ def main(argv: list[str] | None = None) -> dict:
                          "fast preset's mean per frame here, from `python -m segmenter.bench "
                          "--preset fast --skip-eval --latency-presets fast --latency-untrained`; "
                          "45: the seed's Table II)")
+    ap.add_argument("--model", default=None,
+                    help="a segmenter model file (e.g. studies/main/segmenter.pt) for the "
+                         "assisted trial instead of the stand-in")
     ap.add_argument("--probes", type=int, default=12, help="latency probes per input")
     ap.add_argument("--port", type=int, default=47899)
     ap.add_argument("--skip", default="", help="comma list of: unassisted,assisted,keyboard,"

@@ -93,3 +93,25 @@ def test_corrupt_and_foreign_files_are_refused(tmp_path):
     junk.write_text("not a zip")
     with pytest.raises(TrialFileError, match="not a trial file"):
         read_trial(junk)
+
+
+def test_partial_writes_of_dead_writers_are_removed_and_live_ones_kept(tmp_path):
+    """A writer killed mid-write leaves ``.NAME.trial.zip.PID.tmp``; resume removes it when that
+    process is gone, never a file a live process is still writing, and never a trial file."""
+    import os
+    import subprocess
+    import sys
+
+    from study.trialfile import remove_stale_partial_writes
+
+    dead = subprocess.Popen([sys.executable, "-c", "pass"])
+    dead.wait()
+    folder = tmp_path / "trials" / "P01"
+    folder.mkdir(parents=True)
+    stale = folder / f".s01-b01-t01-a1.trial.zip.{dead.pid}.tmp"
+    live = folder / f".s01-b01-t02-a1.trial.zip.{os.getppid()}.tmp"
+    kept = folder / "s01-b01-t01-a1.trial.zip"
+    for f in (stale, live, kept):
+        f.write_bytes(b"partial")
+    assert remove_stale_partial_writes(tmp_path / "trials") == [stale]
+    assert not stale.exists() and live.exists() and kept.exists()
