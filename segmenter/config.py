@@ -138,10 +138,15 @@ class ClusteringConfig:
     for every visual node and the silhouette k = 2, and fitting k = 2..12 takes minutes per node;
     on the synthetic benchmark diag was both more accurate on held-out demonstrations and about
     40x faster (``full`` stays an option).
+
+    ``visual_k_max`` is 20: with 12 the silhouette chose the cap on every apparatus split (a
+    binding cap), and in 3-fold leave-demonstrations-out cross-validation on the main job's
+    recordings (fast preset, 3 GMM seeds) held-out accuracy with task-order decoding rose from
+    0.896 to 0.918 (32: 0.916).
     """
 
     visual_k_min: int = 1
-    visual_k_max: int = 12
+    visual_k_max: int = 20
     kinematic_k_min: int = 1
     kinematic_k_max: int = 4
     flat_k_max: int = 24

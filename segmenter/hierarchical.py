@@ -37,7 +37,7 @@ class HierarchicalTSC(ClassifierMixin, BaseEstimator):
 
     per_frame = True
 
-    def __init__(self, visual_k_min: int = 1, visual_k_max: int = 12, kinematic_k_min: int = 1,
+    def __init__(self, visual_k_min: int = 1, visual_k_max: int = 20, kinematic_k_min: int = 1,
                  kinematic_k_max: int = 4, covariance_type: str = "diag",
                  reg_covar: float = 1e-3, max_iter: int = 100, n_init: int = 1,
                  k1_rule: str = "bic", k1_silhouette_threshold: float = 0.1,

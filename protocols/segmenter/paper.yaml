@@ -36,7 +36,7 @@ kinematic:
   canonical_quaternion: true
 clustering:
   visual_k_min: 1
-  visual_k_max: 12
+  visual_k_max: 20       # 12 was binding (chosen every time); see the README
   kinematic_k_min: 1
   kinematic_k_max: 4
   flat_k_max: 24

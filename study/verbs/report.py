@@ -78,7 +78,10 @@ def run(cfg: ReportConfig) -> Path:
         sessions = store.sessions()
         imported = store.import_info()
         folder = store.folder
-        n_people = int((~trials.groupby("participant").synthetic.first()).sum()) if len(trials) \
+        # imported tables may spell the flag true/false, 1/0 or yes/no (analysis.schema accepts all)
+        synthetic = trials.synthetic.map(
+            lambda v: str(v).strip().lower() in ("true", "1", "1.0", "yes"))
+        n_people = int((~synthetic.groupby(trials.participant).first()).sum()) if len(trials) \
             else 0
     if not len(trials):
         raise UserError(f"study {study!r} has no recorded trials yet; run 'study run "
