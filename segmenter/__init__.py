@@ -12,12 +12,28 @@ imports ``study``. Entry points::
     evaluate(demos, segment_names, config)   # Table I; latency_table(model, demos) Table II
 """
 from segmenter.config import SegmenterConfig, register
-from segmenter.data import Demonstration
 from segmenter.errors import DataError, ModelFileError, SegmenterConfigError, SegmenterError
-from segmenter.evaluate import evaluate, latency_table, latency_from_timings
-from segmenter.model import Segmenter
-from segmenter.model_file import load_model, save_model
-from segmenter.online import OnlineSegmenter, Timings
+
+# The rest is imported on first use (PEP 562): ``import segmenter.config`` (what every ``study``
+# verb does to register its schemas) must not pay for torch and scikit-learn, about 2 s.
+_LAZY = {
+    "Demonstration": "segmenter.data", "evaluate": "segmenter.evaluate",
+    "latency_table": "segmenter.evaluate", "latency_from_timings": "segmenter.evaluate",
+    "Segmenter": "segmenter.model", "load_model": "segmenter.model_file",
+    "save_model": "segmenter.model_file", "OnlineSegmenter": "segmenter.online",
+    "Timings": "segmenter.online",
+}
+
+
+def __getattr__(name: str):
+    if name in _LAZY:
+        import importlib
+
+        value = getattr(importlib.import_module(_LAZY[name]), name)
+        globals()[name] = value
+        return value
+    raise AttributeError(f"module 'segmenter' has no attribute {name!r}")
+
 
 __all__ = ["SegmenterConfig", "register", "Demonstration", "DataError", "ModelFileError",
            "SegmenterConfigError", "SegmenterError", "evaluate", "latency_table",

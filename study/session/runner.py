@@ -92,7 +92,8 @@ def load_online_segmenter(path: Path):
 
     if not path.exists():
         raise UserError(f"no segmenter model at {path}: assisted trials need one; train it with "
-                        f"'study fit study=NAME demos=DIR' (demonstrations from 'study demos')")
+                        f"'study fit study=NAME demos=DIR' (demonstrations from 'study demos'), "
+                        f"or deploy an evaluated one with 'study evaluate ... deploy=true'")
     try:
         model = load_model(path)
     except (ModelFileError, SegmenterError) as exc:

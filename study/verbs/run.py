@@ -11,7 +11,8 @@ metadata fields are asked unless given as ``metadata.FIELD=VALUE``.
 
 Many synthetic participants in parallel, into the same study:
 ``study run --multirun study=S participant=P01,P02,P03,P04 hydra/launcher=joblib``
-(torch uses one thread per worker; ``hydra/launcher=submitit_slurm`` for a cluster).
+(torch uses one thread per worker; ``hydra/launcher=slurm`` for a cluster:
+``protocols/hydra/launcher/slurm.yaml``).
 """
 from __future__ import annotations
 

@@ -12,10 +12,12 @@ from study.storage import StudyStore
 from study.storage.store import StorageError
 
 
-@pytest.fixture
-def exported(tmp_path):
+@pytest.fixture(scope="module")
+def exported(tmp_path_factory):
     """A study of two synthetic participants (12 trials each, model TLX after the test blocks)
-    recorded by the harness and exported as CSV and Parquet."""
+    recorded by the harness and exported as CSV and Parquet (once per module: tests never write
+    into it)."""
+    tmp_path = tmp_path_factory.mktemp("lab")
     root = tmp_path / "lab"
     with StudyStore.open(root, "ext") as store:
         for code in ("S01", "S02"):
@@ -147,7 +149,11 @@ def test_an_import_never_merges_into_recorded_or_imported_studies(exported, tmp_
 
 
 def test_a_corrupt_trial_file_stops_the_import(exported, tmp_path):
-    lab, out = exported
+    import shutil
+
+    lab0, out = exported
+    lab = tmp_path / "lab"
+    shutil.copytree(lab0, lab)  # corrupt a copy, not the shared study
     t = pd.read_csv(out / "trials.csv")
     victim = lab / "ext" / t.trial_file.dropna().iloc[3]
     victim.write_bytes(victim.read_bytes()[:-10] + b"0123456789")

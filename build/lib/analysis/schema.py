@@ -1,0 +1,380 @@
+"""The tidy tables of DESIGN.md ("Contracts"), as constants, and their validators.
+
+Export, import and analysis share these tables, so their column names live in one place and are
+never renamed silently. The validators back ``study import``: a table is checked completely before
+anything is accepted, and the first bad row (the lowest row number with any problem) is reported in
+one line that names the row, the column, the value and what is allowed. The validators return a
+canonical copy (strings as ``str``, integers as ``int64``, flags as ``bool``) and never modify their
+input.
+
+Row numbers count data rows from 1 in the order of the DataFrame, so "row N" is line N + 1 of a
+CSV file that has a header line.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import pandas as pd
+
+#: Condition names, in the order tables and figures show them. ``unassisted`` is the reference.
+CONDITIONS: tuple[str, ...] = ("unassisted", "assisted", "assisted_oracle", "placebo", "wrong_target")
+REFERENCE = "unassisted"
+#: The comparison condition of the primary family.
+PRIMARY_COMPARISON = "assisted"
+OUTCOMES: tuple[str, ...] = ("success", "failed", "aborted")
+PHASES: tuple[str, ...] = ("familiarisation", "test")
+
+TRIAL_COLUMNS: tuple[str, ...] = (
+    "study", "participant", "session", "block", "phase", "condition", "trial", "attempt",
+    "peg_from", "peg_to", "outcome", "reason", "completion_time_s", "synthetic", "trial_file",
+)
+#: Optional per-trial secondary outcomes: a trials table may carry any of these extra columns
+#: (name -> unit). Counts are non-negative integers; the others are non-negative floats (SI units).
+TRIAL_OPTIONAL_COLUMNS: dict[str, str] = {
+    "drops": "count",
+    "regrasps": "count",
+    "grasp_orientation_error_rad": "rad",
+    "path_length_m": "m",
+}
+#: The key that identifies one attempt at one trial; a repeated key is a duplicate trial.
+TRIAL_KEY: tuple[str, ...] = ("study", "participant", "session", "block", "trial", "attempt")
+
+TLX_SCALES: tuple[str, ...] = ("mental", "physical", "temporal", "performance", "effort", "frustration")
+TLX_WEIGHTS: tuple[str, ...] = tuple(f"w_{s}" for s in TLX_SCALES)
+TLX_COLUMNS: tuple[str, ...] = (
+    ("study", "participant", "block", "condition") + TLX_SCALES + TLX_WEIGHTS
+    + ("wwl", "raw_tlx", "entry", "synthetic")
+)
+TLX_KEY: tuple[str, ...] = ("study", "participant", "block", "entry")
+#: Tolerance for a stored WWL or raw TLX against the one computed from ratings and weights; 0.05
+#: accepts values rounded to one decimal, as paper forms transcribed elsewhere often are.
+TLX_TOLERANCE = 0.05
+
+STATISTICS_COLUMNS: tuple[str, ...] = (
+    "outcome", "family", "test", "n", "mean_unassisted", "mean_assisted", "mean_diff",
+    "ci_low", "ci_high", "statistic", "df", "p", "p_holm", "effect_size", "effect_name",
+)
+#: Extension columns of the statistics table: ``comparison`` names the two conditions compared
+#: ("assisted - unassisted"; ``mean_assisted`` holds the mean of the first), ``note`` says what a
+#: reader must know to interpret the row (method used, why a value is missing).
+STATISTICS_EXTRA_COLUMNS: tuple[str, ...] = ("comparison", "note")
+
+_TRIAL_STR = ("study", "participant", "phase", "condition", "outcome", "reason")
+_TRIAL_INT = ("session", "block", "trial", "attempt")
+_TLX_STR = ("study", "participant", "condition")
+
+
+class SchemaError(ValueError):
+    """A table does not follow its schema. ``str(err)`` is one line naming the first bad row;
+    ``problems`` holds every problem found as ``(row, column, message)``, rows from 1."""
+
+    def __init__(self, table: str, problems: list[tuple[int, str, str]]):
+        self.table = table
+        self.problems = sorted(problems, key=lambda p: p[0])
+        row, column, message = self.problems[0]
+        self.row, self.column = row, column
+        more = len(self.problems) - 1
+        suffix = f" (and {more} more problem{'s' if more > 1 else ''})" if more else ""
+        where = f"{table} row {row}" if row > 0 else table
+        super().__init__(f"{where}: {message}{suffix}")
+
+
+@dataclass
+class _Checker:
+    """Collects problems as (row, column-order, column, message) while a table is checked."""
+
+    table: str
+    columns: tuple[str, ...]
+
+    def __post_init__(self) -> None:
+        self.problems: list[tuple[int, int, str, str]] = []
+
+    def flag(self, bad: np.ndarray | pd.Series, column: str, message) -> None:
+        """Record a problem on every row where ``bad`` is true; ``message(i)`` words it for
+        position i (0-based)."""
+        positions = np.flatnonzero(np.asarray(bad, dtype=bool))
+        order = self.columns.index(column) if column in self.columns else len(self.columns)
+        for i in positions[:50]:  # enough to report; the count of the rest is kept below
+            self.problems.append((int(i) + 1, order, column, message(int(i))))
+        if len(positions) > 50:
+            self.problems.extend((int(i) + 1, order, column, "") for i in positions[50:])
+
+    def raise_if_any(self) -> None:
+        if self.problems:
+            ordered = sorted(self.problems, key=lambda p: (p[0], p[1]))
+            raise SchemaError(self.table, [(r, c, m) for r, _, c, m in ordered])
+
+
+def _require_columns(df: pd.DataFrame, required: tuple[str, ...], table: str) -> None:
+    if not isinstance(df, pd.DataFrame):
+        raise TypeError(f"{table}: expected a pandas DataFrame, got {type(df).__name__}")
+    missing = [c for c in required if c not in df.columns]
+    if missing:
+        raise SchemaError(table, [(0, missing[0], f"missing column(s) {', '.join(missing)}; "
+                                                   f"required: {', '.join(required)}")])
+    dup = df.columns[df.columns.duplicated()].tolist()
+    if dup:
+        raise SchemaError(table, [(0, dup[0], f"duplicate column(s) {', '.join(map(str, dup))}")])
+
+
+def _show(v) -> str:
+    """A cell value as the user typed it: repr of the plain Python value (no numpy wrapper)."""
+    return repr(v.item() if isinstance(v, np.generic) else v)
+
+
+def _missing(s: pd.Series) -> np.ndarray:
+    return s.isna().to_numpy()
+
+
+def _text(ck: _Checker, df: pd.DataFrame, column: str, allowed: tuple[str, ...] | None = None,
+          required: bool = True) -> pd.Series:
+    """A text column as ``str``; flags missing or blank values and values not in ``allowed``."""
+    raw = df[column]
+    miss = _missing(raw)
+    as_str = pd.Series([None if m else str(v).strip() for v, m in zip(raw.astype(object), miss)],
+                       index=raw.index, dtype=object)
+    blank = np.array([v is None or v == "" for v in as_str], dtype=bool)
+    if required:
+        ck.flag(blank, column, lambda i: f"{column} is empty; a value is required")
+    if allowed is not None:
+        bad = np.array([v is not None and v != "" and v not in allowed for v in as_str], dtype=bool)
+        ck.flag(bad, column, lambda i: f"{column} {as_str.iloc[i]!r} is not one of {', '.join(allowed)}")
+    return as_str.astype(object).where(~blank, None if not required else "")
+
+
+def _number(ck: _Checker, df: pd.DataFrame, column: str, *, integer: bool = False,
+            low: float | None = None, high: float | None = None, required: bool = True) -> pd.Series:
+    """A numeric column as float64; flags non-numbers, missing values, non-integers and values
+    outside [low, high]."""
+    raw = df[column]
+    num = pd.to_numeric(raw, errors="coerce").astype("float64")
+    miss = _missing(raw)
+    not_num = (~miss) & num.isna().to_numpy()
+    ck.flag(not_num, column, lambda i: f"{column} {_show(raw.iloc[i])} is not a number")
+    if required:
+        ck.flag(miss, column, lambda i: f"{column} is empty; a number is required")
+    vals = num.to_numpy()
+    ok = np.isfinite(vals)
+    ck.flag((~miss) & (~not_num) & ~ok & ~np.isnan(vals), column,
+            lambda i: f"{column} {_show(raw.iloc[i])} is not finite")
+    if integer:
+        frac = ok & (np.abs(vals - np.round(vals)) > 1e-9)
+        ck.flag(frac, column, lambda i: f"{column} {_show(raw.iloc[i])} is not a whole number")
+    if low is not None:
+        ck.flag(ok & (vals < low), column,
+                lambda i: f"{column} {_show(raw.iloc[i])} is below {low:g}{_range(low, high)}")
+    if high is not None:
+        ck.flag(ok & (vals > high), column,
+                lambda i: f"{column} {_show(raw.iloc[i])} is above {high:g}{_range(low, high)}")
+    return num
+
+
+def _range(low, high) -> str:
+    if low is not None and high is not None:
+        return f"; allowed: {low:g} to {high:g}"
+    return ""
+
+
+_TRUE = {"true", "1", "yes"}
+_FALSE = {"false", "0", "no"}
+
+
+def _flag(ck: _Checker, df: pd.DataFrame, column: str) -> pd.Series:
+    """A true/false column as bool; accepts bools, 0/1 and the words true/false (any case)."""
+    raw = df[column]
+
+    def parse(v):
+        if isinstance(v, (bool, np.bool_)):
+            return bool(v)
+        if v is None or (isinstance(v, float) and np.isnan(v)) or v is pd.NA:
+            return None
+        if isinstance(v, (int, np.integer, float, np.floating)) and float(v) in (0.0, 1.0):
+            return bool(v)
+        s = str(v).strip().lower()
+        return True if s in _TRUE else False if s in _FALSE else None
+
+    parsed = raw.astype(object).map(parse)
+    bad = parsed.isna().to_numpy()
+    ck.flag(bad, column, lambda i: f"{column} {_show(raw.iloc[i])} is not true or false")
+    return parsed.fillna(False).astype(bool)
+
+
+def _duplicates(ck: _Checker, df: pd.DataFrame, key: tuple[str, ...], what: str) -> None:
+    keyed = df[list(key)].astype(str).reset_index(drop=True)
+    dup = keyed.duplicated(keep="first").to_numpy()
+    if dup.any():
+        first_pos = {}
+        for i, k in enumerate(map(tuple, keyed.to_numpy())):
+            first_pos.setdefault(k, i)
+        keys = list(map(tuple, keyed.to_numpy()))
+        ck.flag(dup, key[-1], lambda i: (
+            f"duplicate {what} ({', '.join(f'{c}={v}' for c, v in zip(key, keys[i]))}) "
+            f"already in row {first_pos[keys[i]] + 1}"))
+
+
+def _consistent(ck: _Checker, df: pd.DataFrame, group: list[str], column: str, what: str,
+                allowed: tuple[str, ...]) -> None:
+    """Flag rows whose ``column`` differs from the first row of their ``group``; rows whose value
+    is not in ``allowed`` are already reported and take no part."""
+    valid = df[column].isin(allowed).to_numpy()
+    keyed = df.loc[valid, group + [column]].astype(str).reset_index()
+    first = keyed.groupby(group, sort=False, dropna=False)[column].transform("first")
+    first_row = keyed.groupby(group, sort=False, dropna=False)["index"].transform("first")
+    bad = np.zeros(len(df), dtype=bool)
+    bad[keyed["index"].to_numpy()[(keyed[column] != first).to_numpy()]] = True
+    pos = {int(r): k for k, r in enumerate(keyed["index"])}
+    ck.flag(bad, column, lambda i: (
+        f"{column} {keyed[column].iloc[pos[i]]!r} differs from {first.iloc[pos[i]]!r} in row "
+        f"{first_row.iloc[pos[i]] + 1} of the same {what}"))
+
+
+def validate_trials(trials: pd.DataFrame, *, table: str = "trials") -> pd.DataFrame:
+    """Check a trials table completely and return a canonical copy, or raise :class:`SchemaError`
+    (a ``ValueError``) naming the first bad row.
+
+    Checks: the columns of ``TRIAL_COLUMNS``; conditions, phases and outcomes from their
+    vocabularies; a non-empty reason; whole non-negative session, block, trial and attempt; a
+    finite positive completion time for every success (failed and aborted trials may leave it
+    empty); a true/false ``synthetic``; no duplicate ``TRIAL_KEY``; one condition and one phase per
+    block of a session; and, for the optional columns of ``TRIAL_OPTIONAL_COLUMNS`` present,
+    non-negative values (whole numbers for counts). Other extra columns are kept unchanged.
+    """
+    _require_columns(trials, TRIAL_COLUMNS, table)
+    df = trials.reset_index(drop=True)
+    ck = _Checker(table, TRIAL_COLUMNS + tuple(TRIAL_OPTIONAL_COLUMNS))
+    out = df.copy()
+    out["study"] = _text(ck, df, "study")
+    out["participant"] = _text(ck, df, "participant")
+    out["condition"] = _text(ck, df, "condition", CONDITIONS)
+    out["phase"] = _text(ck, df, "phase", PHASES)
+    out["outcome"] = _text(ck, df, "outcome", OUTCOMES)
+    out["reason"] = _text(ck, df, "reason")
+    for c in _TRIAL_INT:
+        out[c] = _number(ck, df, c, integer=True, low=0)
+    for c in ("peg_from", "peg_to"):
+        ck.flag(_missing(df[c]), c, lambda i, c=c: f"{c} is empty; a peg is required")
+    t = _number(ck, df, "completion_time_s", low=0, required=False)
+    success = (out["outcome"] == "success").to_numpy()
+    ck.flag(success & ~np.isfinite(t.to_numpy()), "completion_time_s",
+            lambda i: f"completion_time_s {_show(df['completion_time_s'].iloc[i])} is missing for a "
+                      "success; a successful trial needs its time in seconds")
+    ck.flag(success & (t.to_numpy() == 0), "completion_time_s",
+            lambda i: "completion_time_s 0 is not a possible time for a success")
+    out["completion_time_s"] = t
+    out["synthetic"] = _flag(ck, df, "synthetic")
+    tf = df["trial_file"]
+    out["trial_file"] = tf.astype(object).where(~tf.isna(), "").map(str)
+    for c, unit in TRIAL_OPTIONAL_COLUMNS.items():
+        if c in df.columns:
+            out[c] = _number(ck, df, c, integer=(unit == "count"), low=0, required=False)
+    _duplicates(ck, out, TRIAL_KEY, "trial")
+    _consistent(ck, out, ["study", "participant", "session", "block"], "condition", "block", CONDITIONS)
+    _consistent(ck, out, ["study", "participant", "session", "block"], "phase", "block", PHASES)
+    ck.raise_if_any()
+    for c in _TRIAL_INT:
+        out[c] = out[c].astype("int64")
+    for c in _TRIAL_STR + ("trial_file",):
+        out[c] = out[c].astype(str)
+    return out
+
+
+def _tournament_possible(weights: np.ndarray) -> bool:
+    """Whether six tallies can come from the 15 pairwise comparisons of NASA-TLX (Landau's theorem
+    on tournament score sequences: the k smallest sum to at least k(k-1)/2, all six to 15)."""
+    s = np.sort(weights)
+    return bool(all(s[:k].sum() >= k * (k - 1) // 2 for k in range(1, 7)) and s.sum() == 15)
+
+
+def tlx_scores(ratings: np.ndarray, weights: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """WWL = sum(weight x rating) / 15 and raw TLX = mean rating, row by row (Hart & Staveland)."""
+    ratings = np.asarray(ratings, dtype=float)
+    weights = np.asarray(weights, dtype=float)
+    return (ratings * weights).sum(axis=-1) / 15.0, ratings.mean(axis=-1)
+
+
+def validate_tlx(tlx: pd.DataFrame, *, table: str = "tlx", tolerance: float = TLX_TOLERANCE) -> pd.DataFrame:
+    """Check a NASA-TLX table completely and return a canonical copy, or raise
+    :class:`SchemaError` naming the first bad row.
+
+    Checks: the columns of ``TLX_COLUMNS``; a known condition; ratings 0-100 in steps of 5; weights
+    whole numbers 0-5 summing to 15 that 15 pairwise comparisons can produce; ``wwl`` equal to
+    sum(w x r) / 15 and ``raw_tlx`` to the mean rating within ``tolerance``; a non-empty ``entry``;
+    a true/false ``synthetic``; no duplicate ``TLX_KEY``.
+    """
+    _require_columns(tlx, TLX_COLUMNS, table)
+    df = tlx.reset_index(drop=True)
+    ck = _Checker(table, TLX_COLUMNS)
+    out = df.copy()
+    for c in _TLX_STR:
+        out[c] = _text(ck, df, c, CONDITIONS if c == "condition" else None)
+    out["block"] = _number(ck, df, "block", integer=True, low=0)
+    ratings = np.column_stack([_number(ck, df, s, low=0, high=100).to_numpy() for s in TLX_SCALES])
+    for j, s in enumerate(TLX_SCALES):
+        r = ratings[:, j]
+        off = np.isfinite(r) & (r >= 0) & (r <= 100) & (np.abs(r / 5 - np.round(r / 5)) > 1e-9)
+        ck.flag(off, s, lambda i, s=s: f"{s} {_show(df[s].iloc[i])} is not a multiple of 5; "
+                                       "ratings are 0-100 in steps of 5")
+        out[s] = ratings[:, j]
+    weights = np.column_stack([_number(ck, df, w, integer=True, low=0, high=5).to_numpy()
+                               for w in TLX_WEIGHTS])
+    for j, w in enumerate(TLX_WEIGHTS):
+        out[w] = weights[:, j]
+    complete_w = np.isfinite(weights).all(axis=1)
+    wsum = np.where(complete_w, np.nansum(weights, axis=1), np.nan)
+    ck.flag(complete_w & (wsum != 15), "w_frustration",
+            lambda i: f"weights sum to {wsum[i]:g}, not 15 (w_mental ... w_frustration)")
+    feasible = np.array([(not complete_w[i]) or wsum[i] != 15 or _tournament_possible(weights[i])
+                         for i in range(len(df))], dtype=bool)
+    ck.flag(~feasible, "w_frustration",
+            lambda i: f"weights {weights[i].astype(int).tolist()} cannot come from 15 pairwise "
+                      "comparisons (two scales cannot both win all their pairs)")
+    wwl_calc, raw_calc = tlx_scores(ratings, weights)
+    for col, calc in (("wwl", wwl_calc), ("raw_tlx", raw_calc)):
+        stored = _number(ck, df, col, low=0, high=100).to_numpy()
+        bad = np.isfinite(stored) & np.isfinite(calc) & (np.abs(stored - calc) > tolerance + 1e-9)
+        rule = "sum(w x r) / 15" if col == "wwl" else "the mean of the six ratings"
+        ck.flag(bad, col, lambda i, col=col, calc=calc, stored=stored, rule=rule: (
+            f"{col} {stored[i]:g} does not match {rule} = {calc[i]:.3f}"))
+        out[col] = stored
+    out["entry"] = _text(ck, df, "entry")
+    out["synthetic"] = _flag(ck, df, "synthetic")
+    _duplicates(ck, out, TLX_KEY, "form")
+    ck.raise_if_any()
+    out["block"] = out["block"].astype("int64")
+    for w in TLX_WEIGHTS:
+        out[w] = out[w].astype("int64")
+    for c in _TLX_STR + ("entry",):
+        out[c] = out[c].astype(str)
+    return out
+
+
+def validate_study(trials: pd.DataFrame, tlx: pd.DataFrame | None = None) -> tuple[pd.DataFrame, pd.DataFrame | None]:
+    """Validate both tables, then check that every TLX form belongs to a block of the trials table
+    with the same condition. Returns the canonical copies; raises on the first problem, so nothing
+    is accepted unless everything is."""
+    t = validate_trials(trials)
+    if tlx is None:
+        return t, None
+    f = validate_tlx(tlx)
+    blocks = (t[["study", "participant", "block", "condition"]].drop_duplicates()
+              .groupby(["study", "participant", "block"])["condition"].agg(lambda s: set(s)))
+    problems = []
+    for i, row in enumerate(f.itertuples(index=False)):
+        conds = blocks.get((row.study, row.participant, row.block))
+        if conds is None:
+            problems.append((i + 1, "block", f"form for participant {row.participant!r} block "
+                                             f"{row.block} has no trials in that block"))
+        elif row.condition not in conds:
+            problems.append((i + 1, "condition", f"condition {row.condition!r} differs from the "
+                             f"block's trials ({', '.join(sorted(conds))})"))
+    if problems:
+        raise SchemaError("tlx", problems)
+    return t, f
+
+
+def empty_statistics() -> pd.DataFrame:
+    """A statistics table with no rows and every column, so callers can rely on the columns."""
+    return pd.DataFrame({c: pd.Series(dtype="float64" if c not in ("outcome", "family", "test", "effect_name",
+                                                                    "comparison", "note") else "str")
+                         for c in STATISTICS_COLUMNS + STATISTICS_EXTRA_COLUMNS})

@@ -1,0 +1,372 @@
+"""Statistical tests for small within-subject studies: each test one function, one tidy row out.
+
+Every function returns a DataFrame with exactly the statistics columns of DESIGN.md
+(``schema.STATISTICS_COLUMNS``) followed by ``comparison`` and ``note``, one row per test, as
+pingouin does. Differences are always ``comparison - reference`` (assisted minus unassisted), so a
+negative ``mean_diff`` on completion time means assistance made trials shorter. ``mean_assisted``
+holds the mean of the comparison condition named in ``comparison``.
+
+Inputs are one value per participant per condition (see :mod:`analysis.units`): paired arrays of
+equal length, in participant order. Nothing here drops or reorders data silently; degenerate input
+(too few pairs, no variance) gives a row of NaNs with a note rather than an exception.
+"""
+from __future__ import annotations
+
+import math
+import warnings
+
+import numpy as np
+import pandas as pd
+from scipy import stats as sps
+
+from .schema import PRIMARY_COMPARISON, REFERENCE, STATISTICS_COLUMNS, STATISTICS_EXTRA_COLUMNS, empty_statistics
+
+ALL_COLUMNS = STATISTICS_COLUMNS + STATISTICS_EXTRA_COLUMNS
+#: Wilcoxon p-values: up to EXACT_MAX_N non-zero differences, exact. Without ties, scipy's exact
+#: null distribution (zeros dropped); with tied differences, the exact null distribution of the
+#: signed-rank sum given the tied (average) ranks, the conditional test that a full permutation of
+#: signs computes, here by convolution (:func:`signed_rank_exact_p`). Beyond EXACT_MAX_N, scipy's
+#: normal approximation with tie and continuity corrections. The row's note names the method.
+EXACT_MAX_N = 50
+
+
+def _row(**kw) -> dict:
+    row = {c: np.nan for c in ALL_COLUMNS}
+    row.update(outcome="", family="", test="", effect_name="", comparison="", note="")
+    row.update(kw)
+    return row
+
+
+def _frame(rows: list[dict]) -> pd.DataFrame:
+    if not rows:
+        return empty_statistics()
+    df = pd.DataFrame(rows, columns=list(ALL_COLUMNS))
+    df["n"] = df["n"].astype("int64")
+    for c in ("mean_unassisted", "mean_assisted", "mean_diff", "ci_low", "ci_high", "statistic", "df",
+              "p", "p_holm", "effect_size"):
+        df[c] = df[c].astype("float64")
+    return df
+
+
+def _pairs(reference, comparison) -> tuple[np.ndarray, np.ndarray]:
+    a = np.asarray(reference, dtype=float).ravel()
+    b = np.asarray(comparison, dtype=float).ravel()
+    if a.shape != b.shape:
+        raise ValueError(f"paired samples differ in length: {a.size} reference, {b.size} comparison")
+    if not (np.isfinite(a).all() and np.isfinite(b).all()):
+        raise ValueError("paired samples contain NaN or infinite values; exclude incomplete pairs first "
+                         "(analysis.units.paired) so the exclusion is recorded")
+    return a, b
+
+
+#: Differences are rounded to this many decimals before ranking, zero and tie detection, and the
+#: "all differences equal" checks, so that floating-point noise (65.5 - 48.8 vs 57.9 - 41.2) neither
+#: breaks a tie nor invents variance. 1e-9 is far below any resolution of the data (s, 0-100, 0-1).
+DIFF_DECIMALS = 9
+
+
+def _clean(d: np.ndarray) -> np.ndarray:
+    return np.round(d, DIFF_DECIMALS) + 0.0  # + 0.0 turns -0.0 into 0.0
+
+
+def _comparison_label(comparison: str, reference: str) -> str:
+    return f"{comparison} - {reference}"
+
+
+def paired_ttest(unassisted, assisted, *, outcome: str = "", family: str = "secondary",
+                 comparison: str = PRIMARY_COMPARISON, reference: str = REFERENCE,
+                 confidence: float = 0.95) -> pd.DataFrame:
+    """Paired t-test on diff = assisted - unassisted: mean difference with its CI, t(df = n - 1),
+    exact two-sided p, and d_z = mean(diff) / SD(diff) (= t / sqrt(n); not pingouin's paired
+    ``cohen-d``, which divides by the average SD of the conditions)."""
+    a, b = _pairs(unassisted, assisted)
+    n = a.size
+    base = dict(outcome=outcome, family=family, test="paired_t", n=n, effect_name="d_z",
+                comparison=_comparison_label(comparison, reference))
+    if n == 0:
+        return _frame([_row(**base, note="no complete pairs")])
+    d = b - a
+    base.update(mean_unassisted=a.mean(), mean_assisted=b.mean(), mean_diff=d.mean())
+    if n < 2:
+        return _frame([_row(**base, note="n < 2: no test")])
+    sd = d.std(ddof=1)
+    if np.ptp(_clean(d)) == 0:
+        return _frame([_row(**base, df=n - 1, note="all differences are equal: t is undefined")])
+    se = sd / math.sqrt(n)
+    t = d.mean() / se
+    df = n - 1
+    p = 2 * sps.t.sf(abs(t), df)
+    q = sps.t.ppf(0.5 + confidence / 2, df)
+    note = "" if confidence == 0.95 else f"{confidence:.0%} CI"
+    return _frame([_row(**base, ci_low=d.mean() - q * se, ci_high=d.mean() + q * se, statistic=t, df=df,
+                        p=p, effect_size=d.mean() / sd, note=note)])
+
+
+def rank_biserial(diff) -> float:
+    """Matched-pairs rank-biserial correlation (Kerby 2014): (R+ - R-) / (R+ + R-), zero
+    differences dropped, ranks of |diff| averaged over ties. +1: every difference positive."""
+    d = np.asarray(diff, dtype=float)
+    d = d[d != 0]
+    if d.size == 0:
+        return float("nan")
+    r = sps.rankdata(np.abs(d))
+    rp, rm = r[d > 0].sum(), r[d < 0].sum()
+    return float((rp - rm) / (rp + rm))
+
+
+def wilcoxon_min_p(n: int) -> float:
+    """The smallest two-sided p the exact signed-rank test can give with n non-zero differences
+    without ties: 2 / 2^n (0.125 at n = 4, 0.03125 at n = 6)."""
+    return min(1.0, 2.0 / 2.0 ** n) if n > 0 else 1.0
+
+
+def signed_rank_exact_p(diff) -> tuple[float, float]:
+    """Exact two-sided p of the signed-rank test given the observed ranks (ties averaged, zeros
+    dropped), and the statistic min(R+, R-). Under H0 each non-zero difference is equally likely
+    positive or negative, so the null distribution of R+ is that of a sum of independent
+    {0, rank} terms; doubled ranks are integers, so it is a convolution over integers. Same
+    two-sided rule as scipy's permutation test: 2 x the smaller tail, at most 1."""
+    d = np.asarray(diff, dtype=float)
+    d = d[d != 0]
+    if d.size == 0:
+        return float("nan"), float("nan")
+    r2 = np.rint(2 * sps.rankdata(np.abs(d))).astype(np.int64)
+    dist = np.zeros(int(r2.sum()) + 1)
+    dist[0] = 1.0
+    for v in r2:
+        new = 0.5 * dist
+        new[v:] += 0.5 * dist[:-v]  # doubled ranks are >= 2
+        dist = new
+    obs = int(r2[d > 0].sum())
+    p = min(1.0, 2.0 * min(dist[: obs + 1].sum(), dist[obs:].sum()))
+    return float(p), float(min(obs, r2.sum() - obs) / 2.0)
+
+
+def wilcoxon(unassisted, assisted, *, outcome: str = "", family: str = "nonparametric",
+             comparison: str = PRIMARY_COMPARISON, reference: str = REFERENCE,
+             alpha: float = 0.05) -> pd.DataFrame:
+    """Wilcoxon signed-rank test on diff = assisted - unassisted, two-sided, zero differences
+    dropped (Wilcoxon's method). ``statistic`` is scipy's min(R+, R-); the effect size is the
+    matched-pairs rank-biserial correlation. The p is exact where possible (see EXACT_MAX_N); the
+    note says which method was used and when n is too small for p to reach ``alpha``.
+    ``mean_diff`` is the mean difference; ``ci_low``/``ci_high`` are left empty. Differences are
+    rounded to DIFF_DECIMALS first, so float noise cannot break ties."""
+    a, b = _pairs(unassisted, assisted)
+    d = _clean(b - a)
+    n = a.size
+    base = dict(outcome=outcome, family=family, test="wilcoxon", n=n, effect_name="rank_biserial",
+                comparison=_comparison_label(comparison, reference))
+    if n:
+        base.update(mean_unassisted=a.mean(), mean_assisted=b.mean(), mean_diff=d.mean())
+    nz = d[d != 0]
+    n_eff = nz.size
+    notes = []
+    if n_eff < n:
+        notes.append(f"{n - n_eff} zero difference(s) dropped")
+    if n_eff == 0:
+        return _frame([_row(**base, note="; ".join(notes + ["no non-zero differences: no test"]))])
+    ties = np.unique(np.abs(nz)).size < n_eff
+    if n_eff <= EXACT_MAX_N and not ties:
+        res = sps.wilcoxon(d, zero_method="wilcox", method="exact", alternative="two-sided")
+        stat, p, label = float(res.statistic), float(res.pvalue), "exact"
+    elif n_eff <= EXACT_MAX_N:
+        p, stat = signed_rank_exact_p(d)
+        label = "exact given tied ranks"
+    else:
+        res = sps.wilcoxon(d, zero_method="wilcox", method="asymptotic", correction=True,
+                           alternative="two-sided")
+        stat, p = float(res.statistic), float(res.pvalue)
+        label = "normal approximation with tie and continuity corrections"
+    notes.insert(0, label)
+    floor = wilcoxon_min_p(n_eff)
+    if floor > alpha and label.startswith("exact"):
+        notes.append(f"n = {n_eff}: the smallest possible two-sided p is {floor:.4g}, so p < {alpha:g} "
+                     "cannot be reached")
+    return _frame([_row(**base, statistic=stat, p=p, effect_size=rank_biserial(d), note="; ".join(notes))])
+
+
+def shapiro(unassisted, assisted, *, outcome: str = "", family: str = "assumption",
+            comparison: str = PRIMARY_COMPARISON, reference: str = REFERENCE) -> pd.DataFrame:
+    """Shapiro-Wilk test of normality on diff = assisted - unassisted (the assumption of the
+    paired t-test). ``statistic`` is W. Needs n >= 3; with small n it has little power, so a large
+    p is not evidence of normality."""
+    a, b = _pairs(unassisted, assisted)
+    d = b - a
+    n = a.size
+    base = dict(outcome=outcome, family=family, test="shapiro", n=n,
+                comparison=_comparison_label(comparison, reference))
+    if n:
+        base.update(mean_unassisted=a.mean(), mean_assisted=b.mean(), mean_diff=d.mean())
+    if n < 3:
+        return _frame([_row(**base, note="n < 3: Shapiro-Wilk needs at least 3 differences")])
+    if np.ptp(_clean(d)) == 0:
+        return _frame([_row(**base, note="all differences are equal: W is undefined")])
+    res = sps.shapiro(d)
+    return _frame([_row(**base, statistic=float(res.statistic), p=float(res.pvalue))])
+
+
+def holm(results: pd.DataFrame, by: str = "family") -> pd.DataFrame:
+    """Holm's step-down correction within each family (``by``), via statsmodels ``multipletests``.
+    Rows whose p is NaN keep ``p_holm`` NaN and do not count toward the family size. Returns a
+    copy with ``p_holm`` filled."""
+    from statsmodels.stats.multitest import multipletests
+
+    out = results.copy()
+    out["p_holm"] = np.nan
+    for _, idx in out.groupby(by, sort=False).groups.items():
+        p = out.loc[idx, "p"]
+        ok = p.notna()
+        if ok.any():
+            out.loc[p[ok].index, "p_holm"] = multipletests(p[ok].to_numpy(), method="holm")[1]
+    return out
+
+
+def sensitivity_power(n: int, power: float = 0.8, alpha: float = 0.05) -> float:
+    """Smallest |d_z| a two-sided paired t-test at ``alpha`` detects with ``power`` at n pairs
+    (statsmodels TTestPower): 2.13 at n = 4, 1.16 at n = 8, 0.89 at n = 12, 0.66 at n = 20."""
+    from statsmodels.stats.power import TTestPower
+
+    if n < 2:
+        return float("nan")
+    return float(TTestPower().solve_power(effect_size=None, nobs=n, alpha=alpha, power=power,
+                                          alternative="two-sided"))
+
+
+def power_table(ns, power: float = 0.8, alpha: float = 0.05) -> pd.DataFrame:
+    """``sensitivity_power`` for several n: columns n, alpha, power, min_d_z."""
+    ns = [int(n) for n in ns]
+    return pd.DataFrame({"n": ns, "alpha": alpha, "power": power,
+                         "min_d_z": [sensitivity_power(n, power, alpha) for n in ns]})
+
+
+def mixed_model(trials: pd.DataFrame, *, outcome: str = "completion_time_s", family: str = "sensitivity",
+                reference: str = REFERENCE, comparisons: list[str] | None = None,
+                confidence: float = 0.95) -> pd.DataFrame:
+    """Linear mixed model on trial-level values: ``outcome ~ C(condition) + session_index +
+    C(order)`` with a random intercept per participant (statsmodels MixedLM, REML), as a
+    sensitivity analysis to the paired tests. One row per non-reference condition: ``mean_diff``
+    is that condition's fixed effect (adjusted for practice and order), with its Wald CI and z
+    (``statistic``; ``df`` empty: Wald inference only). ``n`` counts participants; the note gives
+    trials and any convergence problem. ``trials`` must hold only the trials to model (e.g.
+    successful test trials) with ``participant``, ``condition``, ``session_index`` and ``order``.
+
+    Convergence warnings are reported in the note; if every optimiser fails, the rows carry NaN and
+    the reason instead of raising.
+    """
+    import statsmodels.formula.api as smf
+
+    df = trials[["participant", "condition", "session_index", "order", outcome]].dropna().copy()
+    df = df.rename(columns={outcome: "y"})
+    present = [c for c in df["condition"].unique() if c != reference]
+    comparisons = comparisons if comparisons is not None else sorted(present)
+    n_groups = df["participant"].nunique()
+    rows_base = []
+    for c in comparisons:
+        sub_a = df.loc[df["condition"] == reference, "y"]
+        sub_b = df.loc[df["condition"] == c, "y"]
+        rows_base.append(dict(outcome=outcome, family=family, test="mixedlm", n=n_groups,
+                              mean_unassisted=sub_a.mean() if len(sub_a) else np.nan,
+                              mean_assisted=sub_b.mean() if len(sub_b) else np.nan,
+                              effect_name="", comparison=_comparison_label(c, reference)))
+    if not comparisons:
+        return empty_statistics()
+    if reference not in set(df["condition"]) or n_groups < 2:
+        return _frame([_row(**b, note="not fitted: needs the reference condition and at least 2 "
+                                      "participants") for b in rows_base])
+    terms = [f"C(condition, Treatment({reference!r}))"]
+    notes = []
+    if df["session_index"].nunique() > 1:
+        df["session_index_c"] = df["session_index"] - df["session_index"].mean()
+        terms.append("session_index_c")
+    if df["order"].nunique() > 1:
+        terms.append("C(order)")
+    else:
+        notes.append("order term dropped: every participant had the same order")
+    formula = "y ~ " + " + ".join(terms)
+    fit, caught, errors = None, [], []
+    for method in ("lbfgs", "powell", "nm"):
+        with warnings.catch_warnings(record=True) as w:
+            warnings.simplefilter("always")
+            try:
+                model = smf.mixedlm(formula, df, groups=df["participant"])
+                res = model.fit(reml=True, method=method)
+            except Exception as exc:  # singular matrices etc.: try the next optimiser
+                errors.append(f"{method}: {type(exc).__name__}: {str(exc).splitlines()[0] if str(exc) else ''}")
+                continue
+        msgs = sorted({str(x.message).splitlines()[0] for x in w
+                       if issubclass(x.category, (UserWarning, RuntimeWarning))
+                       or "Convergence" in x.category.__name__})
+        if res.converged and not msgs:
+            fit, caught = res, []
+            break
+        if fit is None:
+            fit, caught = res, msgs + ([] if res.converged else ["did not converge"])
+            fit_method = method
+    if fit is None:
+        return _frame([_row(**b, note="; ".join(["model failed"] + errors + notes)) for b in rows_base])
+    if caught:
+        notes.append(f"{fit_method}: " + "; ".join(caught))
+    notes.insert(0, f"{len(df)} trials, {n_groups} participants; {formula}; Wald z")
+    ci = fit.conf_int(alpha=1 - confidence)
+    rows = []
+    for b, c in zip(rows_base, comparisons):
+        name = f"C(condition, Treatment({reference!r}))[T.{c}]"
+        if name not in fit.params.index:
+            rows.append(_row(**b, note="; ".join(notes + [f"no trials in {c}"])))
+            continue
+        rows.append(_row(**b, mean_diff=fit.params[name], ci_low=ci.loc[name, 0], ci_high=ci.loc[name, 1],
+                         statistic=fit.tvalues[name], p=fit.pvalues[name], note="; ".join(notes)))
+    return _frame(rows)
+
+
+def _fmt_p(p: float, name: str = "p") -> str:
+    if not np.isfinite(p):
+        return f"{name} not available"
+    if p < 0.001:
+        return f"{name} < .001"
+    s = f"{p:.3f}"
+    return f"{name} = {s[1:] if s.startswith('0') else s}"
+
+
+def _num(x: float, digits: int = 2) -> str:
+    return "n/a" if not np.isfinite(x) else f"{x:.{digits}f}"
+
+
+def apa(row, label: str | None = None, unit: str | None = None) -> str:
+    """An APA-style sentence with the exact numbers of one statistics row (a Series, dict or
+    namedtuple). ``label``/``unit`` default to the measure's label and unit."""
+    from .units import measure_label, measure_unit
+
+    r = dict(row._asdict()) if hasattr(row, "_asdict") else dict(row)
+    label = label or measure_label(r["outcome"])
+    unit = measure_unit(r["outcome"]) if unit is None else unit
+    u = f" {unit}" if unit else ""
+    comp, ref = (r.get("comparison") or f"{PRIMARY_COMPARISON} - {REFERENCE}").split(" - ")
+    n = int(r["n"])
+    test = r["test"]
+    means = (f"M = {_num(r['mean_assisted'])}{u} {comp} vs {_num(r['mean_unassisted'])}{u} {ref}")
+    holm_txt = f", Holm-adjusted {_fmt_p(r['p_holm'], 'p')}" if np.isfinite(r.get("p_holm", np.nan)) else ""
+    note = f" ({r['note']})" if r.get("note") else ""
+    if test == "paired_t":
+        if not np.isfinite(r["statistic"]):
+            return f"{label}: {means}; paired t-test not available, n = {n}{note}."
+        return (f"{label}: {means}, mean difference {_num(r['mean_diff'])}{u}, "
+                f"95% CI [{_num(r['ci_low'])}, {_num(r['ci_high'])}], t({int(r['df'])}) = "
+                f"{_num(r['statistic'])}, {_fmt_p(r['p'])}{holm_txt}, d_z = {_num(r['effect_size'])}, "
+                f"n = {n}.")
+    if test == "wilcoxon":
+        if not np.isfinite(r["p"]):
+            return f"{label}: Wilcoxon signed-rank test not available, n = {n}{note}."
+        return (f"{label}: Wilcoxon signed-rank W = {_num(r['statistic'], 1)}, {_fmt_p(r['p'])}{holm_txt}, "
+                f"rank-biserial r = {_num(r['effect_size'])}, n = {n}{note}.")
+    if test == "shapiro":
+        if not np.isfinite(r["p"]):
+            return f"{label}: Shapiro-Wilk on the differences not available, n = {n}{note}."
+        return f"{label}: Shapiro-Wilk on the differences W = {_num(r['statistic'], 3)}, {_fmt_p(r['p'])}, n = {n}."
+    if test == "mixedlm":
+        if not np.isfinite(r["mean_diff"]):
+            return f"{label}: mixed model not available{note}."
+        return (f"{label} (linear mixed model, random intercept per participant): {comp} vs {ref} "
+                f"b = {_num(r['mean_diff'])}{u}, 95% CI [{_num(r['ci_low'])}, {_num(r['ci_high'])}], "
+                f"z = {_num(r['statistic'])}, {_fmt_p(r['p'])}, {n} participants{note}.")
+    return f"{label}: {test} statistic = {_num(r['statistic'])}, {_fmt_p(r['p'])}, n = {n}{note}."

@@ -1,0 +1,180 @@
+"""Gaussian-mixture building blocks: choose k by silhouette (k = 1 by BIC or a threshold), prune
+empty components, and score a fitted mixture fast enough for one frame at a time.
+
+Why a scorer of our own: ``GaussianMixture.predict`` validates its input on every call (tens of
+microseconds); the online path scores one frame per call, and the batch path must give the same
+argmax, so both use :class:`MixtureScorer`.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Optional
+
+import numpy as np
+from sklearn.metrics import silhouette_score
+from sklearn.mixture import GaussianMixture
+
+LOG_2PI = np.log(2 * np.pi)
+
+
+@dataclass
+class Selection:
+    """How k was chosen at one node: candidate silhouettes, the k = 1 decision, the result."""
+
+    k: int
+    k_fitted: int
+    silhouettes: dict = field(default_factory=dict)
+    bic_k1: Optional[float] = None
+    bic_best: Optional[float] = None
+    reason: str = ""
+    n_frames: int = 0
+
+
+class MixtureScorer:
+    """Per-component weighted log-likelihoods of a fitted (possibly pruned) mixture."""
+
+    def __init__(self, gmm: GaussianMixture, keep: Optional[np.ndarray] = None) -> None:
+        keep = np.arange(len(gmm.weights_)) if keep is None else np.asarray(keep)
+        self.covariance_type = gmm.covariance_type
+        w = gmm.weights_[keep]
+        self.log_weights = np.log(w / w.sum())
+        self.means = gmm.means_[keep].copy()
+        pc = gmm.precisions_cholesky_
+        ct = self.covariance_type
+        if ct == "full":
+            self.prec_chol = pc[keep].copy()
+            self.log_det = np.sum(np.log(np.diagonal(self.prec_chol, axis1=1, axis2=2)), axis=1)
+        elif ct == "tied":
+            self.prec_chol = pc.copy()
+            self.log_det = np.full(len(keep), np.sum(np.log(np.diag(pc))))
+        elif ct == "diag":
+            self.prec_chol = pc[keep].copy()
+            self.log_det = np.sum(np.log(self.prec_chol), axis=1)
+        else:  # spherical
+            self.prec_chol = pc[keep].copy()
+            self.log_det = self.means.shape[1] * np.log(self.prec_chol)
+        self.n_components = len(keep)
+
+    @classmethod
+    def single(cls, X: np.ndarray, reg_covar: float) -> "MixtureScorer":
+        """One Gaussian at the mean of ``X`` with covariance ``reg_covar * I``: the model of a
+        node with fewer than 2 frames, where no mixture can be fit."""
+        from sklearn.mixture import GaussianMixture
+
+        d = X.shape[1]
+        g = GaussianMixture(1, covariance_type="full")
+        g.weights_ = np.ones(1)
+        g.means_ = X.mean(axis=0, keepdims=True)
+        g.precisions_cholesky_ = np.eye(d)[None] / np.sqrt(reg_covar)
+        return cls(g)
+
+    def log_prob(self, X: np.ndarray) -> np.ndarray:
+        """(N, d) -> (N, k) weighted log-likelihoods."""
+        X = np.asarray(X, dtype=np.float64)
+        n, d = X.shape
+        k = self.n_components
+        ct = self.covariance_type
+        if ct == "full":
+            sq = np.empty((n, k))
+            for j in range(k):
+                y = (X - self.means[j]) @ self.prec_chol[j]
+                sq[:, j] = np.einsum("ij,ij->i", y, y)
+        elif ct == "tied":
+            sq = np.empty((n, k))
+            for j in range(k):
+                y = (X - self.means[j]) @ self.prec_chol
+                sq[:, j] = np.einsum("ij,ij->i", y, y)
+        elif ct == "diag":
+            sq = np.empty((n, k))
+            for j in range(k):
+                y = (X - self.means[j]) * self.prec_chol[j]
+                sq[:, j] = np.einsum("ij,ij->i", y, y)
+        else:
+            sq = np.empty((n, k))
+            for j in range(k):
+                diff = X - self.means[j]
+                sq[:, j] = np.einsum("ij,ij->i", diff, diff) * self.prec_chol[j] ** 2
+        return -0.5 * (d * LOG_2PI + sq) + self.log_det + self.log_weights
+
+    def predict(self, X: np.ndarray) -> np.ndarray:
+        return np.argmax(self.log_prob(X), axis=1)
+
+
+def _fit(X: np.ndarray, k: int, covariance_type: str, reg_covar: float, max_iter: int,
+         n_init: int, random_state: int) -> GaussianMixture:
+    return GaussianMixture(n_components=k, covariance_type=covariance_type, reg_covar=reg_covar,
+                           max_iter=max_iter, n_init=n_init, random_state=random_state).fit(X)
+
+
+def select_and_fit(X: np.ndarray, k_min: int, k_max: int, *, covariance_type: str = "diag",
+                   reg_covar: float = 1e-3, max_iter: int = 100, n_init: int = 1,
+                   k1_rule: str = "bic", k1_silhouette_threshold: float = 0.1,
+                   silhouette_max_samples: int = 2000, min_cluster_frames: int = 10,
+                   random_state: int = 0) -> tuple[MixtureScorer, Selection]:
+    """Fit GMMs for k in [max(2, k_min), k_max'] and keep the best silhouette; decide k = 1.
+
+    ``k_max'`` caps ``k_max`` at ``n // min_cluster_frames`` so every component can hold enough
+    frames. Silhouette is undefined for k = 1, so where ``k_min`` is 1 the best silhouette model
+    is compared with a single Gaussian: rule ``bic`` keeps k = 1 when its BIC is no worse; rule
+    ``silhouette_threshold`` when the best silhouette is below ``k1_silhouette_threshold``.
+    Components that no training frame falls in are pruned (``Selection.k`` is the count after
+    pruning, ``k_fitted`` before).
+    """
+    X = np.asarray(X, dtype=np.float64)
+    n = len(X)
+    if n < 2:
+        return MixtureScorer.single(X, reg_covar), Selection(
+            k=1, k_fitted=1, n_frames=n, reason=f"k = 1: only {n} frame(s)")
+    kw = dict(covariance_type=covariance_type, reg_covar=reg_covar, max_iter=max_iter,
+              n_init=n_init, random_state=random_state)
+    cap = max(1, min(k_max, n // max(min_cluster_frames, 1)))
+    lo = max(2, k_min)
+    sel = Selection(k=1, k_fitted=1, n_frames=n)
+    best_gmm, best_s = None, -np.inf
+    if cap >= lo:
+        rng = np.random.default_rng(random_state)
+        sub = rng.choice(n, size=min(n, silhouette_max_samples), replace=False)
+        for k in range(lo, cap + 1):
+            gmm = _fit(X, k, **kw)
+            lab = gmm.predict(X)
+            ls = lab[sub]
+            n_lab = len(np.unique(ls))
+            s = float(silhouette_score(X[sub], ls)) if 2 <= n_lab <= len(sub) - 1 else -1.0
+            sel.silhouettes[k] = s
+            if s > best_s:
+                best_gmm, best_s = gmm, s
+    if best_gmm is None:
+        if k_min > 1 and n >= 2 and cap < lo:
+            sel.reason = f"only {n} frames: too few for k >= {lo}, kept k = 1"
+        else:
+            sel.reason = "k = 1 (range or frame count allows no split)"
+        gmm = _fit(X, 1, **kw)
+    elif k_min <= 1:
+        if k1_rule == "bic":
+            g1 = _fit(X, 1, **kw)
+            sel.bic_k1, sel.bic_best = float(g1.bic(X)), float(best_gmm.bic(X))
+            if sel.bic_k1 <= sel.bic_best:
+                gmm, sel.reason = g1, "k = 1: its BIC is no worse than the best silhouette k"
+            else:
+                gmm, sel.reason = best_gmm, "best silhouette; BIC rejects k = 1"
+        else:
+            if best_s < k1_silhouette_threshold:
+                gmm = _fit(X, 1, **kw)
+                sel.reason = (f"k = 1: best silhouette {best_s:.3f} < threshold "
+                              f"{k1_silhouette_threshold}")
+            else:
+                gmm, sel.reason = best_gmm, "best silhouette above the k = 1 threshold"
+    else:
+        gmm, sel.reason = best_gmm, "best silhouette"
+    sel.k_fitted = gmm.n_components
+    full = MixtureScorer(gmm)
+    used = np.unique(full.predict(X))
+    scorer = MixtureScorer(gmm, keep=used) if len(used) < gmm.n_components else full
+    sel.k = scorer.n_components
+    return scorer, sel
+
+
+def majority(y: np.ndarray, n_labels: Optional[int] = None) -> int:
+    """The most frequent label (ties: the smallest id)."""
+    y = np.asarray(y, dtype=np.int64)
+    return int(np.argmax(np.bincount(y, minlength=n_labels or 0)))

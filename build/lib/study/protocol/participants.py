@@ -1,0 +1,105 @@
+"""Participant IDs and metadata, validated against the protocol's field definitions.
+
+An ID is a pseudonym matching the protocol's ``participant_id_pattern`` (letters then digits by
+default, such as ``P01``): a name does not match it. Metadata holds only the fields the protocol
+defines, each one of its allowed values; anything else (a ``name`` key, say) is refused.
+"""
+from __future__ import annotations
+
+import re
+import sys
+from typing import Any, Callable, Iterable, Mapping, Optional, TextIO
+
+from study.errors import UserError
+from study.protocol.schema import DEFAULT_ID_PATTERN, ParticipantField
+
+#: Characters an ID may ever contain (the database checks this too).
+ID_CHARSET = re.compile(r"^[A-Za-z0-9_-]{1,32}$")
+
+
+def check_participant_id(pid: Any, pattern: str = DEFAULT_ID_PATTERN) -> str:
+    if not isinstance(pid, str) or not ID_CHARSET.match(pid) or not re.fullmatch(pattern, pid):
+        raise UserError(f"participant={pid!r} is not a valid pseudonymous ID: it must match "
+                        f"{pattern} (for example P01); never use a name")
+    return pid
+
+
+def check_metadata(fields: Iterable[ParticipantField], metadata: Mapping[str, Any], *,
+                   synthetic: bool = False) -> dict[str, str]:
+    """Return the metadata as ``{field: value}``; raise :class:`UserError` naming the field."""
+    fields = list(fields)
+    by_name = {f.name: f for f in fields}
+    out: dict[str, str] = {}
+    for key, value in metadata.items():
+        if key not in by_name:
+            allowed = ", ".join(by_name) or "none"
+            raise UserError(f"participant field {key!r} is not defined by the protocol "
+                            f"(fields: {allowed}); the harness records nothing else")
+        f = by_name[key]
+        if value is None:
+            continue
+        value = str(value)
+        if value not in f.allowed:
+            raise UserError(f"{key}={value!r} is not allowed: one of {', '.join(f.allowed)}")
+        out[key] = value
+    if not synthetic:
+        missing = [f.name for f in fields if f.required and f.name not in out]
+        if missing:
+            raise UserError(f"participant field(s) missing: {', '.join(missing)}")
+    return out
+
+
+def fields_to_data(fields: Iterable[ParticipantField]) -> list[dict]:
+    """Field definitions as plain data (stored with the participant, to validate corrections)."""
+    return [{"name": f.name, "prompt": f.prompt, "allowed": list(f.allowed),
+             "required": bool(f.required)} for f in fields]
+
+
+def fields_from_data(data: Iterable[Mapping]) -> list[ParticipantField]:
+    return [ParticipantField(name=d["name"], prompt=d.get("prompt", ""),
+                             allowed=list(d["allowed"]), required=bool(d.get("required", True)))
+            for d in data]
+
+
+def ask_metadata(fields: Iterable[ParticipantField], ask: Callable[[str], str] = input,
+                 out: Optional[TextIO] = None) -> Optional[dict[str, str]]:
+    """Ask the experimenter each field (a number from the list, or the value itself); a bad
+    answer is asked again with the reason; an empty answer skips an optional field. Returns None
+    at end of input (nothing is recorded)."""
+    out = out or sys.stdout
+    meta: dict[str, str] = {}
+    try:
+        for f in fields:
+            options = "  ".join(f"{i}) {v}" for i, v in enumerate(f.allowed, start=1))
+            out.write(f"{f.prompt or f.name}:  {options}\n")
+            while True:
+                answer = ask(f"  {f.name}{'' if f.required else ' (optional)'}: ").strip()
+                if not answer and not f.required:
+                    break
+                if answer.isdigit() and 1 <= int(answer) <= len(f.allowed):
+                    meta[f.name] = f.allowed[int(answer) - 1]
+                    break
+                if answer in f.allowed:
+                    meta[f.name] = answer
+                    break
+                why = "empty entry" if not answer else f"{answer!r} is not allowed"
+                out.write(f"  not accepted: {why}: type 1-{len(f.allowed)} or one of "
+                          f"{', '.join(f.allowed)}\n")
+    except (EOFError, KeyboardInterrupt):
+        out.write("\nEnd of input: nothing was recorded.\n")
+        return None
+    return meta
+
+
+def ask_consent(ask: Callable[[str], str] = input, out: Optional[TextIO] = None) -> bool:
+    """The experimenter confirms that informed consent was obtained: True only for 'yes'."""
+    out = out or sys.stdout
+    try:
+        answer = ask("Has the participant given informed consent for this study? Type yes to "
+                     "confirm: ").strip().lower()
+    except (EOFError, KeyboardInterrupt):
+        answer = ""
+    if answer != "yes":
+        out.write("Consent not confirmed: nothing is recorded and the session does not start.\n")
+        return False
+    return True

@@ -1,0 +1,148 @@
+"""The protocol schema: the structured config behind ``protocols/protocol/*.yaml``.
+
+A protocol is a sequence of blocks; a block has a phase (``familiarisation`` or ``test``), a
+condition, a number of trials, whether a NASA-TLX form follows it, and an optional rest break
+after it. The conditions are counterbalanced across participants (see :mod:`study.protocol.plan`):
+the blocks are written for participant index 0, and other participants get the conditions
+permuted by a row of a balanced Latin square (AB/BA for two conditions). Within a phase, blocks of
+different conditions get the same peg pairs and operator seeds, shuffled.
+
+Participant metadata fields are defined here too (name, question, allowed values): the harness
+records only these, validated, under a pseudonymous ID; never a name.
+
+Hydra rejects unknown keys and wrong types when composing; ``ProtocolConfig.__post_init__``
+rejects bad values with one line naming the key (``protocol.blocks[2].condition=...``).
+"""
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass, field
+from typing import Optional
+
+from omegaconf import MISSING
+
+from study.sim.config import ConfigError, _require
+
+#: Conditions a block can have.
+CONDITIONS: tuple[str, ...] = ("unassisted", "assisted", "assisted_oracle", "placebo",
+                               "wrong_target")
+PHASES: tuple[str, ...] = ("familiarisation", "test")
+COUNTERBALANCE: tuple[str, ...] = ("latin_square", "none")
+
+#: Field names that would record who a person is; a protocol may not define them.
+FORBIDDEN_FIELDS = frozenset({"name", "first_name", "last_name", "surname", "full_name",
+                              "given_name", "family_name", "email", "e_mail", "phone",
+                              "address", "date_of_birth", "birth_date", "dob"})
+
+DEFAULT_ID_PATTERN = r"^[A-Za-z]{1,8}[-_]?[0-9]{1,6}$"
+
+
+@dataclass
+class ParticipantField:
+    """A metadata field recorded for each participant (one of ``allowed``)."""
+
+    name: str = MISSING
+    #: The question shown to the experimenter.
+    prompt: str = ""
+    allowed: list[str] = MISSING
+    #: Required for people; synthetic participants may leave any field out.
+    required: bool = True
+
+
+@dataclass
+class BlockConfig:
+    phase: str = MISSING
+    condition: str = MISSING
+    trials: int = MISSING
+    #: A NASA-TLX form follows the block.
+    tlx: bool = False
+    #: Rest break after the block, s (0: none).
+    rest_after_s: float = 0.0
+
+
+@dataclass
+class ProtocolConfig:
+    """A protocol (``protocols/protocol/<name>.yaml``)."""
+
+    name: str = MISSING
+    description: str = ""
+    #: The blocks in order, as participant index 0 does them.
+    blocks: list[BlockConfig] = MISSING
+    #: ``latin_square``: condition order counterbalanced by participant index (AB/BA for two
+    #: conditions, a balanced Latin square for more); ``none``: every participant as written.
+    counterbalance: str = "latin_square"
+    #: Within a phase, every condition gets the same peg pairs and seeds (shuffled).
+    same_trials_across_conditions: bool = True
+    #: Pegs on each side of the board (peg indices are 0 .. n-1); must match the apparatus.
+    n_left_pegs: int = 3
+    n_right_pegs: int = 3
+    #: A rest break between every two blocks, s (added to each block's own rest_after_s).
+    rest_between_blocks_s: float = 0.0
+    #: Participant IDs must match this (letters then digits: a pseudonym, never a name).
+    participant_id_pattern: str = DEFAULT_ID_PATTERN
+    participant_fields: list[ParticipantField] = field(default_factory=list)
+
+    def __post_init__(self) -> None:
+        _require(bool(self.name) and re.fullmatch(r"[A-Za-z0-9_.-]+", self.name) is not None,
+                 "protocol.name", self.name, "letters, digits, '_', '.', '-' only")
+        _require(len(self.blocks) >= 1, "protocol.blocks", list(self.blocks),
+                 "needs at least one block")
+        for i, b in enumerate(self.blocks):
+            key = f"protocol.blocks[{i}]"
+            _require(b.phase in PHASES, f"{key}.phase", b.phase, f"allowed: {', '.join(PHASES)}")
+            _require(b.condition in CONDITIONS, f"{key}.condition", b.condition,
+                     f"allowed: {', '.join(CONDITIONS)}")
+            _require(1 <= b.trials <= 1000, f"{key}.trials", b.trials, "must be 1..1000")
+            _require(b.rest_after_s >= 0, f"{key}.rest_after_s", b.rest_after_s, "must be >= 0")
+        _require(self.counterbalance in COUNTERBALANCE, "protocol.counterbalance",
+                 self.counterbalance, f"allowed: {', '.join(COUNTERBALANCE)}")
+        _require(1 <= self.n_left_pegs <= 16, "protocol.n_left_pegs", self.n_left_pegs,
+                 "must be 1..16")
+        _require(1 <= self.n_right_pegs <= 16, "protocol.n_right_pegs", self.n_right_pegs,
+                 "must be 1..16")
+        _require(self.rest_between_blocks_s >= 0, "protocol.rest_between_blocks_s",
+                 self.rest_between_blocks_s, "must be >= 0")
+        try:
+            re.compile(self.participant_id_pattern)
+        except re.error as exc:
+            raise ConfigError(f"protocol.participant_id_pattern={self.participant_id_pattern!r} "
+                              f"is invalid: not a regular expression ({exc})") from None
+        names = set()
+        for i, f in enumerate(self.participant_fields):
+            key = f"protocol.participant_fields[{i}]"
+            _require(re.fullmatch(r"[a-z][a-z0-9_]*", f.name or "") is not None, f"{key}.name",
+                     f.name, "lower-case letters, digits and '_', starting with a letter")
+            _require(f.name not in FORBIDDEN_FIELDS, f"{key}.name", f.name,
+                     "the harness never records who a participant is (no names or contacts)")
+            _require(f.name not in names, f"{key}.name", f.name, "defined twice")
+            names.add(f.name)
+            _require(len(f.allowed) >= 1 and len(set(f.allowed)) == len(f.allowed),
+                     f"{key}.allowed", list(f.allowed), "needs at least one value, no repeats")
+        if self.same_trials_across_conditions:
+            for phase in PHASES:
+                counts = {(b.condition, b.trials) for b in self.blocks if b.phase == phase}
+                conds = {c for c, _ in counts}
+                if len(conds) > 1 and len({n for _, n in counts}) > 1:
+                    raise ConfigError(
+                        f"protocol.blocks: in the {phase} phase the conditions have different "
+                        f"trial counts ({', '.join(f'{c}={n}' for c, n in sorted(counts))}); "
+                        "with same_trials_across_conditions=true they must be equal")
+
+    # -- helpers -------------------------------------------------------------------------------
+    def conditions(self) -> list[str]:
+        """The distinct conditions, in order of first appearance."""
+        out: list[str] = []
+        for b in self.blocks:
+            if b.condition not in out:
+                out.append(b.condition)
+        return out
+
+    def get_field(self, name: str) -> Optional[ParticipantField]:
+        for f in self.participant_fields:
+            if f.name == name:
+                return f
+        return None
+
+
+def register(cs) -> None:
+    cs.store(group="protocol", name="base_protocol", node=ProtocolConfig)

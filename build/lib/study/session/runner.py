@@ -1,0 +1,330 @@
+"""``study run``: a participant's session, trial by trial, crash-safe.
+
+The flow: enrol the participant (pseudonymous ID, the protocol's metadata fields, informed
+consent; synthetic participants without prompts), derive the session plan (counterbalanced block
+order, shared peg pairs and seeds) and store it before the first trial, then for each planned
+trial: record its start, run it, write and sync its trial file, commit its row. A session
+interrupted anywhere loses at most the trial in progress: ``resume=true`` records that attempt as
+aborted and runs it again with the same seed, then continues at the next unfinished trial.
+After a block with a NASA-TLX form the form is taken: for a person at the prompt, for a synthetic
+participant from the documented response model (marked as model output).
+"""
+from __future__ import annotations
+
+import re
+import sys
+import time
+from dataclasses import asdict, dataclass, field, replace
+from pathlib import Path
+from typing import Any, Optional
+
+import numpy as np
+from omegaconf import MISSING
+
+from study.errors import UserError
+from study.outcome import Outcome
+from study.protocol.schema import ProtocolConfig
+from study.session.conditions import assistance_for, needs_segmenter
+from study.sim.config import ApparatusConfig, AssistanceConfig, _require
+from study.storage.config import StorageConfig, check_study_name
+
+from study.studyfiles import model_file
+
+
+@dataclass
+class RunConfig:
+    """``study run study=NAME participant=ID``."""
+
+    study: str = MISSING
+    participant: str = MISSING
+    protocol: ProtocolConfig = MISSING
+    apparatus: ApparatusConfig = MISSING
+    operator: Any = MISSING
+    assistance: AssistanceConfig = MISSING
+    storage: StorageConfig = MISSING
+    #: Counterbalancing index; default: the number in the ID minus one (P01 -> 0, P02 -> 1).
+    participant_index: Optional[int] = None
+    #: The study's seed: plans, synthetic skills and TLX model variation derive from it.
+    seed: int = 0
+    #: Segmenter model file; default ``<storage.root>/<study>/segmenter.pt`` (``study fit``).
+    model: str = ""
+    resume: bool = False
+    new_session: bool = False
+    #: ``confirmed`` records that the experimenter confirmed informed consent on the command line.
+    consent: str = ""
+    #: The protocol's participant fields, e.g. ``metadata.age_band=18-24``.
+    metadata: dict = field(default_factory=dict)
+    #: Synthetic participants: SD of the log skill across participants.
+    skill_sd: float = 0.2
+    #: Print a line per trial.
+    verbose: bool = True
+
+    def __post_init__(self) -> None:
+        check_study_name(self.study)
+        _require(bool(self.participant), "participant", self.participant,
+                 "required: participant=ID (a pseudonym such as P01)")
+        _require(self.participant_index is None or self.participant_index >= 0,
+                 "participant_index", self.participant_index, "must be >= 0")
+        _require(self.consent in ("", "confirmed"), "consent", self.consent,
+                 "allowed: confirmed (the experimenter confirmed informed consent)")
+        _require(0 <= self.skill_sd <= 1, "skill_sd", self.skill_sd, "must be in [0, 1]")
+
+    @property
+    def synthetic(self) -> bool:
+        return getattr(self.operator, "kind", "") == "synthetic"
+
+
+def default_index(participant: str) -> int:
+    m = re.search(r"(\d+)$", participant)
+    if not m:
+        raise UserError(f"participant={participant!r}: no number at its end to derive the "
+                        f"counterbalancing index from; pass participant_index=K")
+    return max(0, int(m.group(1)) - 1)
+
+
+def model_path(cfg) -> Path:
+    return model_file(cfg.storage.root, cfg.study, cfg.model)
+
+
+def load_online_segmenter(path: Path):
+    """The study's fitted segmenter as an online predictor, or one clear line on how to make it."""
+    from segmenter import ModelFileError, SegmenterError, load_model
+
+    if not path.exists():
+        raise UserError(f"no segmenter model at {path}: assisted trials need one; train it with "
+                        f"'study fit study=NAME demos=DIR' (demonstrations from 'study demos'), "
+                        f"or deploy an evaluated one with 'study evaluate ... deploy=true'")
+    try:
+        model = load_model(path)
+    except (ModelFileError, SegmenterError) as exc:
+        raise UserError(f"{path}: {exc}; retrain it with 'study fit'") from None
+    return model.online()
+
+
+def synthetic_skill(study_seed: int, index: int, sd: float) -> float:
+    rng = np.random.default_rng([study_seed, index, 7])
+    return float(np.clip(np.exp(rng.normal(0.0, sd)), 0.3, 3.0))
+
+
+def trial_metrics(record) -> dict:
+    """Per-trial quantities for the report and the TLX model (from the trial record)."""
+    m, a = record.manifest, record.arrays
+    stats = m.get("operator_stats", {})
+    pos = a["kinematics"][:, :3]
+    path = float(np.sum(np.linalg.norm(np.diff(pos, axis=0), axis=1))) if len(pos) > 1 else 0.0
+    grasps = [g for g in m.get("grasp_log", []) if g["valid"]]
+    grasp_err = float(np.mean([g["approach_error_rad"] for g in grasps])) if grasps else None
+    return {
+        "orientation_corrections": int(stats.get("orientation_corrections", 0)),
+        "regrasps": int(stats.get("regrasps", 0)) + int(stats.get("replacements", 0)),
+        "drops": int(m.get("drops", 0)),
+        "grasp_failures": int(m.get("grasp_failures", 0)),
+        "grasp_orientation_error_rad": grasp_err,
+        "path_length_m": path,
+        "rcm_error_max_mm": 1000.0 * float(m["rcm_error_max_m"] or 0.0),
+        "assist_fraction": float(np.mean(a["assist_active"])) if len(a["assist_active"]) else 0.0,
+        "duration_s": float(m["duration_s"]),
+    }
+
+
+def run_participant(cfg: RunConfig, *, ask=input, out=None) -> dict:
+    """Run (or resume) one participant's session; returns a summary."""
+    from study.protocol import make_plan, plan_lines, plan_rng
+    from study.storage import StudyStore
+    from study.trialfile import write_trial
+
+    out = out or sys.stdout
+    say = (lambda s: print(s, file=out, flush=True)) if cfg.verbose else (lambda s: None)
+    index = cfg.participant_index if cfg.participant_index is not None else \
+        default_index(cfg.participant)
+    conditions = sorted({b.condition for b in cfg.protocol.blocks})
+    segmenter = None
+    if needs_segmenter(conditions):
+        segmenter = load_online_segmenter(model_path(cfg))   # fail before anything is recorded
+    store = StudyStore.from_config(cfg.storage, cfg.study, create=True)
+    try:
+        p = store.get_participant(cfg.participant)
+        if p is None:
+            p = _enrol(store, cfg, index, ask, out)
+        elif p.index != index and cfg.participant_index is not None:
+            raise UserError(f"participant {cfg.participant} was enrolled with index {p.index}, "
+                            f"not {index}")
+        session = store.latest_session(cfg.participant)
+        if session is not None and session.status == "running":
+            if not cfg.resume:
+                raise UserError(f"participant {cfg.participant} has session {session.number} in "
+                                f"progress; pass resume=true to continue it")
+            aborted = store.mark_aborted_in_progress(session.id, "crash")
+            for spec in aborted:
+                say(f"resume: {spec.label()} was interrupted; recorded as aborted, run again")
+            from study.storage.store import TRIALS_DIR
+            from study.trialfile import remove_stale_partial_writes
+
+            for tmp in remove_stale_partial_writes(store.folder / TRIALS_DIR / cfg.participant):
+                say(f"resume: removed {tmp.name}, a trial file cut off mid-write (never recorded)")
+        elif session is not None and not cfg.new_session:
+            raise UserError(f"participant {cfg.participant} has already finished session "
+                            f"{session.number}; pass new_session=true to start another")
+        else:
+            number = 1 if session is None else session.number + 1
+            plan = make_plan(cfg.protocol, p.index, plan_rng(cfg.seed + 1000 * (number - 1),
+                                                            p.index),
+                             participant=cfg.participant, study_seed=cfg.seed)
+            session = store.start_session(cfg.participant, plan,
+                                          config=_snapshot(cfg), code_version=None)
+            say(f"{cfg.study}: {cfg.participant} session {session.number}, "
+                f"{plan['n_trials']} trials")
+            for line in plan_lines(plan):
+                say("  " + line)
+        return _run_trials(store, session.id, cfg, p, segmenter, say, ask, out, write_trial)
+    finally:
+        store.close()
+
+
+def _enrol(store, cfg: RunConfig, index: int, ask, out):
+    from study.protocol import ask_consent, ask_metadata
+
+    fields = list(cfg.protocol.participant_fields)
+    if cfg.synthetic:
+        return store.enroll_participant(cfg.participant, synthetic=True, metadata=cfg.metadata,
+                                        fields=fields, participant_index=index,
+                                        id_pattern=cfg.protocol.participant_id_pattern)
+    from study.verbs._records import require_prompt_possible
+
+    metadata = dict(cfg.metadata)
+    missing = [f for f in fields if f.name not in metadata]
+    if missing or cfg.consent != "confirmed":
+        require_prompt_possible("run")
+    if missing:
+        metadata.update(ask_metadata(missing, ask, out))
+    if cfg.consent == "confirmed":
+        consent = "command_line"
+    else:
+        if not ask_consent(ask, out):
+            raise UserError(f"informed consent was not confirmed for {cfg.participant}; nothing "
+                            f"was recorded")
+        consent = "prompt"
+    return store.enroll_participant(cfg.participant, synthetic=False, metadata=metadata,
+                                    fields=fields, consent=consent, participant_index=index,
+                                    id_pattern=cfg.protocol.participant_id_pattern)
+
+
+def _snapshot(cfg: RunConfig) -> dict:
+    d = asdict(cfg)
+    d["operator"] = asdict(cfg.operator)
+    return d
+
+
+def _run_trials(store, session_id, cfg: RunConfig, participant, segmenter, say, ask, out,
+                write_trial) -> dict:
+    from study.sim.apparatus import Apparatus
+    from study.sim.episode import TrialSpec as EpisodeSpec
+    from study.sim.episode import run_episode
+    from study.sim.operators import make_operator
+
+    ap = Apparatus(cfg.apparatus)
+    op_cfg = cfg.operator
+    if cfg.synthetic:
+        op_cfg = replace(op_cfg, skill=op_cfg.skill * synthetic_skill(cfg.seed, participant.index,
+                                                                      cfg.skill_sd))
+    t_session = time.perf_counter()
+    done = 0
+    try:
+        while True:
+            spec = store.begin_trial(session_id)
+            if spec is None:
+                break
+            operator = make_operator(op_cfg, ap, spec.peg_from, spec.peg_to)
+            assist = assistance_for(spec.condition, cfg.assistance)
+            ep = EpisodeSpec(trial_id=f"{cfg.participant}-s{spec.session_number}-b{spec.block}"
+                                      f"-t{spec.trial}-a{spec.attempt}",
+                             origin=spec.peg_from, target=spec.peg_to, seed=spec.seed,
+                             condition=spec.condition, trial_index=spec.seq - 1,
+                             extra={"participant": cfg.participant, "block": spec.block,
+                                    "phase": spec.phase, "attempt": spec.attempt})
+            seg = segmenter if assist.source == "segmenter" else None
+            go_on = True
+            if cfg.synthetic:
+                record = run_episode(ap, ep, operator, assist, segmenter=seg)
+            else:
+                # a person at the station: ready and complete screens, "trial k of n", the
+                # segmenter in its own thread (its real latency is the delay, so none is added)
+                from study.station.session import run_station_trial
+
+                if seg is not None:
+                    assist = replace(assist, prediction_delay_s=0.0)
+                record, go_on = run_station_trial(ap, ep, operator, assist, seg, k=spec.seq,
+                                                  n=spec.n_trials)
+            outcome = Outcome.from_dict(record.manifest["outcome"])
+            if outcome.kind == "aborted" and (outcome.reason == "interrupted" or not go_on):
+                _commit(store, spec, outcome, record, write_trial)
+                say(f"  trial {spec.seq} of {spec.n_trials}: aborted ({outcome.reason}); the "
+                    f"session stops here; continue it with resume=true")
+                raise SessionStopped(outcome.reason)
+            _commit(store, spec, outcome, record, write_trial)
+            done += 1
+            ct = record.manifest["completion_time_s"]
+            say(f"  trial {spec.seq} of {spec.n_trials} ({spec.phase}, {spec.condition}): "
+                f"{outcome.kind}{'' if ct is None else f' in {ct:.1f} s'}"
+                f"{'' if spec.attempt == 1 else f' (attempt {spec.attempt})'}; "
+                f"elapsed {time.perf_counter() - t_session:.0f} s")
+            if spec.is_last_of_block and spec.block_tlx and outcome.kind != "aborted":
+                _take_tlx(store, session_id, spec, cfg, ask, out, say)
+            if not go_on:
+                say("  the experimenter stopped the session; continue it with resume=true")
+                raise SessionStopped("experimenter")
+    except SessionStopped:
+        return {"participant": cfg.participant, "session": store.session(session_id).number,
+                "trials_run": done, "stopped": True}
+    finally:
+        ap.close()
+    session = store.session(session_id)
+    remaining = store.next_unfinished_trial(session_id)
+    if remaining is None and session.status == "running":
+        _missing_tlx(store, session_id, cfg, ask, out, say)
+        store.finish_session(session_id)
+        say(f"{cfg.participant}: session {session.number} finished")
+    return {"participant": cfg.participant, "session": session.number, "trials_run": done}
+
+
+class SessionStopped(Exception):
+    """The session stops early (Ctrl-C, the experimenter); it is continued with resume=true."""
+
+
+def _commit(store, spec, outcome: Outcome, record, write_trial) -> None:
+    """Write the trial file (synced, renamed into place), then commit the row that refers to it.
+    An aborted attempt with no steps has no file."""
+    if outcome.kind == "aborted" and not len(record.arrays["t"]):
+        store.commit_trial(spec, outcome)
+        return
+    write_trial(spec.file_path, record)
+    store.commit_trial(spec, outcome, completion_time_s=record.manifest["completion_time_s"],
+                       trial_file=spec.file_rel, metrics=trial_metrics(record))
+
+
+def _take_tlx(store, session_id, spec, cfg: RunConfig, ask, out, say) -> None:
+    if cfg.synthetic:
+        res = store.add_model_tlx(session_id, spec.block)
+        say(f"  NASA-TLX after block {spec.block}: model form stored ({res.status})")
+        return
+    from study.tlx import presentation_rng, run_form
+    from study.verbs._records import require_prompt_possible
+
+    require_prompt_possible("run")
+    form = run_form(presentation_rng(cfg.seed, spec.seq, spec.block), ask=ask, out=out,
+                    title=f"NASA-TLX for the block just finished (block {spec.block})")
+    if form is None:
+        say(f"  NASA-TLX not saved; enter it later with 'study tlx study={cfg.study} "
+            f"participant={cfg.participant} block={spec.block}'")
+        return
+    store.add_tlx(session_id, spec.block, form, source="cli", entered_by="experimenter")
+
+
+def _missing_tlx(store, session_id, cfg, ask, out, say) -> None:
+    """Blocks whose form is still missing (e.g. after a resume) get it before the session ends."""
+    if not cfg.synthetic:
+        return
+    session = store.session(session_id)
+    for b in session.plan["blocks"]:
+        if b["tlx"] and not store.tlx_forms(session_id, b["block"]):
+            store.add_model_tlx(session_id, b["block"])

@@ -1,0 +1,109 @@
+"""Small rotation helpers (numpy only), so the rest of the simulator reads as geometry."""
+from __future__ import annotations
+
+import numpy as np
+
+
+def rot_x(a: float) -> np.ndarray:
+    c, s = np.cos(a), np.sin(a)
+    return np.array([[1, 0, 0], [0, c, -s], [0, s, c]])
+
+
+def rot_y(a: float) -> np.ndarray:
+    c, s = np.cos(a), np.sin(a)
+    return np.array([[c, 0, s], [0, 1, 0], [-s, 0, c]])
+
+
+def rot_z(a: float) -> np.ndarray:
+    c, s = np.cos(a), np.sin(a)
+    return np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]])
+
+
+def mat_to_quat(R: np.ndarray) -> np.ndarray:
+    """Rotation matrix -> unit quaternion (w, x, y, z) with w >= 0."""
+    R = np.asarray(R, dtype=float)
+    t = np.trace(R)
+    if t > 0:
+        s = np.sqrt(t + 1.0) * 2
+        q = np.array([0.25 * s, (R[2, 1] - R[1, 2]) / s, (R[0, 2] - R[2, 0]) / s,
+                      (R[1, 0] - R[0, 1]) / s])
+    elif R[0, 0] > R[1, 1] and R[0, 0] > R[2, 2]:
+        s = np.sqrt(1.0 + R[0, 0] - R[1, 1] - R[2, 2]) * 2
+        q = np.array([(R[2, 1] - R[1, 2]) / s, 0.25 * s, (R[0, 1] + R[1, 0]) / s,
+                      (R[0, 2] + R[2, 0]) / s])
+    elif R[1, 1] > R[2, 2]:
+        s = np.sqrt(1.0 + R[1, 1] - R[0, 0] - R[2, 2]) * 2
+        q = np.array([(R[0, 2] - R[2, 0]) / s, (R[0, 1] + R[1, 0]) / s, 0.25 * s,
+                      (R[1, 2] + R[2, 1]) / s])
+    else:
+        s = np.sqrt(1.0 + R[2, 2] - R[0, 0] - R[1, 1]) * 2
+        q = np.array([(R[1, 0] - R[0, 1]) / s, (R[0, 2] + R[2, 0]) / s,
+                      (R[1, 2] + R[2, 1]) / s, 0.25 * s])
+    q /= np.linalg.norm(q)
+    return q if q[0] >= 0 else -q
+
+
+def quat_to_mat(q: np.ndarray) -> np.ndarray:
+    w, x, y, z = np.asarray(q, dtype=float) / np.linalg.norm(q)
+    return np.array([
+        [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+        [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+        [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
+    ])
+
+
+def rotvec_to_mat(v: np.ndarray) -> np.ndarray:
+    """Rodrigues: rotation by |v| about v."""
+    v = np.asarray(v, dtype=float)
+    a = np.linalg.norm(v)
+    if a < 1e-12:
+        return np.eye(3)
+    k = v / a
+    K = np.array([[0, -k[2], k[1]], [k[2], 0, -k[0]], [-k[1], k[0], 0]])
+    return np.eye(3) + np.sin(a) * K + (1 - np.cos(a)) * (K @ K)
+
+
+def mat_to_rotvec(R: np.ndarray) -> np.ndarray:
+    """Inverse of :func:`rotvec_to_mat` (angle in [0, pi])."""
+    R = np.asarray(R, dtype=float)
+    c = np.clip((np.trace(R) - 1) / 2, -1.0, 1.0)
+    a = np.arccos(c)
+    if a < 1e-9:
+        return 0.5 * np.array([R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]])
+    if np.pi - a < 1e-6:
+        # axis from the symmetric part
+        M = (R + np.eye(3)) / 2
+        k = np.sqrt(np.clip(np.diag(M), 0, None))
+        i = int(np.argmax(k))
+        k[:] = M[i] / k[i]
+        return a * k / np.linalg.norm(k)
+    w = np.array([R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]]) / (2 * np.sin(a))
+    return a * w
+
+
+def rotation_error(R_target: np.ndarray, R: np.ndarray) -> np.ndarray:
+    """World-frame rotation vector taking R to R_target."""
+    return mat_to_rotvec(R_target @ R.T)
+
+
+def angle_between(a: np.ndarray, b: np.ndarray) -> float:
+    """Angle between two vectors, rad."""
+    a = np.asarray(a, float)
+    b = np.asarray(b, float)
+    c = np.dot(a, b) / (np.linalg.norm(a) * np.linalg.norm(b) + 1e-15)
+    return float(np.arccos(np.clip(c, -1.0, 1.0)))
+
+
+def frame_from_axes(opening: np.ndarray, approach: np.ndarray) -> np.ndarray:
+    """Rotation whose column 2 is ``approach`` and column 0 is ``opening`` made orthogonal to it."""
+    z = np.asarray(approach, float)
+    z = z / np.linalg.norm(z)
+    x = np.asarray(opening, float) - np.dot(opening, z) * z
+    x = x / np.linalg.norm(x)
+    y = np.cross(z, x)
+    return np.column_stack([x, y, z])
+
+
+def slerp_mat(R0: np.ndarray, R1: np.ndarray, s: float) -> np.ndarray:
+    """Rotation a fraction ``s`` of the way from R0 to R1 (geodesic)."""
+    return rotvec_to_mat(s * mat_to_rotvec(R1 @ R0.T)) @ R0

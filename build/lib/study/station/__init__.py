@@ -1,0 +1,25 @@
+"""The participant's station: a window showing the endoscope view with a small overlay, ready and
+trial-complete screens, the experimenter's pause and abort keys, and the inputs that drive the tool
+(keyboard, gamepad, or a network device over UDP). See ``study/station/README.md``.
+
+Public API:
+
+- :class:`DeviceOperator` (the Operator protocol, from the station's input) and
+  :func:`run_station_trial` (one trial with the ready and complete screens, for session runners);
+- :class:`Station` (the window) and :func:`shared_station` (the process's one window);
+- :class:`KeyboardInput`, :class:`GamepadInput`, :class:`NetworkInput`, :class:`NetworkSender`,
+  :mod:`study.station.netmsg` (the network message format);
+- :class:`AsyncSegmenter` (an online segmenter in its own thread: the view never waits for it).
+"""
+from study.station.async_segmenter import AsyncSegmenter
+from study.station.inputs import GamepadInput, Intent, KeyboardInput, resolve_key_map
+from study.station.network import NetworkInput, NetworkSender
+from study.station.operator import DeviceOperator, PausableClock, view_axes
+from study.station.session import run_station_trial
+from study.station.window import Station, StationTimeout, shared_station
+
+__all__ = [
+    "AsyncSegmenter", "DeviceOperator", "GamepadInput", "Intent", "KeyboardInput",
+    "NetworkInput", "NetworkSender", "PausableClock", "Station", "StationTimeout",
+    "resolve_key_map", "run_station_trial", "shared_station", "view_axes",
+]

@@ -1,0 +1,164 @@
+"""The NASA-TLX form on the command line.
+
+:func:`run_form` asks the six ratings, then the 15 pairwise comparisons (random order, random
+sides, from the Generator it is given), shows a summary and asks to confirm. A bad entry (empty,
+text, out of range, not a multiple of 5, not 1 or 2) is answered with the reason and asked again.
+End of input (or Ctrl-C) at any prompt returns ``None``: nothing is saved, since the form object
+exists only once it is complete and confirmed. Reading goes through a prompt function (``input``
+by default) or a text stream, so tests drive the real loop with real text.
+"""
+from __future__ import annotations
+
+import sys
+from typing import Callable, Optional, TextIO
+
+import numpy as np
+
+from study.tlx.scales import (BY_KEY, KEYS, N_PAIRS, SUBSCALES, Pick, TlxError, TlxForm,
+                              check_rating, presentation)
+
+
+class _EndOfInput(Exception):
+    pass
+
+
+def stream_prompter(stdin: TextIO, out: TextIO) -> Callable[[str], str]:
+    """A prompt function reading lines from ``stdin`` (EOF raises :class:`EOFError`)."""
+
+    def ask(prompt: str) -> str:
+        out.write(prompt)
+        out.flush()
+        line = stdin.readline()
+        if line == "":
+            raise EOFError
+        return line.rstrip("\r\n")
+
+    return ask
+
+
+def parse_rating(key: str, text: str) -> int:
+    """A typed rating, or :class:`TlxError` with the reason."""
+    s = text.strip()
+    name = BY_KEY[key].name
+    if not s:
+        raise TlxError(f"empty entry: type the {name} rating, a number from 0 to 100 in steps "
+                       "of 5")
+    try:
+        value = int(s)
+    except ValueError:
+        try:
+            f = float(s)
+        except ValueError:
+            raise TlxError(f"{s!r} is not a number: type a number from 0 to 100 in steps of 5") \
+                from None
+        if not f.is_integer() or not np.isfinite(f):
+            raise TlxError(f"{s!r} is not a whole number: ratings are 0 to 100 in steps of 5") \
+                from None
+        value = int(f)
+    try:
+        return check_rating(key, value)
+    except TlxError as exc:
+        raise TlxError(str(exc).split(": ", 1)[1]) from None
+
+
+def parse_pick(text: str, left: str, right: str) -> str:
+    s = text.strip().lower()
+    if not s:
+        raise TlxError("empty entry: type 1 or 2")
+    if s == "1":
+        return left
+    if s == "2":
+        return right
+    for key in (left, right):
+        if s in (key, BY_KEY[key].name.lower()):
+            return key
+    raise TlxError(f"{text.strip()!r} is not an answer: type 1 for {BY_KEY[left].name} or 2 for "
+                   f"{BY_KEY[right].name}")
+
+
+def run_form(rng: np.random.Generator, *, ask: Optional[Callable[[str], str]] = None,
+             stdin: Optional[TextIO] = None, out: Optional[TextIO] = None,
+             title: str = "NASA-TLX") -> Optional[TlxForm]:
+    """Take one NASA-TLX form interactively; return it when confirmed, ``None`` otherwise.
+
+    ``ask`` is a prompt function like :func:`input` (raising EOFError at end of input); without it
+    lines are read from ``stdin`` (default ``sys.stdin``). Output goes to ``out`` (default
+    ``sys.stdout``). It never raises for anything typed.
+    """
+    out = out or sys.stdout
+    if ask is None:
+        ask = stream_prompter(stdin or sys.stdin, out)
+
+    def say(line: str = "") -> None:
+        out.write(line + "\n")
+        out.flush()
+
+    def prompt(text: str, parse):
+        while True:
+            try:
+                answer = ask(text)
+            except (EOFError, KeyboardInterrupt):
+                raise _EndOfInput from None
+            try:
+                return parse(answer)
+            except TlxError as exc:
+                say(f"  not accepted: {exc}")
+
+    try:
+        say(title)
+        say("Rate each scale from 0 to 100 in steps of 5, for the task you just did.")
+        ratings: dict[str, int] = {}
+
+        def rate(s) -> None:
+            say("")
+            say(f"{s.name}: {s.question}")
+            say(f"  ({s.definition})")
+            ratings[s.key] = prompt(f"  {s.name} [0 = {s.low} ... 100 = {s.high}]: ",
+                                    lambda t, k=s.key: parse_rating(k, t))
+
+        for s in SUBSCALES:
+            rate(s)
+
+        say("")
+        say(f"Now {N_PAIRS} pairs: each time pick the scale that contributed more to the workload "
+            "of this task.")
+        picks = []
+        for order, (left, right) in enumerate(presentation(rng), start=1):
+            say(f"Pair {order} of {N_PAIRS}:  1) {BY_KEY[left].name}    2) {BY_KEY[right].name}")
+            chosen = prompt("  which contributed more? [1/2]: ",
+                            lambda t, a=left, b=right: parse_pick(t, a, b))
+            picks.append(Pick(order, left, right, chosen))
+
+        while True:
+            form = TlxForm(dict(ratings), tuple(picks))
+            say("")
+            say("Summary:")
+            for line in form.summary_lines():
+                say(line)
+
+            def confirm(t: str):
+                s = t.strip().lower()
+                if s in ("y", "yes"):
+                    return "save"
+                if s in ("n", "no"):
+                    return "discard"
+                if s in {str(i) for i in range(1, len(KEYS) + 1)}:
+                    return int(s)
+                if not s:
+                    raise TlxError("empty entry: type y to save, n to discard, or 1-6 to change a "
+                                   "rating")
+                raise TlxError(f"{t.strip()!r}: type y to save, n to discard, or 1-6 to change a "
+                               "rating")
+
+            say("  (1-6: change the rating of that scale, in the order above)")
+            answer = prompt("Save this form? [y/n/1-6]: ", confirm)
+            if answer == "save":
+                return form
+            if answer == "discard":
+                say("Form discarded; nothing was saved.")
+                return None
+            rate(SUBSCALES[answer - 1])
+    except _EndOfInput:
+        say("")
+        say("End of input: the form was not saved.")
+        return None

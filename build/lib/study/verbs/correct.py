@@ -1,0 +1,115 @@
+"""Correct one recorded value, with the reason, who and when kept in the study's audit log (the old
+and new value of every changed column). Records are never deleted or silently replaced.
+
+    study correct study=NAME target=tlx participant=P01 block=3 entry=2 field=mental value=55 \\
+        reason="typo; checked against the paper sheet" by=AB
+    study correct study=NAME target=tlx ... field=pick7 value=effort reason=... by=...
+    study correct study=NAME target=participant participant=P01 field=handedness value=left ...
+    study correct study=NAME target=trial participant=P01 block=2 trial=1 attempt=1 \\
+        field=outcome value=failed:timeout reason=... by=...
+
+A reason with a comma needs Hydra's quotes: ``"reason='typo, checked against the sheet'"``.
+``target=audit`` prints the audit log instead (optionally for one participant's records).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Optional
+
+from omegaconf import MISSING
+
+from study.sim.config import _require
+from study.storage.config import StorageConfig
+from study.verbs._records import open_store, require_study
+
+TARGETS = ("tlx", "trial", "participant", "audit")
+
+
+@dataclass
+class CorrectConfig:
+    study: Optional[str] = None
+    #: What to correct: tlx (a NASA-TLX entry), trial, participant (a metadata field); or audit
+    #: to list the audit log.
+    target: Optional[str] = None
+    participant: Optional[str] = None
+    #: Session number (default: the participant's latest).
+    session: Optional[int] = None
+    block: Optional[int] = None
+    trial: Optional[int] = None
+    attempt: int = 1
+    entry: int = 1
+    field: Optional[str] = None
+    value: Optional[str] = None
+    reason: Optional[str] = None
+    by: Optional[str] = None
+    storage: StorageConfig = MISSING
+
+    def __post_init__(self) -> None:
+        require_study(self.study)
+        _require(self.target in TARGETS, "target", self.target, f"one of {', '.join(TARGETS)}")
+        if self.target == "audit":
+            return
+        _require(bool(self.participant), "participant", self.participant,
+                 "required: participant=ID")
+        if self.target in ("tlx", "trial"):
+            _require(self.block is not None, "block", self.block, "required: block=K")
+        if self.target == "trial":
+            _require(self.trial is not None, "trial", self.trial, "required: trial=K")
+        _require(bool(self.field), "field", self.field, "required: field=NAME")
+        _require(self.value is not None, "value", self.value, "required: value=...")
+        _require(bool(self.reason and str(self.reason).strip()), "reason", self.reason,
+                 "required: why the value is corrected")
+        _require(bool(self.by and str(self.by).strip()), "by", self.by,
+                 "required: who makes the correction")
+
+
+def register(cs) -> None:
+    cs.store(name="base_correct", node=CorrectConfig)
+
+
+def run(cfg: CorrectConfig):
+    with open_store(cfg.storage, cfg.study) as store:
+        if cfg.target == "audit":
+            return _print_audit(store, cfg.participant)
+        if cfg.target == "participant":
+            before = store.get_participant(cfg.participant)
+            p = store.correct_participant(cfg.participant, cfg.field, cfg.value,
+                                          reason=cfg.reason, actor=cfg.by)
+            old = before.metadata.get(cfg.field) if before else None
+            print(f"{cfg.participant}: {cfg.field} {old!r} -> {p.metadata.get(cfg.field)!r} "
+                  "(recorded in the audit log)")
+            return p
+        session = store.find_session(cfg.participant, cfg.session)
+        if cfg.target == "tlx":
+            res = store.correct_tlx(session.id, cfg.block, cfg.entry, cfg.field, cfg.value,
+                                    reason=cfg.reason, actor=cfg.by)
+            print(f"{cfg.participant} block {cfg.block} entry {cfg.entry}: {cfg.field} set to "
+                  f"{cfg.value} (recorded in the audit log); form status: {res.status}")
+            for m in res.mismatches:
+                print(f"  still differs: {m}")
+            return res
+        row = store.correct_trial(session.id, cfg.block, cfg.trial, cfg.attempt, cfg.field,
+                                  cfg.value, reason=cfg.reason, actor=cfg.by)
+        print(f"{cfg.participant} block {cfg.block} trial {cfg.trial} attempt {cfg.attempt}: "
+              f"now {row['outcome']} ({row['reason']}) (recorded in the audit log)")
+        return row
+
+
+def _print_audit(store, participant: Optional[str]):
+    rows = store.audit_log()
+    if participant:
+        p = store.get_participant(participant)
+        ids = {("participants", p.id)} if p else set()
+        sids = {s.id for s in store.sessions(participant)}
+        for table in ("trials", "tlx_forms", "trial_starts"):
+            for r in store.conn.execute(f"SELECT id FROM {table} WHERE session_id IN "
+                                        f"({','.join('?' * len(sids))})", tuple(sids)):
+                ids.add((table, r[0]))
+        ids |= {("sessions", sid) for sid in sids}
+        rows = [r for r in rows if (r["table_name"], r["row_id"]) in ids]
+    for r in rows:
+        what = (f"{r['field']}: {r['old_value']!r} -> {r['new_value']!r}" if r["action"] == "update"
+                else "inserted")
+        print(f"{r['at']}  {r['table_name']}#{r['row_id']}  {what}  by {r['actor']}: "
+              f"{r['reason']}")
+    return rows

@@ -1,0 +1,113 @@
+"""Record a demonstration dataset: ``n`` trials by synthetic operators of varied skill, seeds and
+practice, cycling through the left/right peg pairs, each written as a trial file in ``out``.
+
+Skill, peg pairs, practice level and noise seeds all derive from ``seed``; the same command gives
+the same dataset. An existing trial file is never overwritten: choose another ``out``.
+"""
+from __future__ import annotations
+
+import json
+import os
+import time
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import asdict, replace
+from pathlib import Path
+
+import numpy as np
+
+from study.config.schema import DemosConfig
+from study.errors import UserError
+from study.trialfile import SUFFIX, write_trial
+
+DATASET_INDEX = "dataset.json"
+
+
+def plan_demos(cfg: DemosConfig) -> list[dict]:
+    """One entry per demonstration: name, pegs, operator skill, practice level and seed."""
+    n_left = len(cfg.apparatus.board.left_pegs)
+    n_right = len(cfg.apparatus.board.right_pegs)
+    pairs = [(o, t) for o in range(n_left) for t in range(n_right)]
+    rng = np.random.default_rng(cfg.seed)
+    order: list[tuple[int, int]] = []
+    while len(order) < cfg.n:
+        order += [pairs[i] for i in rng.permutation(len(pairs))]
+    plans = []
+    for i in range(cfg.n):
+        o, t = order[i]
+        plans.append({
+            "name": f"demo_{i:03d}",
+            "origin": int(o), "target": int(t),
+            "skill": float(cfg.operator.skill * (1.0 + rng.uniform(-cfg.skill_spread,
+                                                                    cfg.skill_spread))),
+            "practice": int(rng.integers(0, 6)),
+            "seed": int(rng.integers(0, 2**31 - 1)),
+        })
+    return plans
+
+
+def record_one(cfg: DemosConfig, plan: dict, out: str) -> dict:
+    """Run and write one demonstration; returns its summary."""
+    from study.sim.apparatus import Apparatus
+    from study.sim.config import AssistanceConfig
+    from study.sim.episode import TrialSpec, run_episode
+    from study.sim.operators import make_operator
+
+    ap = Apparatus(cfg.apparatus)
+    op_cfg = replace(cfg.operator, skill=plan["skill"])
+    operator = make_operator(op_cfg, ap, plan["origin"], plan["target"])
+    spec = TrialSpec(trial_id=plan["name"], origin=plan["origin"], target=plan["target"],
+                     seed=plan["seed"], condition="demonstration", trial_index=plan["practice"],
+                     extra={"skill": plan["skill"]})
+    record = run_episode(ap, spec, operator, AssistanceConfig(mode="none"))
+    ap.close()
+    path = Path(out) / f"{plan['name']}{SUFFIX}"
+    checksum = write_trial(path, record)
+    m = record.manifest
+    return {"name": plan["name"], "file": path.name, "checksum_sha256": checksum,
+            "outcome": m["outcome"], "completion_time_s": m["completion_time_s"],
+            "duration_s": m["duration_s"], "frames": int(len(record.arrays["frame_t"])),
+            "realtime_factor": m["realtime_factor"]}
+
+
+def run(cfg: DemosConfig) -> list[dict]:
+    out = Path(cfg.out)
+    plans = plan_demos(cfg)
+    clashes = [p["name"] for p in plans if (out / f"{p['name']}{SUFFIX}").exists()]
+    if clashes or (out / DATASET_INDEX).exists():
+        raise UserError(f"out={cfg.out!r} already holds demonstrations ({(clashes or [DATASET_INDEX])[0]}"
+                        f"...); choose another out= (recorded data is never overwritten)")
+    if not cfg.apparatus.frames.enabled:
+        raise UserError("apparatus.frames.enabled=false: demonstrations need frames for the "
+                        "segmenter's visual features")
+    out.mkdir(parents=True, exist_ok=True)
+    t0 = time.perf_counter()
+    workers = max(1, min(cfg.workers, len(plans)))
+    print(f"recording {len(plans)} demonstrations into {out}/ ({workers} worker(s))", flush=True)
+    summaries: list[dict] = []
+    if workers == 1:
+        for plan in plans:
+            s = record_one(cfg, plan, str(out))
+            _report(s, len(summaries) + 1, len(plans))
+            summaries.append(s)
+    else:
+        with ProcessPoolExecutor(max_workers=workers) as pool:
+            for s in pool.map(record_one, [cfg] * len(plans), plans, [str(out)] * len(plans)):
+                _report(s, len(summaries) + 1, len(plans))
+                summaries.append(s)
+    index = {"schema": "assistance-study/demos", "schema_version": 1, "seed": cfg.seed,
+             "n": cfg.n, "plans": plans, "demonstrations": summaries,
+             "apparatus": asdict(cfg.apparatus), "operator": asdict(cfg.operator),
+             "wall_time_s": time.perf_counter() - t0}
+    tmp = out / f".{DATASET_INDEX}.tmp"
+    tmp.write_text(json.dumps(index, indent=1))
+    os.replace(tmp, out / DATASET_INDEX)
+    ok = sum(s["outcome"]["kind"] == "success" for s in summaries)
+    print(f"done: {ok}/{len(summaries)} succeeded, {time.perf_counter() - t0:.1f} s", flush=True)
+    return summaries
+
+
+def _report(s: dict, k: int, n: int) -> None:
+    ct = s["completion_time_s"]
+    print(f"  [{k}/{n}] {s['name']}: {s['outcome']['kind']}"
+          f"{'' if ct is None else f' in {ct:.1f} s'} ({s['frames']} frames, "
+          f"{s['realtime_factor']:.1f}x real time)", flush=True)

@@ -1,0 +1,130 @@
+"""Evaluate the segmenter as the paper does, and better: ``study evaluate study=NAME demos=DIR``.
+
+The seed's protocol by default: ``segmenter.evaluation.n_test`` (5) demonstrations held out; or
+leave-demonstrations-out cross-validation with ``segmenter.evaluation.cv_folds=K``. Everything
+learned is fit on the training demonstrations only. Writes into ``<storage.root>/<study>/
+evaluation/`` (refusing to replace an earlier evaluation unless ``overwrite=true``):
+
+- ``table1.csv``: one row per method x decoding x split (x fold): frame accuracy mean and SD over
+  demonstrations (0-1), edit score (0-100), F1@{10,25,50} (0-100, tp/fp/fn summed over sequences
+  as MS-TCN; ``*_seq_mean`` averages per sequence), transition precision/recall within
+  ``tolerance_s``, NMI of clusters against labels;
+- ``per_sequence.csv``: the same per demonstration; ``selection.csv``: the chosen k's;
+- ``latency.csv`` (Table II): p50/p95/max per module over ``latency_frames`` online frames, the
+  machine, and the ratio of feature extraction to a bare ResNet18 forward pass in the same run;
+  ``online_latency.csv``: the per-frame module times;
+- ``timeline.json``: one held-out demonstration, truth and prediction (the report's Fig. 5);
+- ``summary.json``.
+"""
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Optional
+
+import numpy as np
+import pandas as pd
+from omegaconf import MISSING
+
+from study.errors import UserError
+from study.sim.config import _require
+from study.storage.config import StorageConfig, check_study_name
+
+from study.studyfiles import evaluation_dir, model_file
+
+
+@dataclass
+class EvaluateConfig:
+    study: Optional[str] = None
+    demos: str = "demos"
+    segmenter: Any = MISSING
+    storage: StorageConfig = MISSING
+    #: Methods to compare (``all``: the seed's method and every baseline).
+    methods: Optional[list[str]] = None
+    overwrite: bool = False
+    threads: int = 2
+    #: Also save the evaluated seed's-method model (trained on the split's training
+    #: demonstrations only) as the study's ``segmenter.pt``, so the model that drives assisted
+    #: trials is exactly the one Table I scored (what ``study main`` does). An existing model is
+    #: replaced only with ``overwrite=true``.
+    deploy: bool = False
+
+    def __post_init__(self) -> None:
+        _require(bool(self.study), "study", self.study, "required: study=NAME")
+        check_study_name(self.study)
+
+
+def register(cs) -> None:
+    cs.store(name="base_evaluate", node=EvaluateConfig)
+
+
+def run(cfg: EvaluateConfig) -> Path:
+    import torch
+
+    from segmenter import Segmenter, SegmenterError, evaluate, latency_table
+    from segmenter.evaluate import split_demonstrations, table_one
+    from study.demodata import load_demonstrations
+
+    torch.set_num_threads(cfg.threads)
+    out = evaluation_dir(cfg.storage.root, cfg.study)
+    if out.exists() and any(out.iterdir()) and not cfg.overwrite:
+        raise UserError(f"{out} holds an earlier evaluation; pass overwrite=true to replace it")
+    model_path = model_file(cfg.storage.root, cfg.study)
+    if cfg.deploy and model_path.exists() and not cfg.overwrite:
+        raise UserError(f"{model_path} exists; pass overwrite=true to replace the study's model "
+                        "with the evaluated one")
+    demos, segments, skipped = load_demonstrations(cfg.demos, frames=cfg.segmenter.visual.enabled)
+    ev = cfg.segmenter.evaluation
+    t0 = time.perf_counter()
+    methods = list(cfg.methods if cfg.methods is not None else ev.methods)
+    if methods not in (["all"], []) and "hierarchical" not in methods:
+        methods.insert(0, "hierarchical")  # Table II times the very model Table I scored
+    try:
+        result = evaluate(demos, segments, cfg.segmenter, methods=methods)
+        train, test = split_demonstrations(demos, ev.n_test, ev.min_train, ev.split_seed)
+        if ev.cv_folds >= 2:  # Table II on the seed's split, trained on its training part
+            model = Segmenter(cfg.segmenter, method="hierarchical").fit(train, segments)
+        else:
+            model = result.first_split.segmenter("hierarchical", result.first_train)
+    except (SegmenterError, ValueError) as exc:
+        raise UserError(str(exc).splitlines()[0]) from None
+    eval_s = time.perf_counter() - t0
+    latency, per_frame = latency_table(model, test, n_frames=ev.latency_frames, per_frame=True)
+    stage = out.with_name(f".{out.name}.tmp")
+    shutil.rmtree(stage, ignore_errors=True)
+    stage.mkdir(parents=True)
+    result.table.to_csv(stage / "table1.csv", index=False)
+    result.per_demo.to_csv(stage / "per_sequence.csv", index=False)
+    result.selection.to_csv(stage / "selection.csv", index=False)
+    latency.to_csv(stage / "latency.csv", index=False)
+    per_frame.to_csv(stage / "online_latency.csv", index=False)
+    pred = model.predict([test[0]])[0]
+    (stage / "timeline.json").write_text(json.dumps({
+        "title": f"{test[0].name} (held out), hierarchical, {model.cfg.decoder.mode} decoding",
+        "truth": np.asarray(test[0].labels).tolist(), "predicted": np.asarray(pred).tolist(),
+        "times": np.asarray(test[0].t).tolist(), "segments": segments}))
+    summary = {"model": f"hierarchical, {cfg.segmenter.preset} preset",
+               "n_demos": len(demos), "n_test": ev.n_test, "cv_folds": ev.cv_folds,
+               "skipped": skipped, "test_demonstrations": [d.name for d in test],
+               "evaluation_wall_s": eval_s, "fit_seconds": result.fit_seconds}
+    (stage / "summary.json").write_text(json.dumps(summary, indent=1, default=str))
+    if out.exists():
+        shutil.rmtree(out)
+    os.replace(stage, out)
+    if cfg.deploy:
+        from study.verbs.fit import save_study_model
+
+        save_study_model(model, model_path, demos_folder=cfg.demos,
+                         fit_wall_s=model.fit_seconds_, deployed_from="study evaluate (the "
+                         "seed's split: training demonstrations only)")
+        print(f"deployed the evaluated model as {model_path}", flush=True)
+    t1 = table_one(result.table) if hasattr(result, "table") else result.table
+    with pd.option_context("display.width", 160, "display.max_columns", 20):
+        print(t1.to_string(index=False))
+        print(latency.to_string(index=False))
+    print(f"evaluation written to {out}/ in {eval_s:.0f} s", flush=True)
+    return out

@@ -1,0 +1,87 @@
+"""Write the study's tidy tables (DESIGN.md) as CSV and Parquet, readable by pandas, R and JASP:
+``trials`` (one row per trial attempt), ``tlx`` (one row per NASA-TLX form that counts) and
+``participants`` (pseudonymous ID, synthetic flag, consent record, metadata fields).
+
+    study export study=NAME [out=FOLDER] [overwrite=true] [formats=[csv]]
+
+Existing files are never replaced unless ``overwrite=true``. The default folder is
+``<storage.root>/<study>/export``.
+"""
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Optional
+
+from omegaconf import MISSING
+
+from study.errors import UserError
+from study.sim.config import _require
+from study.storage.config import StorageConfig
+from study.verbs._records import open_store, require_study
+
+FORMATS = ("csv", "parquet")
+TABLES = ("trials", "tlx", "participants")
+
+
+@dataclass
+class ExportConfig:
+    study: Optional[str] = None
+    storage: StorageConfig = MISSING
+    #: Output folder (default <storage.root>/<study>/export).
+    out: Optional[str] = None
+    overwrite: bool = False
+    formats: list[str] = field(default_factory=lambda: list(FORMATS))
+    #: Also export NASA-TLX entries that do not count yet (pending or mismatched double entries).
+    include_unconfirmed_tlx: bool = False
+
+    def __post_init__(self) -> None:
+        require_study(self.study)
+        _require(len(self.formats) >= 1 and set(self.formats) <= set(FORMATS), "formats",
+                 list(self.formats), f"a non-empty list of {', '.join(FORMATS)}")
+
+
+def register(cs) -> None:
+    cs.store(name="base_export", node=ExportConfig)
+
+
+def export_tables(store, out: Path, *, formats=FORMATS, overwrite: bool = False,
+                  include_unconfirmed_tlx: bool = False) -> list[Path]:
+    """Write the tables into ``out``; refuse (before writing anything) to replace a file."""
+    tables = {"trials": store.trials_table(),
+              "tlx": store.tlx_table(include_unconfirmed=include_unconfirmed_tlx),
+              "participants": store.participants_table()}
+    targets = [out / f"{name}.{fmt}" for name in TABLES for fmt in formats]
+    existing = [p for p in targets if p.exists()]
+    if existing and not overwrite:
+        raise UserError(f"refusing to overwrite {', '.join(str(p) for p in existing)} (pass "
+                        "overwrite=true, or choose another out=FOLDER)")
+    out.mkdir(parents=True, exist_ok=True)
+    written = []
+    for name in TABLES:
+        df = tables[name]
+        for fmt in formats:
+            path = out / f"{name}.{fmt}"
+            tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+            if fmt == "csv":
+                df.to_csv(tmp, index=False)
+            else:
+                df.to_parquet(tmp, index=False, engine="pyarrow")
+            with open(tmp, "rb") as fh:
+                os.fsync(fh.fileno())
+            os.replace(tmp, path)
+            written.append(path)
+    return written
+
+
+def run(cfg: ExportConfig) -> list[Path]:
+    out = Path(cfg.out) if cfg.out else Path(cfg.storage.root) / cfg.study / "export"
+    with open_store(cfg.storage, cfg.study) as store:
+        written = export_tables(store, out, formats=tuple(cfg.formats), overwrite=cfg.overwrite,
+                                include_unconfirmed_tlx=cfg.include_unconfirmed_tlx)
+        n_trials = len(store.trials_table())
+        n_tlx = len(store.tlx_table(include_unconfirmed=cfg.include_unconfirmed_tlx))
+    print(f"exported {n_trials} trial row(s) and {n_tlx} NASA-TLX row(s) to {out}: "
+          + ", ".join(p.name for p in written))
+    return written

@@ -1,0 +1,206 @@
+"""Bring a study run outside this harness in: ``study import study=NAME trials=FILE [tlx=FILE]
+[participants=FILE] [trial_files=FOLDER]``.
+
+The files are tidy tables in exactly the columns ``study export`` writes (CSV or Parquet, by
+suffix; extra columns are kept). Everything is validated before anything is written: an unknown
+condition, a duplicate trial, an out-of-range rating, a WWL that does not match the ratings and
+weights, a row of another study, a TLX form without its block, each give one line naming the file,
+the row (row N is line N + 1 of a CSV file) and what is allowed, and nothing is imported. Then the
+rows are recorded in the study's database in one transaction (``study.storage.imports``), so
+``study report``, ``study status`` and ``study export`` work on the study as on one run here, and
+export then import round-trips a study unchanged.
+
+Trial files are optional: with ``trial_files=FOLDER`` (the folder the ``trial_file`` paths are
+relative to, e.g. the exporting study's folder) each referenced file is checked against its
+``file_sha256`` and copied into the study's folder (never over an existing file), so the report's
+closed-loop segmentation reads them; without it the paths are kept as given.
+
+A study holds either records from ``study run`` or one import: importing into a study that has
+records, or importing twice, is refused.
+"""
+from __future__ import annotations
+
+import os
+import shutil
+from dataclasses import dataclass
+from pathlib import Path, PurePosixPath
+from typing import Optional
+
+import pandas as pd
+from omegaconf import MISSING
+
+from study.errors import UserError
+from study.storage.config import StorageConfig
+from study.verbs._records import require_study
+
+
+@dataclass
+class ImportConfig:
+    study: Optional[str] = None
+    storage: StorageConfig = MISSING
+    #: The trials table (required): one row per trial attempt.
+    trials: Optional[str] = None
+    #: The NASA-TLX table (optional): one row per form.
+    tlx: Optional[str] = None
+    #: The participants table (optional; without it participants come from the trials table).
+    participants: Optional[str] = None
+    #: Folder the trial_file paths are relative to; the files are verified and copied in.
+    trial_files: Optional[str] = None
+    #: Who imports (recorded with the import and in the audit log).
+    by: str = "experimenter"
+
+    def __post_init__(self) -> None:
+        require_study(self.study)
+        from study.sim.config import _require
+
+        _require(bool(self.trials), "trials", self.trials,
+                 "required: trials=FILE (a .csv or .parquet table as study export writes)")
+        _require(bool(str(self.by).strip()), "by", self.by, "must name who imports")
+
+
+def register(cs) -> None:
+    cs.store(name="base_import", node=ImportConfig)
+
+
+def read_table(path: str | os.PathLike, what: str) -> pd.DataFrame:
+    """A CSV or Parquet table as written by ``study export``. Only an empty CSV cell is missing
+    (a participant called "NA" stays "NA"); floats are parsed to round-trip exactly."""
+    p = Path(path)
+    if not p.is_file():
+        raise UserError(f"{what}={path}: no such file")
+    suffix = p.suffix.lower()
+    try:
+        if suffix == ".csv":
+            return pd.read_csv(p, keep_default_na=False, na_values=[""],
+                               float_precision="round_trip")
+        if suffix == ".parquet":
+            return pd.read_parquet(p, engine="pyarrow")
+    except Exception as exc:  # noqa: BLE001 - any parse failure is the user's file
+        raise UserError(f"{what}={path}: cannot be read as {suffix[1:]} "
+                        f"({str(exc).splitlines()[0] if str(exc) else type(exc).__name__})"
+                        ) from None
+    raise UserError(f"{what}={path}: unknown table format {suffix or '(no suffix)'!r}; allowed: "
+                    ".csv, .parquet")
+
+
+def _same_study(df: pd.DataFrame, table: str, study: str) -> None:
+    from analysis.schema import SchemaError
+
+    if "study" not in df.columns:
+        return  # the validators name the missing column
+    bad = [i for i, v in enumerate(df["study"].astype(str)) if v != study]
+    if bad:
+        raise SchemaError(table, [(i + 1, "study", f"study {df['study'].iloc[i]!r} is not "
+                                  f"study={study} (import a study's rows under its own name)")
+                                  for i in bad])
+
+
+def check_participants(participants: pd.DataFrame, trials: pd.DataFrame, study: str) -> None:
+    """The participants table: the columns study, participant, synthetic; one row per
+    participant; every participant of the trials table present."""
+    from analysis.schema import SchemaError
+
+    missing = [c for c in ("study", "participant", "synthetic") if c not in participants.columns]
+    if missing:
+        raise SchemaError("participants", [(0, missing[0], f"missing column(s) "
+                                            f"{', '.join(missing)}")])
+    _same_study(participants, "participants", study)
+    codes = participants["participant"].astype(str)
+    dup = codes.duplicated()
+    if dup.any():
+        i = int(dup.to_numpy().nonzero()[0][0])
+        raise SchemaError("participants", [(i + 1, "participant", f"participant {codes.iloc[i]!r} "
+                                            "appears twice")])
+    absent = sorted(set(trials["participant"].astype(str)) - set(codes))
+    if absent:
+        raise SchemaError("participants", [(0, "participant", f"participant(s) "
+                                            f"{', '.join(absent)} have trials but no row")])
+
+
+def _relative_trial_file(value: str, row: int) -> PurePosixPath:
+    rel = PurePosixPath(value)
+    if rel.is_absolute() or ".." in rel.parts or not rel.parts:
+        raise UserError(f"trials row {row}: trial_file {value!r} must be a relative path inside "
+                        "the study folder (no '..')")
+    return rel
+
+
+def plan_trial_files(trials: pd.DataFrame, source: Path, dest: Path) -> list[tuple[Path, Path]]:
+    """(source, destination) of every referenced trial file, each verified against its
+    ``file_sha256`` when the table has one. Raises before anything is copied."""
+    from study.trialfile import file_sha256
+
+    if not source.is_dir():
+        raise UserError(f"trial_files={source}: no such folder")
+    pairs = []
+    sums = trials["file_sha256"] if "file_sha256" in trials.columns else None
+    for i, value in enumerate(trials["trial_file"]):
+        if pd.isna(value) or str(value) == "":
+            continue
+        rel = _relative_trial_file(str(value), i + 1)
+        src, dst = source / rel, dest / rel
+        if not src.is_file():
+            raise UserError(f"trials row {i + 1}: trial file {src} does not exist")
+        want = None if sums is None or pd.isna(sums.iloc[i]) else str(sums.iloc[i])
+        if want and file_sha256(src) != want:
+            raise UserError(f"trials row {i + 1}: trial file {src} does not match its "
+                            f"file_sha256 {want[:12]}... (corrupt or a different file)")
+        if dst.exists():
+            raise UserError(f"trials row {i + 1}: {dst} already exists; a study's files are "
+                            "never overwritten")
+        pairs.append((src, dst))
+    return pairs
+
+
+def _copy_synced(src: Path, dst: Path) -> None:
+    dst.parent.mkdir(parents=True, exist_ok=True)
+    tmp = dst.with_name(f".{dst.name}.{os.getpid()}.tmp")
+    shutil.copyfile(src, tmp)
+    with open(tmp, "rb") as fh:
+        os.fsync(fh.fileno())
+    os.link(tmp, dst)  # fails rather than replace a file that appeared meanwhile
+    tmp.unlink()
+
+
+def run(cfg: ImportConfig) -> dict:
+    from analysis.schema import SchemaError, validate_study
+    from study.storage import StudyStore
+    from study.trialfile import file_sha256
+
+    study = require_study(cfg.study)
+    paths = {"trials": cfg.trials, "tlx": cfg.tlx, "participants": cfg.participants}
+    tables = {k: read_table(v, k) for k, v in paths.items() if v}
+    try:
+        for name, df in tables.items():
+            if name != "participants":
+                _same_study(df, name, study)
+        validate_study(tables["trials"], tables.get("tlx"))
+        if "participants" in tables:
+            check_participants(tables["participants"], tables["trials"], study)
+    except SchemaError as exc:
+        raise UserError(f"{paths[exc.table]}: {exc}; nothing was imported") from None
+    if not len(tables["trials"]):
+        raise UserError(f"trials={cfg.trials}: the table has no rows; nothing was imported")
+
+    dest = Path(cfg.storage.root) / study
+    if (dest / "study.sqlite").exists():
+        with StudyStore.from_config(cfg.storage, study, create=False) as store:
+            if store.imported or store.participants():
+                raise UserError(f"study {study} already holds records ({store.db_path}); import "
+                                "into a new study=NAME (records are never merged or replaced)")
+    pairs = plan_trial_files(tables["trials"], Path(cfg.trial_files), dest) \
+        if cfg.trial_files else []
+    sources = {k: {"path": str(Path(v).resolve()), "sha256": file_sha256(v),
+                   "rows": int(len(tables[k]))} for k, v in paths.items() if v}
+    if cfg.trial_files:
+        sources["trial_files"] = {"path": str(Path(cfg.trial_files).resolve()),
+                                  "files": len(pairs)}
+    with StudyStore.from_config(cfg.storage, study, create=True) as store:
+        for src, dst in pairs:  # synced and in place before the commit that refers to them
+            _copy_synced(src, dst)
+        info = store.record_import(tables, sources, actor=str(cfg.by))
+    rows = info["rows"]
+    print(f"imported into study {study}: {rows['trials']} trial row(s), {rows['tlx']} NASA-TLX "
+          f"form(s), {rows['participants']} participant row(s), {len(pairs)} trial file(s) "
+          f"({store.db_path})")
+    return info

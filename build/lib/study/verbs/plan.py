@@ -1,0 +1,46 @@
+"""Show the session plan a protocol gives a participant: the counterbalanced block order, each
+trial's pegs and seed, NASA-TLX forms and rest breaks. Nothing is recorded.
+
+    study plan protocol=seed participant_index=1 seed=0
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from omegaconf import MISSING
+
+from study.protocol.schema import ProtocolConfig
+from study.sim.config import _require
+
+
+@dataclass
+class PlanConfig:
+    protocol: ProtocolConfig = MISSING
+    #: Counterbalancing position of the participant (0, 1, ...).
+    participant_index: int = 0
+    #: The study seed (plans derive from it and the participant index).
+    seed: int = 0
+    #: Print the plan as JSON instead of text.
+    json: bool = False
+
+    def __post_init__(self) -> None:
+        _require(self.participant_index >= 0, "participant_index", self.participant_index,
+                 "must be >= 0")
+
+
+def register(cs) -> None:
+    cs.store(name="base_plan", node=PlanConfig)
+
+
+def run(cfg: PlanConfig) -> dict:
+    import json
+
+    from study.protocol.plan import make_plan, plan_lines, plan_rng
+
+    plan = make_plan(cfg.protocol, cfg.participant_index,
+                     plan_rng(cfg.seed, cfg.participant_index), study_seed=cfg.seed)
+    if cfg.json:
+        print(json.dumps(plan, indent=1))
+    else:
+        print("\n".join(plan_lines(plan)))
+    return plan

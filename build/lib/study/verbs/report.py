@@ -1,0 +1,130 @@
+"""Write a study's report: ``study report study=NAME`` -> ``reports/NAME/`` (report.md, a
+self-contained report.html, figures as PNG and PDF, LaTeX tables, and the tidy CSV tables every
+number came from).
+
+Reads the study's records (trials, NASA-TLX forms), the segmenter's latest ``study evaluate``
+results (``<study>/evaluation/``) and the closed-loop segmentation of the study's own assisted
+trials. An existing report is replaced only with ``overwrite=true``.
+"""
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Optional
+
+import pandas as pd
+from omegaconf import MISSING
+
+from study.errors import UserError
+from study.storage.config import StorageConfig
+from study.verbs._records import open_store, require_study
+
+from study.studyfiles import EVALUATION_DIR, MODEL_FILE
+
+
+@dataclass
+class ReportConfig:
+    study: Optional[str] = None
+    storage: StorageConfig = MISSING
+    #: Output folder (default ``reports/<study>``).
+    out: Optional[str] = None
+    overwrite: bool = False
+    #: Include familiarisation trials in the statistics (default: test trials only).
+    include_familiarisation: bool = False
+
+    def __post_init__(self) -> None:
+        require_study(self.study)
+
+
+def register(cs) -> None:
+    cs.store(name="base_report", node=ReportConfig)
+
+
+def segmentation_inputs(folder: Path, trials: pd.DataFrame) -> Optional[dict]:
+    """The segmentation part of the report: offline evaluation + closed loop."""
+    from study.closed_loop import study_closed_loop
+
+    seg: dict = {}
+    ev = folder / EVALUATION_DIR
+    if (ev / "per_sequence.csv").exists():
+        seg["accuracy"] = pd.read_csv(ev / "per_sequence.csv")
+    if (ev / "summary.json").exists():
+        summary = json.loads((ev / "summary.json").read_text())
+        seg["model"] = summary.get("model", "")
+        seg["evaluation"] = summary
+    if (ev / "online_latency.csv").exists():
+        seg["latency"] = pd.read_csv(ev / "online_latency.csv")
+    if (ev / "timeline.json").exists():
+        seg["timeline"] = json.loads((ev / "timeline.json").read_text())
+    cl, live_latency = study_closed_loop(folder, trials)
+    if len(cl):
+        seg["closed_loop"] = cl
+        if "latency" in seg:  # offline (evaluation) and live (this study's trials) side by side
+            seg["live_latency"] = live_latency
+        else:
+            seg["latency"] = live_latency.drop(columns=["trial_id"])
+    return seg or None
+
+
+def run(cfg: ReportConfig) -> Path:
+    from analysis.report import write_report
+
+    study = require_study(cfg.study)
+    out = Path(cfg.out) if cfg.out else Path("reports") / study
+    with open_store(cfg.storage, study, create=False) as store:
+        trials = store.trials_table()
+        tlx = store.tlx_table()
+        sessions = store.sessions()
+        imported = store.import_info()
+        folder = store.folder
+        # imported tables may spell the flag true/false, 1/0 or yes/no (analysis.schema accepts all)
+        synthetic = trials.synthetic.map(
+            lambda v: str(v).strip().lower() in ("true", "1", "1.0", "yes"))
+        n_people = int((~synthetic.groupby(trials.participant).first()).sum()) if len(trials) \
+            else 0
+    if not len(trials):
+        raise UserError(f"study {study!r} has no recorded trials yet; run 'study run "
+                        f"study={study} participant=ID' first")
+    protocols = sorted({s.plan.get("protocol", "?") for s in sessions})
+    model_file = folder / MODEL_FILE
+    provenance = {
+        "study": study,
+        "protocol": ", ".join(protocols),
+        "code_version": ", ".join(sorted({s.code_version for s in sessions})),
+        "segmenter_model": _model_line(model_file),
+        "participants": int(trials.participant.nunique()),
+        "participant_kind": ("synthetic" if n_people == 0 else
+                             "people" if n_people == trials.participant.nunique() else "mixed"),
+        "sessions": len(sessions),
+        "records": str(store.db_path),
+    }
+    if imported is not None:  # sessions were run elsewhere: say where the records came from
+        provenance["protocol"] = "not on record (imported study)"
+        provenance["code_version"] = f"imported with {imported['code_version']}"
+        provenance["sessions"] = "run outside this harness"
+        provenance["records"] = (f"{store.db_path}, imported {imported['imported_at']} by "
+                                 f"{imported['actor']} from " + ", ".join(
+                                     f"{v['path']} (sha256 {v['sha256'][:12]})"
+                                     for k, v in imported["sources"].items() if "sha256" in v))
+    seg = segmentation_inputs(folder, trials)
+    try:
+        path = write_report(out, trials, tlx, provenance, segmentation=seg,
+                            overwrite=cfg.overwrite,
+                            phase=None if cfg.include_familiarisation else "test")
+    except FileExistsError as exc:
+        raise UserError(f"{exc} (study report ... overwrite=true)") from None
+    print(f"report written: {path} (and {path.with_suffix('.html').name}, figures, tables)")
+    return path
+
+
+def _model_line(path: Path) -> str:
+    if not path.exists():
+        return "none (no assisted trials driven by a segmenter)"
+    meta = path.with_suffix(".json")
+    if meta.exists():
+        m = json.loads(meta.read_text())
+        return (f"{path.name}: preset {m.get('preset', '?')}, method {m.get('method', '?')}, "
+                f"trained on {m.get('n_train', '?')} demonstrations (fingerprint "
+                f"{str(m.get('fingerprint', '?'))[:12]})")
+    return path.name

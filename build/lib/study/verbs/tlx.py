@@ -1,0 +1,120 @@
+"""Take a NASA-TLX form for one block of a participant's session.
+
+At the prompt (the participant answers; it shows a summary and asks to confirm before saving):
+
+    study tlx study=NAME participant=P01 block=3
+
+From a paper form typed into a file (double data entry: type the sheet in twice, ideally by two
+people; the entries count once they agree, and ``study correct`` fixes the wrong one):
+
+    study tlx study=NAME participant=P01 block=3 file=sheet.yaml entry=1 entered_by=AB
+    study tlx study=NAME participant=P01 block=3 file=sheet2.yaml entry=2 entered_by=CD
+
+The file format is documented in ``study.tlx.paper``; ``template=true`` prints an example. The
+form is never shown the block's condition (the placebo condition stays blind). It never prompts
+inside a --multirun job, nor with stdin not a terminal unless ``allow_piped_input=true``.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Optional
+
+from omegaconf import MISSING
+
+from study.errors import UserError
+from study.sim.config import _require
+from study.storage.config import StorageConfig
+from study.verbs._records import open_store, require_prompt_possible, require_study
+
+
+@dataclass
+class TlxVerbConfig:
+    study: Optional[str] = None
+    participant: Optional[str] = None
+    #: Block number (from 1, in the order the participant did them).
+    block: Optional[int] = None
+    #: Session number of the participant (default: the latest).
+    session: Optional[int] = None
+    #: A paper form typed into a file (see study.tlx.paper); without it, the form is asked.
+    file: Optional[str] = None
+    #: Double data entry of a paper form: 1 or 2.
+    entry: int = 1
+    #: Who typed the form in (required for paper forms; at the prompt, "participant").
+    entered_by: Optional[str] = None
+    #: Read the answers from stdin even when it is not a terminal (scripted entry, tests).
+    allow_piped_input: bool = False
+    #: Print an example paper-form file and exit.
+    template: bool = False
+    storage: StorageConfig = MISSING
+
+    def __post_init__(self) -> None:
+        if self.template:
+            return
+        require_study(self.study)
+        _require(bool(self.participant), "participant", self.participant,
+                 "required: participant=ID")
+        _require(self.block is not None and self.block >= 1, "block", self.block,
+                 "required: block=K (blocks count from 1)")
+        _require(self.entry in (1, 2), "entry", self.entry, "1 or 2 (double data entry)")
+        _require(self.file is not None or self.entry == 1, "entry", self.entry,
+                 "a second entry is for paper forms: give file=PATH")
+
+
+def register(cs) -> None:
+    cs.store(name="base_tlx", node=TlxVerbConfig)
+
+
+def run(cfg: TlxVerbConfig):
+    from study.tlx.paper import read_paper_form, template
+
+    if cfg.template:
+        print(template(), end="")
+        return None
+    with open_store(cfg.storage, cfg.study) as store:
+        session = store.find_session(cfg.participant, cfg.session)
+        if cfg.file is not None:
+            if not cfg.entered_by:
+                raise UserError("entered_by=... is required for a paper form (who typed it in, "
+                                "e.g. initials)")
+            store.check_tlx_open(session.id, cfg.block, source="file", entry=cfg.entry)
+            form = read_paper_form(cfg.file, participant=cfg.participant, block=cfg.block)
+            res = store.add_tlx(session.id, cfg.block, form, source="file", entry=cfg.entry,
+                                entered_by=cfg.entered_by, source_file=cfg.file)
+            _report_paper(cfg, res)
+            return res
+        return _interactive(store, session, cfg)
+
+
+def _report_paper(cfg: TlxVerbConfig, res) -> None:
+    who = f"{cfg.participant} block {cfg.block}"
+    if res.status == "pending":
+        other = 2 if res.entry == 1 else 1
+        print(f"{who}: paper entry {res.entry} recorded; it counts once entry {other} is typed "
+              "in and agrees")
+    elif res.status == "confirmed":
+        print(f"{who}: paper entry {res.entry} recorded; entries 1 and 2 agree: the form counts")
+    else:
+        print(f"{who}: paper entry {res.entry} recorded, but entries 1 and 2 differ "
+              f"({len(res.mismatches)}):")
+        for m in res.mismatches:
+            print(f"  - {m}")
+        print("Check the paper original, then fix the wrong entry: study correct "
+              f"study={cfg.study} target=tlx participant={cfg.participant} block={cfg.block} "
+              "entry=N field=FIELD value=VALUE reason=... by=...")
+
+
+def _interactive(store, session, cfg: TlxVerbConfig):
+    from study.tlx.form import run_form
+    from study.tlx.scales import presentation_rng
+
+    require_prompt_possible("tlx", cfg.allow_piped_input)
+    store.check_tlx_open(session.id, cfg.block, source="cli")
+    rng = presentation_rng(session.study_seed or 0, session.participant_index, cfg.block)
+    form = run_form(rng, title=f"NASA-TLX: participant {cfg.participant}, block {cfg.block}")
+    if form is None:
+        raise UserError(f"NASA-TLX for {cfg.participant} block {cfg.block} was not saved")
+    res = store.add_tlx(session.id, cfg.block, form, source="cli",
+                        entered_by=cfg.entered_by or "participant")
+    print(f"saved: {cfg.participant} block {cfg.block}, WWL {form.wwl:.2f}, raw TLX "
+          f"{form.raw_tlx:.2f}")
+    return res

@@ -1,0 +1,44 @@
+"""Run one trial of the apparatus and write its trial file into ``out``.
+
+Pick the pegs (``origin`` left, ``target`` right), the operator's seed and practice level, and the
+assistance (``assistance=none|oracle|placebo|wrong_target``; ``assist`` driven by a segmenter needs
+a model). Prints the outcome, completion time and the RCM error; an existing file is never
+overwritten.
+"""
+from __future__ import annotations
+
+from pathlib import Path
+
+from study.config.schema import TrialVerbConfig
+from study.errors import UserError
+from study.trialfile import SUFFIX, write_trial
+
+
+def run(cfg: TrialVerbConfig) -> dict:
+    from study.sim.apparatus import Apparatus
+    from study.sim.episode import TrialSpec, run_episode
+    from study.sim.operators import make_operator
+
+    if cfg.assistance.mode != "none" and cfg.assistance.source == "segmenter":
+        raise UserError("assistance driven by the segmenter needs a trained model; use "
+                        "assistance=oracle here, or 'study run' with a fitted study")
+    name = (f"trial_o{cfg.origin}_t{cfg.target}_s{cfg.seed}_{cfg.assistance.mode}"
+            f"{'_oracle' if cfg.assistance.source == 'oracle' and cfg.assistance.mode != 'none' else ''}")
+    path = Path(cfg.out) / f"{name}{SUFFIX}"
+    if path.exists():
+        raise UserError(f"{path} exists; recorded trials are never overwritten (choose out=)")
+    ap = Apparatus(cfg.apparatus)
+    operator = make_operator(cfg.operator, ap, cfg.origin, cfg.target)
+    spec = TrialSpec(trial_id=name, origin=cfg.origin, target=cfg.target, seed=cfg.seed,
+                     condition=cfg.assistance.mode, trial_index=cfg.trial_index)
+    record = run_episode(ap, spec, operator, cfg.assistance)
+    ap.close()
+    write_trial(path, record)
+    m = record.manifest
+    ct = m["completion_time_s"]
+    print(f"{path}: {m['outcome']['kind']} ({m['outcome']['reason']})"
+          f"{'' if ct is None else f', completion time {ct:.2f} s'}"
+          + (f", max RCM error {1000 * m['rcm_error_max_m']:.2f} mm, "
+             f"{m['realtime_factor']:.1f}x real time" if m["rcm_error_max_m"] is not None
+             else ""))
+    return m
