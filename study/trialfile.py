@@ -101,7 +101,7 @@ def arrays_checksum(arrays: dict[str, np.ndarray]) -> str:
     return h.hexdigest()
 
 
-def _fsync_dir(path: Path) -> None:
+def fsync_dir(path: Path) -> None:
     fd = os.open(path, os.O_RDONLY)
     try:
         os.fsync(fd)
@@ -142,7 +142,7 @@ def write_trial(path: str | os.PathLike, record: TrialRecord, *, compresslevel: 
         os.link(tmp, path)  # fails if path appeared meanwhile: never overwrite
     finally:
         os.unlink(tmp)
-    _fsync_dir(path.parent)
+    fsync_dir(path.parent)
     record.manifest = manifest
     return checksum
 

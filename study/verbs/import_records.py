@@ -153,6 +153,8 @@ def plan_trial_files(trials: pd.DataFrame, source: Path, dest: Path) -> list[tup
 
 
 def _copy_synced(src: Path, dst: Path) -> None:
+    from study.trialfile import fsync_dir
+
     dst.parent.mkdir(parents=True, exist_ok=True)
     tmp = dst.with_name(f".{dst.name}.{os.getpid()}.tmp")
     shutil.copyfile(src, tmp)
@@ -160,6 +162,7 @@ def _copy_synced(src: Path, dst: Path) -> None:
         os.fsync(fh.fileno())
     os.link(tmp, dst)  # fails rather than replace a file that appeared meanwhile
     tmp.unlink()
+    fsync_dir(dst.parent)
 
 
 def run(cfg: ImportConfig) -> dict:
