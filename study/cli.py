@@ -105,7 +105,7 @@ def main(argv: list[str] | None = None) -> None:
     if not multirun:
         # Compose once ourselves so a bad key or value is one clear line, before anything runs.
         try:
-            to_object(compose(name, [a for a in rest if not a.startswith("-")]))
+            to_object(compose(name, [a for a in rest if not a.startswith("-")]), name)
         except ConfigError as exc:
             _fail(name, str(exc))
         except Exception as exc:
@@ -122,7 +122,7 @@ def main(argv: list[str] | None = None) -> None:
 
     def task(cfg):
         try:
-            obj = to_object(cfg)
+            obj = to_object(cfg, name)
             return module.run(obj)
         except USER_ERRORS as exc:
             _fail(name, str(exc))

@@ -21,8 +21,44 @@ __all__ = ["ConfigError", "register_schemas", "to_object", "compose", "CONFIG_MO
 CONFIG_MODULE = "protocols"
 
 
-def to_object(cfg: DictConfig) -> Any:
-    """Instantiate the schemas (running their value checks); errors become :class:`ConfigError`."""
+def undeclared_keys(cfg: Any, path: str = "") -> list[str]:
+    """Keys of schema-typed nodes that their dataclass does not declare. Hydra's ``+key=value``
+    and ``++key=value`` add keys with the struct flag lifted, and ``OmegaConf.to_object`` then
+    drops them without a word; a misspelt ``+segmenter.visual.epoch=3`` would silently do
+    nothing."""
+    import dataclasses
+
+    from omegaconf import ListConfig
+
+    out: list[str] = []
+    if isinstance(cfg, (DictConfig, ListConfig)) and (cfg._is_none() or cfg._is_missing()
+                                                      or cfg._is_interpolation()):
+        return out
+    if isinstance(cfg, DictConfig):
+        typ = OmegaConf.get_type(cfg)
+        declared = ({f.name for f in dataclasses.fields(typ)}
+                    if typ is not None and dataclasses.is_dataclass(typ) else None)
+        for key in cfg.keys():
+            name = f"{path}.{key}" if path else str(key)
+            if declared is not None and key not in declared:
+                out.append(name)
+                continue
+            out += undeclared_keys(cfg._get_node(key), name)
+    elif isinstance(cfg, ListConfig):
+        for i in range(len(cfg)):
+            out += undeclared_keys(cfg._get_node(i), f"{path}[{i}]")
+    return out
+
+
+def to_object(cfg: DictConfig, verb: str | None = None) -> Any:
+    """Instantiate the schemas (running their value checks); errors become :class:`ConfigError`.
+    A key no schema declares (added with ``+``/``++``) is refused, naming it."""
+    extra = undeclared_keys(cfg)
+    if extra:
+        raise ConfigError(f"unknown config key {extra[0]!r}"
+                          + (f" (and {len(extra) - 1} more)" if len(extra) > 1 else "")
+                          + (f"; 'study {verb} --help' lists the allowed keys" if verb
+                             else "; no schema declares it"))
     try:
         return OmegaConf.to_object(cfg)
     except ConfigError:

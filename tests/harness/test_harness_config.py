@@ -76,3 +76,22 @@ def test_cli_gives_one_line_errors(tmp_path):
         lines = r.stderr.strip().splitlines()
         assert len(lines) == 1 and needle in lines[0], (args, r.stderr)
         assert "Traceback" not in r.stderr
+
+
+@pytest.mark.parametrize("verb, overrides, key", [
+    ("fit", ["study=s", "++segmenter.visual.epoch=3"], "segmenter.visual.epoch"),
+    ("fit", ["study=s", "+segmenter.typo=1"], "segmenter.typo"),
+    ("main", ["++n_demo=3"], "n_demo"),
+    ("run", ["study=s", "participant=P01", "+apparatus.frames.fps=5"], "apparatus.frames.fps"),
+])
+def test_keys_added_with_plus_are_refused_unless_a_schema_declares_them(verb, overrides, key):
+    """Hydra's ``+``/``++`` lift the struct flag and ``to_object`` would drop the new key without
+    a word: a misspelt ``++segmenter.visual.epoch=3`` must fail, naming the key."""
+    with pytest.raises(ConfigError) as info:
+        to_object(compose(verb, overrides), verb)
+    msg = str(info.value)
+    assert f"unknown config key {key!r}" in msg and f"study {verb} --help" in msg
+    assert "\n" not in msg
+    ok = [o.replace("+", "").replace("epoch=", "epochs=") for o in overrides[-1:]]
+    if verb == "fit" and "epochs" in ok[0]:  # the declared spelling composes
+        assert to_object(compose(verb, overrides[:-1] + ok)).segmenter.visual.epochs == 3
