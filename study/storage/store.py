@@ -30,13 +30,13 @@ import re
 import socket
 import sqlite3
 import uuid
-
-import numpy as np
 from contextlib import contextmanager
 from dataclasses import dataclass, field
 from datetime import datetime, timezone
 from pathlib import Path
 from typing import Any, Iterator, Mapping, Optional, Sequence
+
+import numpy as np
 
 from study.errors import UserError
 from study.outcome import KNOWN_REASONS, Outcome
