@@ -180,21 +180,27 @@ _TRUE = {"true", "1", "yes"}
 _FALSE = {"false", "0", "no"}
 
 
+def _parse_flag(v):
+    if isinstance(v, (bool, np.bool_)):
+        return bool(v)
+    if v is None or (isinstance(v, float) and np.isnan(v)) or v is pd.NA:
+        return None
+    if isinstance(v, (int, np.integer, float, np.floating)) and float(v) in (0.0, 1.0):
+        return bool(v)
+    s = str(v).strip().lower()
+    return True if s in _TRUE else False if s in _FALSE else None
+
+
+def parse_flags(values: pd.Series) -> pd.Series:
+    """True/false values as the tables allow them (bools, 0/1, the words true/false and yes/no in
+    any case) -> True, False, or None where a value is none of these."""
+    return values.astype(object).map(_parse_flag)
+
+
 def _flag(ck: _Checker, df: pd.DataFrame, column: str) -> pd.Series:
     """A true/false column as bool; accepts bools, 0/1 and the words true/false (any case)."""
     raw = df[column]
-
-    def parse(v):
-        if isinstance(v, (bool, np.bool_)):
-            return bool(v)
-        if v is None or (isinstance(v, float) and np.isnan(v)) or v is pd.NA:
-            return None
-        if isinstance(v, (int, np.integer, float, np.floating)) and float(v) in (0.0, 1.0):
-            return bool(v)
-        s = str(v).strip().lower()
-        return True if s in _TRUE else False if s in _FALSE else None
-
-    parsed = raw.astype(object).map(parse)
+    parsed = parse_flags(raw)
     bad = parsed.isna().to_numpy()
     ck.flag(bad, column, lambda i: f"{column} {_show(raw.iloc[i])} is not true or false")
     return parsed.fillna(False).astype(bool)

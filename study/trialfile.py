@@ -109,6 +109,17 @@ def fsync_dir(path: Path) -> None:
         os.close(fd)
 
 
+def link_into_place(tmp: Path, path: Path) -> None:
+    """Publish a written and synced ``tmp`` as ``path``: a hard link, which fails if ``path``
+    appeared meanwhile (a file is never overwritten), then the temporary name is removed and the
+    folder synced, so the new name survives a power loss."""
+    try:
+        os.link(tmp, path)
+    finally:
+        os.unlink(tmp)
+    fsync_dir(path.parent)
+
+
 def write_trial(path: str | os.PathLike, record: TrialRecord, *, compresslevel: int = 1) -> str:
     """Write ``record`` to ``path`` atomically and durably; return the arrays' checksum.
 
@@ -138,11 +149,7 @@ def write_trial(path: str | os.PathLike, record: TrialRecord, *, compresslevel: 
                 zf.writestr(f"{name}.npy", buf.getvalue())
         fh.flush()
         os.fsync(fh.fileno())
-    try:
-        os.link(tmp, path)  # fails if path appeared meanwhile: never overwrite
-    finally:
-        os.unlink(tmp)
-    fsync_dir(path.parent)
+    link_into_place(tmp, path)
     record.manifest = manifest
     return checksum
 

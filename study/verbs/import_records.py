@@ -153,16 +153,14 @@ def plan_trial_files(trials: pd.DataFrame, source: Path, dest: Path) -> list[tup
 
 
 def _copy_synced(src: Path, dst: Path) -> None:
-    from study.trialfile import fsync_dir
+    from study.trialfile import link_into_place
 
     dst.parent.mkdir(parents=True, exist_ok=True)
     tmp = dst.with_name(f".{dst.name}.{os.getpid()}.tmp")
     shutil.copyfile(src, tmp)
     with open(tmp, "rb") as fh:
         os.fsync(fh.fileno())
-    os.link(tmp, dst)  # fails rather than replace a file that appeared meanwhile
-    tmp.unlink()
-    fsync_dir(dst.parent)
+    link_into_place(tmp, dst)
 
 
 def run(cfg: ImportConfig) -> dict:

@@ -69,6 +69,7 @@ def segmentation_inputs(folder: Path, trials: pd.DataFrame) -> Optional[dict]:
 
 def run(cfg: ReportConfig) -> Path:
     from analysis.report import write_report
+    from analysis.schema import parse_flags
 
     study = require_study(cfg.study)
     out = Path(cfg.out) if cfg.out else Path("reports") / study
@@ -79,8 +80,7 @@ def run(cfg: ReportConfig) -> Path:
         imported = store.import_info()
         folder = store.folder
         # imported tables may spell the flag true/false, 1/0 or yes/no (analysis.schema accepts all)
-        synthetic = trials.synthetic.map(
-            lambda v: str(v).strip().lower() in ("true", "1", "1.0", "yes"))
+        synthetic = parse_flags(trials.synthetic).eq(True)
         n_people = int((~synthetic.groupby(trials.participant).first()).sum()) if len(trials) \
             else 0
     if not len(trials):
