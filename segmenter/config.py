@@ -22,6 +22,7 @@ def _require(cond: bool, key: str, value: Any, allowed: str) -> None:
 
 
 BACKBONE_TRAINING = ("supervised", "random", "frozen")
+LR_SCHEDULES = ("onecycle", "constant")
 COVARIANCE_TYPES = ("full", "diag", "tied", "spherical")
 K1_RULES = ("bic", "silhouette_threshold")
 DECODERS = ("task_order", "persistence", "argmax")
@@ -36,6 +37,14 @@ class VisualConfig:
     the training demonstrations' frames with segment labels; ``random`` uses a seeded random
     initialisation with batch-norm statistics from the training frames (no labels: the
     "learned without labels" baseline); ``frozen`` uses ``weights`` unchanged.
+
+    Supervised training draws ``frames_per_epoch`` frames per epoch, shifts each training image
+    by up to ``augment_shift`` of its side (edge pixels replicated; 0 turns it off) and follows
+    ``lr_schedule`` (``onecycle``: warm up to ``lr`` over the first 15% of steps, then anneal to
+    near zero, so the final weights are not those of one noisy step; ``constant``: Adam at
+    ``lr`` throughout). Both were chosen on one cross-validation fold of the independent
+    recordings where the earlier fixed-rate, unaugmented training generalised badly (the
+    backbone's own classifier on that fold's held-out demonstrations: 0.65 -> 0.83; README).
     """
 
     enabled: bool = True
@@ -47,6 +56,9 @@ class VisualConfig:
     batch_size: int = 32
     #: Frames drawn (with replacement across epochs) per backbone training epoch; 0: all.
     frames_per_epoch: int = 1500
+    #: Largest random translation of a training image, as a fraction of its side; 0: none.
+    augment_shift: float = 0.1
+    lr_schedule: str = "onecycle"
 
     def __post_init__(self) -> None:
         _require(self.image_size >= 16, "visual.image_size", self.image_size, "must be >= 16")
@@ -61,6 +73,10 @@ class VisualConfig:
         _require(self.batch_size >= 1, "visual.batch_size", self.batch_size, "must be >= 1")
         _require(self.frames_per_epoch >= 0, "visual.frames_per_epoch", self.frames_per_epoch,
                  "must be >= 0 (0: all frames)")
+        _require(0 <= self.augment_shift <= 0.5, "visual.augment_shift", self.augment_shift,
+                 "must be in [0, 0.5] (a fraction of the image side)")
+        _require(self.lr_schedule in LR_SCHEDULES, "visual.lr_schedule", self.lr_schedule,
+                 f"allowed: {', '.join(LR_SCHEDULES)}")
 
 
 @dataclass

@@ -53,6 +53,24 @@ def preprocess(frames: np.ndarray, image_size: int) -> torch.Tensor:
     return (x.float() - _MEAN) / _STD
 
 
+def random_shift(x: torch.Tensor, max_shift: float, rng: np.random.Generator) -> torch.Tensor:
+    """Translate each image of a (N, C, S, S) batch by a random whole number of pixels, up to
+    ``max_shift`` of its side in each direction, filling with replicated edge pixels.
+
+    Training augmentation for the supervised backbone: the frames of one operator's
+    demonstrations show the tool along that operator's own paths, and without it the backbone
+    learned where the tool was rather than what it was doing (it generalised badly to unseen
+    operators on one cross-validation fold)."""
+    p = int(round(max_shift * x.shape[-1]))
+    if p == 0 or len(x) == 0:
+        return x
+    s_h, s_w = x.shape[-2:]
+    padded = nn.functional.pad(x, (p, p, p, p), mode="replicate")
+    offsets = rng.integers(0, 2 * p + 1, size=(len(x), 2))
+    return torch.stack([padded[i, :, dy:dy + s_h, dx:dx + s_w]
+                        for i, (dy, dx) in enumerate(offsets)])
+
+
 def pretrained_label(weights: Optional[str]) -> str:
     return "ImageNet" if weights else "no ImageNet"
 
@@ -141,6 +159,11 @@ class VisualFeatureExtractor(TransformerMixin, BaseEstimator):
         n = len(frames)
         per_epoch = n if vc.frames_per_epoch == 0 else min(n, vc.frames_per_epoch)
         yt = torch.from_numpy(y)
+        steps = vc.epochs * -(-per_epoch // vc.batch_size)  # batches per epoch, rounded up
+        schedule = None
+        if vc.lr_schedule == "onecycle" and steps > 0:
+            schedule = torch.optim.lr_scheduler.OneCycleLR(opt, max_lr=vc.lr, total_steps=steps,
+                                                           pct_start=0.15)
         for _ in range(vc.epochs):
             idx_epoch = rng.choice(n, size=per_epoch, replace=False)
             total = 0.0
@@ -148,11 +171,13 @@ class VisualFeatureExtractor(TransformerMixin, BaseEstimator):
                 idx = np.sort(idx_epoch[b])
                 if len(idx) < 2:  # batch norm needs two samples in training mode
                     continue
-                x = preprocess(frames[idx], vc.image_size)
+                x = random_shift(preprocess(frames[idx], vc.image_size), vc.augment_shift, rng)
                 loss = nn.functional.cross_entropy(net(x), yt[idx])
                 opt.zero_grad()
                 loss.backward()
                 opt.step()
+                if schedule is not None:
+                    schedule.step()
                 total += loss.item() * len(idx)
             self.backbone_loss_.append(total / per_epoch)
 

@@ -37,6 +37,10 @@ def test_value_error_is_one_line_naming_the_key():
         ClusteringConfig(visual_k_min=2, visual_k_max=1)
     with pytest.raises(SegmenterConfigError, match="allowed: bic, silhouette_threshold"):
         ClusteringConfig(k1_rule="aic")
+    with pytest.raises(SegmenterConfigError, match=r"visual\.augment_shift=0\.7 .*\[0, 0\.5\]"):
+        VisualConfig(augment_shift=0.7)
+    with pytest.raises(SegmenterConfigError, match="allowed: onecycle, constant"):
+        VisualConfig(lr_schedule="cosine")
 
 
 def test_overrides_and_unknown_keys():

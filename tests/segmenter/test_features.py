@@ -8,7 +8,10 @@ from segmenter.autoencoder import Autoencoder, AENet, split_groups, tune_autoenc
 from segmenter.config import AutoencoderConfig, VisualConfig
 from segmenter.data import Demonstration, validate_demonstration
 from segmenter.errors import DataError
-from segmenter.features import FeaturePipeline, KinematicStandardizer, VisualFeatureExtractor
+import torch
+
+from segmenter.features import (FeaturePipeline, KinematicStandardizer, VisualFeatureExtractor,
+                                random_shift)
 
 
 def test_autoencoder_architecture_is_the_seeds():
@@ -55,6 +58,23 @@ def test_kinematic_standardizer_uses_training_statistics(rng):
     sub = KinematicStandardizer(fields=["grip", "tip_x"]).fit(K)
     assert sub.transform(K).shape == (100, 2)
     assert np.allclose(sub.transform_one(K[3]), sub.transform(K[3:4])[0])
+
+
+def test_random_shift_translates_each_image_within_the_bound():
+    x = torch.zeros(40, 1, 20, 20)
+    x[:, 0, 10, 10] = 1.0                       # one bright pixel in the middle
+    out = random_shift(x, 0.1, np.random.default_rng(0))
+    assert out.shape == x.shape
+    where = [tuple(np.argwhere(o[0].numpy() == 1.0)[0]) for o in out]
+    moves = np.array(where) - 10
+    assert np.abs(moves).max() <= 2             # 0.1 of a 20-pixel side
+    assert len(set(where)) > 5                  # images move independently
+    assert all(o.sum() == 1.0 for o in out)     # a translation, nothing duplicated inside
+    assert random_shift(x, 0.0, np.random.default_rng(0)) is x
+    edge = torch.arange(1.0, 21.0).repeat(4, 1, 20, 1)    # columns 1..20
+    shifted = random_shift(edge, 0.25, np.random.default_rng(3))
+    assert shifted.min() >= 1 and shifted.max() <= 20     # filled from the edges, not zeros
+    assert not torch.equal(shifted, edge)
 
 
 def tiny_demo(name="d0", n=20, size=32, rng=None):
