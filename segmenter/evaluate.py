@@ -269,6 +269,7 @@ class Evaluation:
     #: The first split's fitted pipelines and methods (``first_split.segmenter(method, train)``)
     first_split: Optional[FittedSplit] = None
     first_train: list = field(default_factory=list)
+    first_test: list = field(default_factory=list)
 
 
 def _selection_rows(fitted: FittedSplit, fold: int) -> list[dict]:
@@ -308,7 +309,7 @@ def evaluate(demos: Sequence[Demonstration], segments: Sequence[str],
     for fold, (train, test) in enumerate(splits):
         fitted = fit_split(train, segments, cfg, methods)
         if fold == 0:
-            first = (fitted, list(train))
+            first = (fitted, list(train), list(test))
         for split, ds in (("train", train), ("test", test)):
             t, p, pr = score_split(fitted, ds, split, fold)
             table += t
@@ -318,7 +319,7 @@ def evaluate(demos: Sequence[Demonstration], segments: Sequence[str],
         secs[fold] = dict(fitted.fit_seconds)
         sel += _selection_rows(fitted, fold)
     return Evaluation(pd.DataFrame(table), pd.DataFrame(per_demo), pd.DataFrame(sel), preds,
-                      names, secs, first[0], first[1])
+                      names, secs, *first)
 
 
 METRICS = ("accuracy_mean", "edit_mean", "f1_10", "f1_25", "f1_50", "transition_precision",

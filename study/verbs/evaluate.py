@@ -85,11 +85,12 @@ def run(cfg: EvaluateConfig) -> Path:
         methods.insert(0, "hierarchical")  # Table II times the very model Table I scored
     try:
         result = evaluate(demos, segments, cfg.segmenter, methods=methods)
-        train, test = split_demonstrations(demos, ev.n_test, ev.min_train, ev.split_seed)
         if ev.cv_folds >= 2:  # Table II on the seed's split, trained on its training part
+            train, test = split_demonstrations(demos, ev.n_test, ev.min_train, ev.split_seed)
             model = Segmenter(cfg.segmenter, method="hierarchical").fit(train, segments)
         else:
-            model = result.first_split.segmenter("hierarchical", result.first_train)
+            train, test = result.first_train, result.first_test
+            model = result.first_split.segmenter("hierarchical", train)
     except (SegmenterError, ValueError) as exc:
         raise UserError(str(exc).splitlines()[0]) from None
     eval_s = time.perf_counter() - t0

@@ -182,6 +182,8 @@ def test_evaluate_protocol_and_label_permutation(demos, segments):
     ev = evaluate(demos, segments, cfg, methods=methods)
     test_names = set(ev.test_names[0])
     assert len(test_names) == 3
+    assert {d.name for d in ev.first_test} == test_names
+    assert test_names.isdisjoint(d.name for d in ev.first_train)
     t = ev.table
     assert set(t["split"]) == {"train", "test"} and set(t["method"]) == set(methods)
     assert set(t["decoding"]) == {"argmax", "task_order", "persistence"}
