@@ -38,13 +38,14 @@ class VisualConfig:
     initialisation with batch-norm statistics from the training frames (no labels: the
     "learned without labels" baseline); ``frozen`` uses ``weights`` unchanged.
 
-    Supervised training draws ``frames_per_epoch`` frames per epoch, shifts each training image
-    by up to ``augment_shift`` of its side (edge pixels replicated; 0 turns it off) and follows
-    ``lr_schedule`` (``onecycle``: warm up to ``lr`` over the first 15% of steps, then anneal to
-    near zero, so the final weights are not those of one noisy step; ``constant``: Adam at
-    ``lr`` throughout). Both were chosen on one cross-validation fold of the independent
-    recordings where the earlier fixed-rate, unaugmented training generalised badly (the
-    backbone's own classifier on that fold's held-out demonstrations: 0.65 -> 0.83; README).
+    Supervised training draws ``frames_per_epoch`` frames per epoch. Two options, off by
+    default: ``augment_shift`` > 0 shifts each training image at random by up to that fraction
+    of its side (edge pixels replicated), and ``lr_schedule="onecycle"`` warms up to ``lr`` over
+    the first 15% of steps and then anneals (default ``constant``: Adam at ``lr`` throughout).
+    Together they lifted one cross-validation fold where the backbone generalised badly (its
+    own classifier on that fold's held-out demonstrations 0.65 -> 0.83), but across the other
+    splits and datasets they did not beat the default (README, "Backbone training recipe"), so
+    they stay options.
     """
 
     enabled: bool = True
@@ -57,8 +58,8 @@ class VisualConfig:
     #: Frames drawn (with replacement across epochs) per backbone training epoch; 0: all.
     frames_per_epoch: int = 1500
     #: Largest random translation of a training image, as a fraction of its side; 0: none.
-    augment_shift: float = 0.1
-    lr_schedule: str = "onecycle"
+    augment_shift: float = 0.0
+    lr_schedule: str = "constant"
 
     def __post_init__(self) -> None:
         _require(self.image_size >= 16, "visual.image_size", self.image_size, "must be >= 16")

@@ -57,10 +57,10 @@ def random_shift(x: torch.Tensor, max_shift: float, rng: np.random.Generator) ->
     """Translate each image of a (N, C, S, S) batch by a random whole number of pixels, up to
     ``max_shift`` of its side in each direction, filling with replicated edge pixels.
 
-    Training augmentation for the supervised backbone: the frames of one operator's
-    demonstrations show the tool along that operator's own paths, and without it the backbone
-    learned where the tool was rather than what it was doing (it generalised badly to unseen
-    operators on one cross-validation fold)."""
+    Optional training augmentation for the supervised backbone (``visual.augment_shift``): it
+    asks the backbone to recognise what the tool is doing wherever it is in the frame. It fixed
+    one cross-validation fold where the backbone generalised badly to unseen operators, but did
+    not help across datasets, so it is off by default (README)."""
     p = int(round(max_shift * x.shape[-1]))
     if p == 0 or len(x) == 0:
         return x

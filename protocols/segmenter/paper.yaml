@@ -19,8 +19,8 @@ visual:
   lr: 0.001
   batch_size: 32
   frames_per_epoch: 1000
-  augment_shift: 0.1     # random translation of training images, up to 10% of the side
-  lr_schedule: onecycle  # warm-up then annealing (constant: Adam at lr throughout)
+  augment_shift: 0.0     # > 0: random translation of training images (fraction of the side)
+  lr_schedule: constant  # onecycle: warm-up then annealing
 autoencoder:
   code_dim: 128
   hidden: [256, 256, 448]

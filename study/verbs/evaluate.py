@@ -123,9 +123,12 @@ def run(cfg: EvaluateConfig) -> Path:
                          fit_wall_s=model.fit_seconds_, deployed_from="study evaluate (the "
                          "seed's split: training demonstrations only)")
         print(f"deployed the evaluated model as {model_path}", flush=True)
-    t1 = table_one(result.table) if hasattr(result, "table") else result.table
+    decoding = cfg.segmenter.decoder.mode
     with pd.option_context("display.width", 160, "display.max_columns", 20):
-        print(t1.to_string(index=False))
-        print(latency.to_string(index=False))
+        print(f"Table I, frame accuracy ({decoding} decoding; every decoding is in table1.csv; "
+              f"CV: mean over folds):")
+        print(table_one(result.table, decoding).round(3).to_string())
+        print(latency.drop(columns=["machine"]).round(3).to_string(index=False))
+        print(f"machine: {latency['machine'].iloc[0]}")
     print(f"evaluation written to {out}/ in {eval_s:.0f} s", flush=True)
     return out

@@ -52,6 +52,18 @@ def test_demos_fit_evaluate_run_report(tmp_path):
     test_names = json.loads((ev / "summary.json").read_text())["test_demonstrations"]
     assert deployed["n_train"] == 2 and "deployed_from" in deployed
     assert not set(deployed["training_demonstrations"]) & set(test_names)
+    # the README's cross-validation benchmark on the same recordings
+    cv = subprocess.run(
+        [sys.executable, "-m", "study.bench.segmenter_cv", "demos", "--folds", "3",
+         "--gmm-seeds", "0", "1", "--methods", "hierarchical", "gripper_rule", "--threads", "1",
+         "--out", "cv.csv", "--set", *[t.removeprefix("segmenter.") for t in TINY]],
+        cwd=tmp_path, capture_output=True, text=True, timeout=600,
+        env=dict(os.environ, MUJOCO_GL="egl", OMP_NUM_THREADS="1"))
+    assert cv.returncode == 0, cv.stderr[-2000:]
+    rows = pd.read_csv(tmp_path / "cv.csv")
+    assert len(rows) == 3 * 2 * 2 and set(rows.fold) == {0, 1, 2}   # folds x methods x seeds
+    assert rows.accuracy_mean.between(0, 1).all() and (rows.n_test == 1).all()
+    assert "hierarchical" in cv.stdout and "overall" in cv.stdout
     blocks = ("protocol.blocks=[{phase:test,condition:unassisted,trials:1,tlx:true},"
               "{phase:test,condition:assisted,trials:1,tlx:true}]")
     _run(["run", "study=p", "participant=P01", blocks, *FRAMES], tmp_path)

@@ -1,0 +1,95 @@
+"""Cross-validation benchmark of the segmenter on recorded demonstrations (the README's CV figures).
+
+    python -m study.bench.segmenter_cv DEMOS [--preset fast] [--folds 3] [--gmm-seeds 0 1 2]
+                                       [--methods hierarchical flat_gmm supervised]
+                                       [--set visual.augment_shift=0 ...] [--out FILE.csv]
+
+Leave-demonstrations-out folds as ``study evaluate segmenter.evaluation.cv_folds=K``: per fold the
+feature pipeline (backbone, autoencoder, scalers) is fit once on the fold's training
+demonstrations only; every method is then fit and its task-order decoder counted on those same
+training demonstrations, once per GMM seed, and scored on the fold's held-out demonstrations
+(frame accuracy with task-order decoding, mean over the held-out demonstrations). Averaging over
+GMM seeds separates the mixtures' own seed noise (about +-0.02 for the hierarchical model on
+these recordings) from differences between methods. ``study evaluate`` reports GMM seed
+``segmenter.seed`` only.
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from dataclasses import replace
+
+import numpy as np
+import pandas as pd
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("demos", help="a folder written by `study demos`")
+    ap.add_argument("--preset", default="fast")
+    ap.add_argument("--set", nargs="*", default=[], help="segmenter overrides, e.g. visual.epochs=3")
+    ap.add_argument("--folds", type=int, default=3)
+    ap.add_argument("--split-seed", type=int, default=0)
+    ap.add_argument("--gmm-seeds", type=int, nargs="+", default=[0, 1, 2])
+    ap.add_argument("--methods", nargs="+", default=["hierarchical", "flat_gmm", "supervised"])
+    ap.add_argument("--threads", type=int, default=2)
+    ap.add_argument("--out", help="per fold x method x GMM seed rows as CSV")
+    a = ap.parse_args(argv)
+
+    import torch
+
+    from segmenter.config import load_preset
+    from segmenter.decoding import decode, decoder_from_config
+    from segmenter.evaluate import _features_for, cv_folds, fit_split
+    from segmenter.methods import METHODS, predict_with_observations, resolve_methods
+    from study.demodata import load_demonstrations
+
+    torch.set_num_threads(a.threads)
+    cfg = load_preset(a.preset, a.set)
+    methods = resolve_methods(a.methods)
+    demos, segments, skipped = load_demonstrations(a.demos)
+    if skipped:
+        print(f"skipped (not successful): {', '.join(map(str, skipped))}")
+    rows = []
+    for fold, (tr, te) in enumerate(cv_folds(len(demos), a.folds, a.split_seed, 2)):
+        train, test = [demos[i] for i in tr], [demos[i] for i in te]
+        t0 = time.perf_counter()
+        # The feature pipelines, fit once per fold on its training demonstrations only (one
+        # method needing the unsupervised pipeline is passed so that pipeline is fit too).
+        unsup = [m for m in methods if METHODS[m].visual_source == "unsupervised"][:1]
+        fitted = fit_split(train, segments, cfg, unsup)
+        feats_train, feats_test = fitted.features(train), fitted.features(test)
+        print(f"fold {fold}: features fit in {time.perf_counter() - t0:.0f} s; held out "
+              f"{', '.join(d.name for d in test)}", flush=True)
+        y = np.concatenate([np.asarray(d.labels, np.int64) for d in train])
+        for method in methods:
+            fs, fst = _features_for(method, feats_train), _features_for(method, feats_test)
+            for seed in a.gmm_seeds:
+                seg_cfg = replace(cfg, seed=seed)
+                model = METHODS[method].build(seg_cfg).fit(fs, y)
+                raw, obs, n_obs = predict_with_observations(model, fs)
+                dec = decoder_from_config(seg_cfg.decoder, len(segments)).fit(
+                    fs.split(raw), [d.labels for d in train],
+                    None if obs is None else fs.split(obs), n_obs)
+                raw_t, obs_t, _ = predict_with_observations(model, fst)
+                obs_split = fst.split(obs_t) if obs_t is not None else [None] * len(test)
+                acc = [float(np.mean(decode(r, dec, o) == d.labels))
+                       for r, o, d in zip(fst.split(raw_t), obs_split, test)]
+                rows.append(dict(fold=fold, method=method, gmm_seed=seed,
+                                 accuracy_mean=float(np.mean(acc)), n_test=len(test)))
+    df = pd.DataFrame(rows)
+    per_fold = df.groupby(["method", "fold"], sort=False)["accuracy_mean"].mean().unstack()
+    per_fold["overall"] = per_fold.mean(axis=1)
+    per_fold["gmm_seed_sd"] = df.groupby(["method", "gmm_seed"], sort=False)[
+        "accuracy_mean"].mean().groupby(level=0, sort=False).std(ddof=0)
+    print(f"\nheld-out frame accuracy, task-order decoding, mean over GMM seeds {a.gmm_seeds} "
+          f"({a.preset} preset{', ' + ' '.join(a.set) if a.set else ''}):")
+    print(per_fold.round(3).to_string())
+    if a.out:
+        df.to_csv(a.out, index=False)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
