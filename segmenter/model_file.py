@@ -124,6 +124,19 @@ def _first_difference(a, b, prefix: str) -> Optional[str]:
     return None if a == b else f"{prefix}: the model has {a!r}, requested {b!r}"
 
 
+def _stored_feature_config(header: dict) -> dict:
+    """The model's feature config, with keys added to the schema since it was saved filled with
+    their defaults. A new key's default must reproduce the behaviour from before the key existed
+    (``visual.augment_shift=0`` and ``visual.lr_schedule=constant`` do), so an older model is
+    compared as what it is rather than refused for a key it could not have had."""
+    from segmenter.config import config_from_dict
+
+    try:
+        return config_from_dict(header["config"]).feature_config()
+    except Exception:  # an unreadable config: compare the stored feature config as saved
+        return header["feature_config"]
+
+
 def load_model(path: str | os.PathLike, expected: Optional[SegmenterConfig] = None):
     """Load a Segmenter; with ``expected``, refuse a model whose feature config differs.
 
@@ -131,7 +144,7 @@ def load_model(path: str | os.PathLike, expected: Optional[SegmenterConfig] = No
     """
     header = read_header(path)
     if expected is not None:
-        diff = _first_difference(header["feature_config"], expected.feature_config(),
+        diff = _first_difference(_stored_feature_config(header), expected.feature_config(),
                                  "segmenter")
         if diff:
             raise ModelFileError(f"{path} was fit with another feature configuration "

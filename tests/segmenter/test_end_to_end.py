@@ -119,6 +119,22 @@ def test_model_file_errors(fitted, config, tmp_path):
         save_model(Segmenter(config), tmp_path / "unfitted.pt")
 
 
+def test_a_model_saved_before_a_config_key_existed_still_loads(fitted, config, tmp_path):
+    """A model file written before visual.augment_shift and visual.lr_schedule existed (their
+    defaults are the old behaviour) is compared with those defaults, not refused."""
+    import torch
+
+    obj = torch.load(save_model(fitted, tmp_path / "new.pt"), weights_only=True)
+    for part in (obj["config"]["visual"], obj["feature_config"]["visual"]):
+        del part["augment_shift"], part["lr_schedule"]
+    torch.save(obj, tmp_path / "old.pt")
+    load_model(tmp_path / "old.pt", expected=config)
+    shifted = dataclasses.replace(config, visual=dataclasses.replace(config.visual,
+                                                                     augment_shift=0.1))
+    with pytest.raises(ModelFileError, match=r"visual\.augment_shift: the model has 0\.0"):
+        load_model(tmp_path / "old.pt", expected=shifted)
+
+
 def test_kinematics_only_model_needs_no_frames(demos, segments):
     cfg = tiny_config(visual=VisualConfig(enabled=False))
     kin_demos = [Demonstration(d.name, None, d.kinematics, d.labels, d.t) for d in demos]
