@@ -187,17 +187,25 @@ def fit_split(train: Sequence[Demonstration], segments: Sequence[str], cfg: Segm
         fit_pipeline("unsupervised", replace(cfg.visual, backbone_training="random",
                                              weights=None))
     feats = fitted.features(train)
-    y = np.concatenate([np.asarray(d.labels, np.int64) for d in train])
     for m in methods:
         t0 = time.perf_counter()
-        fs = _features_for(m, feats)
-        fitted.models[m] = METHODS[m].build(cfg).fit(fs, y)
-        raw, obs, n_obs = predict_with_observations(fitted.models[m], fs)
-        fitted.decoders[m] = decoder_from_config(cfg.decoder, n).fit(
-            fs.split(raw), [d.labels for d in train], None if obs is None else fs.split(obs),
-            n_obs)
+        fitted.models[m], fitted.decoders[m] = fit_method(m, cfg, feats, train, n)
         fitted.fit_seconds[m] = time.perf_counter() - t0
     return fitted
+
+
+def fit_method(method: str, cfg: SegmenterConfig, feats: dict, train: Sequence[Demonstration],
+               n_segments: int):
+    """Fit one method (with ``cfg.seed``) and its decoder on the training demonstrations'
+    features ``feats`` (:meth:`FittedSplit.features` of ``train``): (model, decoder). Fitting
+    several seeds on one split's features reuses them (``study.bench.segmenter_cv``)."""
+    fs = _features_for(method, feats)
+    y = np.concatenate([np.asarray(d.labels, np.int64) for d in train])
+    model = METHODS[method].build(cfg).fit(fs, y)
+    raw, obs, n_obs = predict_with_observations(model, fs)
+    decoder = decoder_from_config(cfg.decoder, n_segments).fit(
+        fs.split(raw), [d.labels for d in train], None if obs is None else fs.split(obs), n_obs)
+    return model, decoder
 
 
 def _demo_rows(demos, preds, method, mode, split, fold, preset, tol) -> list[dict]:

@@ -40,8 +40,8 @@ def main(argv=None) -> int:
     import torch
 
     from segmenter.config import load_preset
-    from segmenter.decoding import decode, decoder_from_config
-    from segmenter.evaluate import _features_for, cv_folds, fit_split
+    from segmenter.decoding import decode
+    from segmenter.evaluate import _features_for, cv_folds, fit_method, fit_split
     from segmenter.methods import METHODS, predict_with_observations, resolve_methods
     from study.demodata import load_demonstrations
 
@@ -62,16 +62,11 @@ def main(argv=None) -> int:
         feats_train, feats_test = fitted.features(train), fitted.features(test)
         print(f"fold {fold}: features fit in {time.perf_counter() - t0:.0f} s; held out "
               f"{', '.join(d.name for d in test)}", flush=True)
-        y = np.concatenate([np.asarray(d.labels, np.int64) for d in train])
         for method in methods:
-            fs, fst = _features_for(method, feats_train), _features_for(method, feats_test)
+            fst = _features_for(method, feats_test)
             for seed in a.gmm_seeds:
-                seg_cfg = replace(cfg, seed=seed)
-                model = METHODS[method].build(seg_cfg).fit(fs, y)
-                raw, obs, n_obs = predict_with_observations(model, fs)
-                dec = decoder_from_config(seg_cfg.decoder, len(segments)).fit(
-                    fs.split(raw), [d.labels for d in train],
-                    None if obs is None else fs.split(obs), n_obs)
+                model, dec = fit_method(method, replace(cfg, seed=seed), feats_train, train,
+                                        len(segments))
                 raw_t, obs_t, _ = predict_with_observations(model, fst)
                 obs_split = fst.split(obs_t) if obs_t is not None else [None] * len(test)
                 acc = [float(np.mean(decode(r, dec, o) == d.labels))
