@@ -137,15 +137,29 @@ class FittedSplit:
         feats = self.features(demos)
         out: dict = {}
         for name, model in self.models.items():
-            fs = _features_for(name, feats)
-            raw, obs, _ = predict_with_observations(model, fs)
-            obs_split = fs.split(obs) if obs is not None else [None] * len(fs.lengths)
-            for mode in DECODINGS:
-                dec = self.decoders[name].with_mode(mode)
-                out[(name, mode)] = [decode(r, dec, o) for r, o in zip(fs.split(raw), obs_split)]
-            if obs is not None:
-                out[(name, "leaves")] = obs_split
+            for mode, preds in predict_decoded(name, model, self.decoders[name], feats,
+                                               DECODINGS + ("leaves",)).items():
+                out[(name, mode)] = preds
         return out
+
+
+def predict_decoded(method: str, model, decoder, feats: dict, modes: Sequence[str]) -> dict:
+    """{mode: list of (F,) arrays, one per demonstration} of a fitted ``method`` on ``feats``
+    (:meth:`FittedSplit.features` of the demonstrations), decoded with ``decoder`` in each of
+    ``modes``; mode ``"leaves"`` gives the cluster leaves of clustering methods (left out for
+    the others)."""
+    fs = _features_for(method, feats)
+    raw, obs, _ = predict_with_observations(model, fs)
+    obs_split = fs.split(obs) if obs is not None else [None] * len(fs.lengths)
+    out = {}
+    for mode in modes:
+        if mode == "leaves":
+            if obs is not None:
+                out[mode] = obs_split
+            continue
+        dec = decoder.with_mode(mode)
+        out[mode] = [decode(r, dec, o) for r, o in zip(fs.split(raw), obs_split)]
+    return out
 
 
 def _concat(parts: Sequence[FeatureSet]) -> FeatureSet:

@@ -8,7 +8,8 @@ Leave-demonstrations-out folds as ``study evaluate segmenter.evaluation.cv_folds
 feature pipeline (backbone, autoencoder, scalers) is fit once on the fold's training
 demonstrations only; every method is then fit and its task-order decoder counted on those same
 training demonstrations, once per GMM seed, and scored on the fold's held-out demonstrations
-(frame accuracy with task-order decoding, mean over the held-out demonstrations). Averaging over
+(frame accuracy with the preset's decoding, task order by default, mean over the held-out
+demonstrations). Averaging over
 GMM seeds separates the mixtures' own seed noise (about +-0.02 for the hierarchical model on
 these recordings) from differences between methods. ``study evaluate`` reports GMM seed
 ``segmenter.seed`` only.
@@ -28,7 +29,8 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("demos", help="a folder written by `study demos`")
     ap.add_argument("--preset", default="fast")
-    ap.add_argument("--set", nargs="*", default=[], help="segmenter overrides, e.g. visual.epochs=3")
+    ap.add_argument("--set", nargs="*", default=[],
+                    help="segmenter overrides, e.g. visual.epochs=3")
     ap.add_argument("--folds", type=int, default=3)
     ap.add_argument("--split-seed", type=int, default=0)
     ap.add_argument("--gmm-seeds", type=int, nargs="+", default=[0, 1, 2])
@@ -40,9 +42,9 @@ def main(argv=None) -> int:
     import torch
 
     from segmenter.config import load_preset
-    from segmenter.decoding import decode
-    from segmenter.evaluate import _features_for, cv_folds, fit_method, fit_split
-    from segmenter.methods import METHODS, predict_with_observations, resolve_methods
+    from segmenter.evaluate import cv_folds, fit_method, fit_split, predict_decoded
+    from segmenter.methods import METHODS, resolve_methods
+    from segmenter.metrics import frame_accuracy
     from study.demodata import load_demonstrations
 
     torch.set_num_threads(a.threads)
@@ -63,14 +65,12 @@ def main(argv=None) -> int:
         print(f"fold {fold}: features fit in {time.perf_counter() - t0:.0f} s; held out "
               f"{', '.join(d.name for d in test)}", flush=True)
         for method in methods:
-            fst = _features_for(method, feats_test)
             for seed in a.gmm_seeds:
-                model, dec = fit_method(method, replace(cfg, seed=seed), feats_train, train,
-                                        len(segments))
-                raw_t, obs_t, _ = predict_with_observations(model, fst)
-                obs_split = fst.split(obs_t) if obs_t is not None else [None] * len(test)
-                acc = [float(np.mean(decode(r, dec, o) == d.labels))
-                       for r, o, d in zip(fst.split(raw_t), obs_split, test)]
+                seeded = replace(cfg, seed=seed)
+                model, dec = fit_method(method, seeded, feats_train, train, len(segments))
+                preds = predict_decoded(method, model, dec, feats_test,
+                                        [seeded.decoder.mode])[seeded.decoder.mode]
+                acc = [frame_accuracy(d.labels, p) for d, p in zip(test, preds)]
                 rows.append(dict(fold=fold, method=method, gmm_seed=seed,
                                  accuracy_mean=float(np.mean(acc)), n_test=len(test)))
     df = pd.DataFrame(rows)
@@ -78,8 +78,8 @@ def main(argv=None) -> int:
     per_fold["overall"] = per_fold.mean(axis=1)
     per_fold["gmm_seed_sd"] = df.groupby(["method", "gmm_seed"], sort=False)[
         "accuracy_mean"].mean().groupby(level=0, sort=False).std(ddof=0)
-    print(f"\nheld-out frame accuracy, task-order decoding, mean over GMM seeds {a.gmm_seeds} "
-          f"({a.preset} preset{', ' + ' '.join(a.set) if a.set else ''}):")
+    print(f"\nheld-out frame accuracy, {cfg.decoder.mode} decoding, mean over GMM seeds "
+          f"{a.gmm_seeds} ({a.preset} preset{', ' + ' '.join(a.set) if a.set else ''}):")
     print(per_fold.round(3).to_string())
     if a.out:
         df.to_csv(a.out, index=False)

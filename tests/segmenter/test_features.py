@@ -3,13 +3,12 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+import torch
 
 from segmenter.autoencoder import Autoencoder, AENet, split_groups, tune_autoencoder
 from segmenter.config import AutoencoderConfig, VisualConfig
 from segmenter.data import Demonstration, validate_demonstration
 from segmenter.errors import DataError
-import torch
-
 from segmenter.features import (FeaturePipeline, KinematicStandardizer, VisualFeatureExtractor,
                                 random_shift)
 
