@@ -22,9 +22,9 @@ import pandas as pd
 import torch
 
 from segmenter.config import load_preset
-from segmenter.evaluate import (evaluate, latency_table, split_demonstrations, summarize_folds,
-                                table_one)
+from segmenter.evaluate import evaluate, latency_table, summarize_folds, table_one
 from segmenter.model import Segmenter
+from segmenter.splits import configured_split
 from segmenter.synthetic import SEGMENTS, make_demonstrations
 
 COLUMNS = ["method", "decoding", "split", "accuracy_mean", "accuracy_sd", "edit_mean", "f1_10",
@@ -87,8 +87,7 @@ def main(argv=None) -> int:
             ev.per_demo.to_csv(out / f"table1_{cfg.preset}_per_demo.csv", index=False)
             ev.selection.to_csv(out / f"selection_{cfg.preset}.csv", index=False)
     if a.latency_presets is not None:
-        train, test = split_demonstrations(demos, cfg.evaluation.n_test,
-                                           cfg.evaluation.min_train, cfg.evaluation.split_seed)
+        train, test = configured_split(demos, cfg.evaluation)
         frames = []
         for name in (a.latency_presets or [cfg.preset]):
             pc = load_preset(name, a.set if name == a.preset else [])

@@ -235,7 +235,11 @@ class DecoderConfig:
 class EvaluationConfig:
     """``study evaluate``: the seed's split (``n_test`` demonstrations held out, chosen with
     ``split_seed``), or leave-demonstrations-out cross-validation with ``cv_folds`` > 1 folds;
-    transition tolerance in seconds; online frames for the latency table."""
+    transition tolerance in seconds; online frames for the latency table.
+
+    ``stratify_by``: recording conditions (``Demonstration.conditions``) that every training
+    part must cover wherever its test part has them (:mod:`segmenter.splits`); ``[]`` splits
+    purely at random, as sessions before this option did."""
 
     n_test: int = 5
     min_train: int = 2
@@ -244,6 +248,7 @@ class EvaluationConfig:
     tolerance_s: float = 1.0
     latency_frames: int = 1000
     methods: list[str] = field(default_factory=lambda: ["all"])
+    stratify_by: list[str] = field(default_factory=lambda: ["origin", "target", "had_drop"])
 
     def __post_init__(self) -> None:
         _require(self.n_test >= 1, "evaluation.n_test", self.n_test, "must be >= 1")

@@ -11,7 +11,7 @@ input with the same one-line message naming the demonstration, never a silent wr
 from __future__ import annotations
 
 import hashlib
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Optional, Sequence
 
 import numpy as np
@@ -33,13 +33,18 @@ GRIP_COLUMN = KINEMATIC_FIELDS.index("grip")
 @dataclass
 class Demonstration:
     """One demonstration at frame rate. ``labels`` may be None for unlabelled data (prediction
-    only); ``frames`` may be None for a kinematics-only model."""
+    only); ``frames`` may be None for a kinematics-only model.
+
+    ``conditions``: how it was recorded (e.g. ``{"origin": 1, "target": 0, "had_drop": False}``),
+    which train/test splits must cover (:mod:`segmenter.splits`); never a feature, never
+    fingerprinted."""
 
     name: str
     frames: Optional[np.ndarray]
     kinematics: np.ndarray
     labels: Optional[np.ndarray]
     t: np.ndarray
+    conditions: dict = field(default_factory=dict)
 
     @property
     def n_frames(self) -> int:
@@ -52,7 +57,8 @@ class Demonstration:
         return t - t[0] if len(t) else t
 
     def with_labels(self, labels: Optional[np.ndarray]) -> "Demonstration":
-        return Demonstration(self.name, self.frames, self.kinematics, labels, self.t)
+        return Demonstration(self.name, self.frames, self.kinematics, labels, self.t,
+                             dict(self.conditions))
 
 
 def validate_demonstration(demo: Demonstration, *, n_segments: Optional[int] = None,

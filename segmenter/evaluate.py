@@ -2,7 +2,8 @@
 
 Protocol: demonstrations are split by demonstration (never by frame): ``n_test`` held out (the
 seed: 14 demonstrations, 5 for testing), chosen with a seeded generator, or leave-demonstrations-
-out cross-validation in ``cv_folds`` folds. Everything learned (backbone, autoencoder, scaler,
+out cross-validation in ``cv_folds`` folds; either way the first seeded draw whose training part
+covers every recording condition of ``stratify_by`` in its test part (:mod:`segmenter.splits`). Everything learned (backbone, autoencoder, scaler,
 mixtures, label maps, autoencoder hyperparameters) is fit on the training demonstrations of the
 split only; test demonstrations' labels are read by the metrics and nothing else. Each method is
 scored with raw per-frame predictions (``decoding = argmax``) and with the task-order decoders
@@ -56,35 +57,11 @@ from segmenter.features import FeaturePipeline, FeatureSet, pretrained_label
 from segmenter.methods import METHODS, predict_with_observations, resolve_methods
 from segmenter.metrics import (edit_score, f1_at, f1_per_sequence, frame_accuracy, nmi,
                                transition_scores)
+from segmenter.splits import (configured_folds, configured_split,  # noqa: F401 (re-exported)
+                              cv_folds, split_demonstrations)
 
 DECODINGS = ("argmax", "task_order", "persistence")
 TAUS = (0.10, 0.25, 0.50)
-
-
-def split_demonstrations(demos: Sequence[Demonstration], n_test: int = 5, min_train: int = 2,
-                         seed: int = 0) -> tuple[list[Demonstration], list[Demonstration]]:
-    """The seed's split: ``n_test`` demonstrations held out at random (seeded), the rest train."""
-    need = n_test + min_train
-    if len(demos) < need:
-        raise DataError(f"the split needs at least {need} demonstrations ({n_test} held out for "
-                        f"testing + {min_train} for training); got {len(demos)}")
-    rng = np.random.default_rng(seed)
-    test_idx = set(rng.choice(len(demos), size=n_test, replace=False).tolist())
-    return ([d for i, d in enumerate(demos) if i not in test_idx],
-            [d for i, d in enumerate(demos) if i in test_idx])
-
-
-def cv_folds(n_demos: int, n_folds: int, seed: int = 0, min_train: int = 2
-             ) -> list[tuple[np.ndarray, np.ndarray]]:
-    """Leave-demonstrations-out folds: (train indices, test indices), every demo tested once."""
-    if n_folds < 2 or n_demos < n_folds or n_demos - int(np.ceil(n_demos / n_folds)) < min_train:
-        raise DataError(f"{n_folds}-fold cross-validation needs at least "
-                        f"{max(n_folds, min_train + 1)} demonstrations with {min_train} or more "
-                        f"left for training in every fold; got {n_demos}")
-    order = np.random.default_rng(seed).permutation(n_demos)
-    folds = np.array_split(order, n_folds)
-    return [(np.sort(np.concatenate([f for j, f in enumerate(folds) if j != i])), np.sort(folds[i]))
-            for i in range(n_folds)]
 
 
 @dataclass
@@ -323,9 +300,9 @@ def evaluate(demos: Sequence[Demonstration], segments: Sequence[str],
                                need_labels=True)
     if ev.cv_folds >= 2:
         splits = [([demos[i] for i in tr], [demos[i] for i in te])
-                  for tr, te in cv_folds(len(demos), ev.cv_folds, ev.split_seed, ev.min_train)]
+                  for tr, te in configured_folds(demos, ev)]
     else:
-        splits = [split_demonstrations(demos, ev.n_test, ev.min_train, ev.split_seed)]
+        splits = [configured_split(demos, ev)]
     table, per_demo, sel, preds, names, secs = [], [], [], {}, {}, {}
     first = None
     for fold, (train, test) in enumerate(splits):

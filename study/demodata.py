@@ -24,6 +24,19 @@ def trial_files(folder: str | Path) -> list[Path]:
     return files
 
 
+def recording_conditions(manifest: dict) -> dict:
+    """What a train/test split must cover (``segmenter.evaluation.stratify_by``): the trial's
+    origin and target peg and whether the tube was dropped, from its manifest."""
+    out = {}
+    pegs = manifest.get("pegs") or {}
+    for key in ("origin", "target"):
+        if key in pegs:
+            out[key] = int(pegs[key])
+    if "drops" in manifest:
+        out["had_drop"] = bool(manifest["drops"] > 0)
+    return out
+
+
 def load_demonstrations(folder: str | Path, *, frames: bool = True):
     """(demonstrations, segment names) from every trial file in ``folder``, in name order.
 
@@ -54,7 +67,7 @@ def load_demonstrations(folder: str | Path, *, frames: bool = True):
         demos.append(Demonstration(name=path.name[: -len(SUFFIX)],
                                    frames=a.get("frames") if frames else None,
                                    kinematics=a["frame_kinematics"], labels=a["frame_labels"],
-                                   t=a["frame_t"]))
+                                   t=a["frame_t"], conditions=recording_conditions(m)))
     if not demos:
         raise UserError(f"no successful demonstrations in {str(folder)!r}")
     return demos, names, skipped

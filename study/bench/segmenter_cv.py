@@ -4,7 +4,9 @@
                                        [--methods hierarchical flat_gmm supervised]
                                        [--set visual.augment_shift=0 ...] [--out FILE.csv]
 
-Leave-demonstrations-out folds as ``study evaluate segmenter.evaluation.cv_folds=K``: per fold the
+Leave-demonstrations-out folds as ``study evaluate segmenter.evaluation.cv_folds=K`` (covering
+``evaluation.stratify_by``, see :mod:`segmenter.splits`; ``--set 'evaluation.stratify_by=[]'``
+gives the purely random folds): per fold the
 feature pipeline (backbone, autoencoder, scalers) is fit once on the fold's training
 demonstrations only; every method is then fit and its task-order decoder counted on those same
 training demonstrations, once per GMM seed, and scored on the fold's held-out demonstrations
@@ -42,9 +44,10 @@ def main(argv=None) -> int:
     import torch
 
     from segmenter.config import load_preset
-    from segmenter.evaluate import cv_folds, fit_method, fit_split, predict_decoded
+    from segmenter.evaluate import fit_method, fit_split, predict_decoded
     from segmenter.methods import METHODS, resolve_methods
     from segmenter.metrics import frame_accuracy
+    from segmenter.splits import configured_folds
     from study.demodata import load_demonstrations
 
     torch.set_num_threads(a.threads)
@@ -54,7 +57,8 @@ def main(argv=None) -> int:
     if skipped:
         print(f"skipped (not successful): {', '.join(map(str, skipped))}")
     rows = []
-    for fold, (tr, te) in enumerate(cv_folds(len(demos), a.folds, a.split_seed, 2)):
+    ev = replace(cfg.evaluation, split_seed=a.split_seed, min_train=2)
+    for fold, (tr, te) in enumerate(configured_folds(demos, ev, a.folds)):
         train, test = [demos[i] for i in tr], [demos[i] for i in te]
         t0 = time.perf_counter()
         # The feature pipelines, fit once per fold on its training demonstrations only (one

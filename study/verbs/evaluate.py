@@ -66,7 +66,8 @@ def run(cfg: EvaluateConfig) -> Path:
     import torch
 
     from segmenter import Segmenter, SegmenterError, evaluate, latency_table
-    from segmenter.evaluate import split_demonstrations, table_one
+    from segmenter.evaluate import table_one
+    from segmenter.splits import configured_split
     from study.demodata import load_demonstrations
 
     torch.set_num_threads(cfg.threads)
@@ -86,7 +87,7 @@ def run(cfg: EvaluateConfig) -> Path:
     try:
         result = evaluate(demos, segments, cfg.segmenter, methods=methods)
         if ev.cv_folds >= 2:  # Table II on the seed's split, trained on its training part
-            train, test = split_demonstrations(demos, ev.n_test, ev.min_train, ev.split_seed)
+            train, test = configured_split(demos, ev)
             model = Segmenter(cfg.segmenter, method="hierarchical").fit(train, segments)
         else:
             train, test = result.first_train, result.first_test
@@ -110,6 +111,8 @@ def run(cfg: EvaluateConfig) -> Path:
         "times": np.asarray(test[0].t).tolist(), "segments": segments}))
     summary = {"model": f"hierarchical, {cfg.segmenter.preset} preset",
                "n_demos": len(demos), "n_test": ev.n_test, "cv_folds": ev.cv_folds,
+               "stratify_by": list(ev.stratify_by),
+               "conditions": {d.name: d.conditions for d in demos},
                "skipped": skipped, "test_demonstrations": [d.name for d in test],
                "evaluation_wall_s": eval_s, "fit_seconds": result.fit_seconds}
     (stage / "summary.json").write_text(json.dumps(summary, indent=1, default=str))

@@ -9,8 +9,8 @@ import pytest
 from segmenter.config import VisualConfig
 from segmenter.data import Demonstration
 from segmenter.errors import DataError, ModelFileError, NotFittedError
-from segmenter.evaluate import (cv_folds, evaluate, latency_from_timings, latency_table,
-                                split_demonstrations, summarize_folds, table_one)
+from segmenter.evaluate import (evaluate, latency_from_timings, latency_table, summarize_folds,
+                                table_one)
 from segmenter.model import Segmenter
 from segmenter.model_file import load_model, read_header, save_model
 from segmenter.online import Timings
@@ -155,23 +155,6 @@ def test_fit_errors(demos, segments, config):
     with pytest.raises(ValueError, match="cannot run frame by frame"):
         Segmenter(tiny_config(visual=VisualConfig(enabled=False)), method="tsc").fit(
             demos[:3], segments).online()
-
-
-def test_split_and_folds():
-    names = list(range(14))
-    demos = [Demonstration(f"d{i}", None, np.zeros((2, 14)), np.zeros(2, int), np.arange(2.0))
-             for i in names]
-    train, test = split_demonstrations(demos, n_test=5, seed=0)
-    assert len(train) == 9 and len(test) == 5
-    assert {d.name for d in train}.isdisjoint({d.name for d in test})
-    with pytest.raises(DataError, match="needs at least 7 demonstrations .* got 6"):
-        split_demonstrations(demos[:6], n_test=5, min_train=2)
-    folds = cv_folds(14, 3, seed=0)
-    assert sorted(np.concatenate([te for _, te in folds]).tolist()) == names
-    for tr, te in folds:
-        assert set(tr).isdisjoint(te)
-    with pytest.raises(DataError, match="got 3"):
-        cv_folds(3, 4)
 
 
 def test_latency_tables(fitted, demos):

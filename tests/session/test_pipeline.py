@@ -8,6 +8,7 @@ import sys
 import pandas as pd
 import pytest
 
+from study.demodata import load_demonstrations
 from study.storage import StudyStore
 from study.trialfile import read_trial
 
@@ -29,6 +30,14 @@ def _run(args, cwd, timeout=600):
 @pytest.mark.slow
 def test_demos_fit_evaluate_run_report(tmp_path):
     _run(["demos", "n=3", "out=demos", "workers=2", *FRAMES], tmp_path)
+    # each demonstration's recording conditions, which every split must cover
+    plans = json.loads((tmp_path / "demos" / "dataset.json").read_text())["plans"]
+    loaded, _, _ = load_demonstrations(tmp_path / "demos", frames=False)
+    by_name = {p["name"]: p for p in plans}
+    for d in loaded:
+        assert {k: d.conditions[k] for k in ("origin", "target")} == {
+            k: by_name[d.name][k] for k in ("origin", "target")}
+        assert isinstance(d.conditions["had_drop"], bool)
     _run(["fit", "study=p", "demos=demos", *TINY], tmp_path)
     model = tmp_path / "studies" / "p" / "segmenter.pt"
     assert model.exists()
