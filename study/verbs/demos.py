@@ -66,6 +66,7 @@ def record_one(cfg: DemosConfig, plan: dict, out: str) -> dict:
     return {"name": plan["name"], "file": path.name, "checksum_sha256": checksum,
             "outcome": m["outcome"], "completion_time_s": m["completion_time_s"],
             "duration_s": m["duration_s"], "frames": int(len(record.arrays["frame_t"])),
+            "drops": int(m["drops"]),
             "realtime_factor": m["realtime_factor"]}
 
 
@@ -103,7 +104,20 @@ def run(cfg: DemosConfig) -> list[dict]:
     os.replace(tmp, out / DATASET_INDEX)
     ok = sum(s["outcome"]["kind"] == "success" for s in summaries)
     print(f"done: {ok}/{len(summaries)} succeeded, {time.perf_counter() - t0:.1f} s", flush=True)
+    print(drop_coverage(summaries), flush=True)
     return summaries
+
+
+def drop_coverage(summaries: list[dict]) -> str:
+    """One line on how many successful demonstrations include a drop. A segmenter fit on a set
+    with none has never seen a dropped tube and a re-grasp; in live assisted trials with a drop
+    it then misreads the re-grasp (README, the segmenter section), so the user should know."""
+    ok = [s for s in summaries if s["outcome"]["kind"] == "success"]
+    n = sum(s.get("drops", 0) > 0 for s in ok)
+    if n == 0:
+        return (f"none of the {len(ok)} successful demonstrations has a drop: a segmenter fit on "
+                f"them has never seen a dropped tube or a re-grasp")
+    return f"{n} of the {len(ok)} successful demonstrations include a drop"
 
 
 def _report(s: dict, k: int, n: int) -> None:

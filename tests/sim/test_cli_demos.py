@@ -26,6 +26,9 @@ def test_demos_records_a_dataset_and_never_overwrites(tmp_path):
     assert [f.name for f in files] == ["demo_000.trial.zip", "demo_001.trial.zip"]
     index = json.loads((tmp_path / "d" / "dataset.json").read_text())
     assert index["n"] == 2
+    drops = [d["drops"] for d in index["demonstrations"]]
+    assert drops == [read_trial(f, skip=("frames",)).manifest["drops"] for f in files]
+    assert ("none of the 2 successful demonstrations has a drop" in r.stdout) == (sum(drops) == 0)
     pegs = set()
     for f in files:
         rec = read_trial(f)
@@ -80,3 +83,14 @@ def test_trial_verb_writes_an_oracle_trial(tmp_path):
     m = read_trial(f).manifest
     assert m["outcome"]["kind"] == "success" and m["assistance"]["source"] == "oracle"
     assert "completion time" in r.stdout
+
+
+def test_demos_says_how_many_demonstrations_include_a_drop():
+    from study.verbs.demos import drop_coverage
+
+    ok, failed = {"kind": "success"}, {"kind": "failed"}
+    assert drop_coverage([{"outcome": ok, "drops": 0}, {"outcome": failed, "drops": 2}]) == (
+        "none of the 1 successful demonstrations has a drop: a segmenter fit on them has never "
+        "seen a dropped tube or a re-grasp")
+    assert drop_coverage([{"outcome": ok, "drops": 1}, {"outcome": ok, "drops": 0}]) == (
+        "1 of the 2 successful demonstrations include a drop")
