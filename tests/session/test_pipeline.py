@@ -38,6 +38,15 @@ def test_demos_fit_evaluate_run_report(tmp_path):
         assert {k: d.conditions[k] for k in ("origin", "target")} == {
             k: by_name[d.name][k] for k in ("origin", "target")}
         assert isinstance(d.conditions["had_drop"], bool)
+    bad = subprocess.run(STUDY + ["evaluate", "study=p", "demos=demos",
+                                  "segmenter.evaluation.n_test=1",
+                                  "segmenter.evaluation.stratify_by=[operator]", *TINY],
+                         cwd=tmp_path, capture_output=True, text=True, timeout=300,
+                         env=dict(os.environ, MUJOCO_GL="egl", OMP_NUM_THREADS="1"))
+    assert bad.returncode == 2 and bad.stderr.count("\n") == 1, bad.stderr
+    assert "stratify_by names 'operator'" in bad.stderr and "origin" in bad.stderr
+    assert not (tmp_path / "studies" / "p").exists() or not any(
+        (tmp_path / "studies" / "p").rglob("table1.csv"))
     _run(["fit", "study=p", "demos=demos", *TINY], tmp_path)
     model = tmp_path / "studies" / "p" / "segmenter.pt"
     assert model.exists()
