@@ -3,13 +3,14 @@
 Protocol: demonstrations are split by demonstration (never by frame): ``n_test`` held out (the
 seed: 14 demonstrations, 5 for testing), chosen with a seeded generator, or leave-demonstrations-
 out cross-validation in ``cv_folds`` folds; either way the first seeded draw whose training part
-covers every recording condition of ``stratify_by`` in its test part (:mod:`segmenter.splits`). Everything learned (backbone, autoencoder, scaler,
-mixtures, label maps, autoencoder hyperparameters) is fit on the training demonstrations of the
-split only; test demonstrations' labels are read by the metrics and nothing else. Each method is
-scored with raw per-frame predictions (``decoding = argmax``) and with the task-order decoders
-(``decoding = task_order`` or ``persistence``, see :mod:`segmenter.decoding`; clustering
-methods feed the task-order filter their cluster leaves), so the effect of the task order is
-measured. The decoders' tables are counted on the training demonstrations only.
+covers every recording condition of ``stratify_by`` in its test part (:mod:`segmenter.splits`).
+Everything learned (backbone, autoencoder, scaler, mixtures, label maps, autoencoder
+hyperparameters) is fit on the training demonstrations of the split only; test demonstrations'
+labels are read by the metrics and nothing else. Each method is scored with raw per-frame
+predictions (``decoding = argmax``) and with the task-order decoders (``decoding = task_order`` or
+``persistence``, see :mod:`segmenter.decoding`; clustering methods feed the task-order filter their
+cluster leaves), so the effect of the task order is measured. The decoders' tables are counted on
+the training demonstrations only.
 
 :func:`evaluate` returns an :class:`Evaluation` with
 
