@@ -19,9 +19,9 @@ the trial's origin and target peg and whether it had a drop), never its frames o
 test label reaches anything that is fit. The search is deterministic: draws are taken one after
 another from a generator seeded with ``seed`` and the first covering draw is used; the first draw
 is the plain random split, so a split that already covers is unchanged. A value held by only one
-demonstration can never be on both sides in cross-validation (nor held out in a single split and
-kept in training) and is left out of the test; if no draw within ``max_draws`` covers, the draw
-that leaves the fewest values uncovered is used and :class:`UncoveredSplitWarning` names them.
+demonstration can never be on both sides of a split, so it is exempt from the
+requirement; if no draw within ``MAX_DRAWS`` covers, the draw that leaves the fewest values
+uncovered is used and :class:`UncoveredSplitWarning` names them.
 """
 from __future__ import annotations
 
@@ -149,7 +149,6 @@ def demo_folds(demos: Sequence[Demonstration], n_folds: int, seed: int = 0, min_
     """:func:`cv_folds` of ``demos``, covering their ``stratify_by`` conditions."""
     return cv_folds(len(demos), n_folds, seed, min_train, conditions_of(demos, stratify_by),
                     stratify_by)
-
 
 
 def configured_split(demos: Sequence[Demonstration], ev) -> tuple[list[Demonstration],

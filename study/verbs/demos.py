@@ -113,7 +113,7 @@ def drop_coverage(summaries: list[dict]) -> str:
     with none has never seen a dropped tube and a re-grasp; in live assisted trials with a drop
     it then misreads the re-grasp (README, the segmenter section), so the user should know."""
     ok = [s for s in summaries if s["outcome"]["kind"] == "success"]
-    n = sum(s.get("drops", 0) > 0 for s in ok)
+    n = sum(s["drops"] > 0 for s in ok)
     if n == 0:
         return (f"none of the {len(ok)} successful demonstrations has a drop: a segmenter fit on "
                 f"them has never seen a dropped tube or a re-grasp")

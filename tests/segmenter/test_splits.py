@@ -81,9 +81,8 @@ def test_a_value_only_one_demonstration_has_cannot_be_covered_and_is_left_alone(
 def test_no_covering_draw_warns_with_the_uncovered_values(monkeypatch):
     demos = [demo(i, peg=int(i < 2)) for i in range(7)]  # peg=1: demonstrations 0 and 1
     monkeypatch.setattr(splits, "MAX_DRAWS", 1)
-    seed = next(s for s in range(100)
-                if {0, 1} <= {d for d in range(7) if d not in
-                              {int(n.name[1:]) for n in split_demonstrations(demos, 5, 2, s)[0]}})
+    seed = next(s for s in range(100)  # a plain draw that holds both peg=1 demonstrations out
+                if {0, 1} <= {int(n.name[1:]) for n in split_demonstrations(demos, 5, 2, s)[1]})
     with pytest.warns(UncoveredSplitWarning, match=r"peg=1 in every training part"):
         split_demonstrations(demos, 5, 2, seed, stratify_by=["peg"])
 
