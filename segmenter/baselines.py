@@ -62,7 +62,7 @@ class LabelledGMM(ClassifierMixin, BaseEstimator):
                  covariance_type: str = "diag", reg_covar: float = 1e-3, max_iter: int = 100,
                  n_init: int = 1, k1_rule: str = "bic", k1_silhouette_threshold: float = 0.1,
                  silhouette_max_samples: int = 2000, min_cluster_frames: int = 10,
-                 random_state: int = 0) -> None:
+                 name_every_segment: bool = True, random_state: int = 0) -> None:
         self.features = features
         self.k_min = k_min
         self.k_max = k_max
@@ -74,6 +74,7 @@ class LabelledGMM(ClassifierMixin, BaseEstimator):
         self.k1_silhouette_threshold = k1_silhouette_threshold
         self.silhouette_max_samples = silhouette_max_samples
         self.min_cluster_frames = min_cluster_frames
+        self.name_every_segment = name_every_segment
         self.random_state = random_state
 
     def fit(self, fs, y: np.ndarray) -> "LabelledGMM":
@@ -82,12 +83,18 @@ class LabelledGMM(ClassifierMixin, BaseEstimator):
         X = _features(fs, self.features)
         y = np.asarray(y, dtype=np.int64)
         self.classes_ = np.unique(y)
+
+        def names(scorer) -> int:
+            assign = scorer.predict(X)
+            return len({majority(y[assign == j]) for j in range(scorer.n_components)})
+
         self.scorer_, self.selection_ = select_and_fit(
             X, self.k_min, self.k_max, covariance_type=self.covariance_type,
             reg_covar=self.reg_covar, max_iter=self.max_iter, n_init=self.n_init,
             k1_rule=self.k1_rule, k1_silhouette_threshold=self.k1_silhouette_threshold,
             silhouette_max_samples=self.silhouette_max_samples,
-            min_cluster_frames=self.min_cluster_frames, random_state=self.random_state)
+            min_cluster_frames=self.min_cluster_frames, random_state=self.random_state,
+            names=names if self.name_every_segment else None, n_segments=len(self.classes_))
         assign = self.scorer_.predict(X)
         self.labels_ = np.array([majority(y[assign == j])
                                  for j in range(self.scorer_.n_components)])

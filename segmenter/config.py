@@ -46,6 +46,17 @@ class VisualConfig:
     own classifier on that fold's held-out demonstrations 0.65 -> 0.83), but across the other
     splits and datasets they did not beat the default (README, "Backbone training recipe"), so
     they stay options.
+
+    ``recalibrate_batchnorm`` (default on) recomputes every batch-norm layer's running mean and
+    variance after supervised training, as a cumulative average over ``frames_per_epoch``
+    training frames with the trained weights fixed (no labels, no gradient). Batch norm's
+    running statistics are an exponential average (momentum 0.1) taken while the weights were
+    still moving; at the end of a short run at a constant learning rate they lag the final
+    weights, so the network in eval mode (how every feature is computed) is not the network
+    that was trained. The mismatch depends on the training run: on one cross-validation fold
+    three seeds' backbones classified their own training frames 0.94, 0.85 and 0.77 in eval
+    mode and held-out frames 0.83, 0.71 and 0.60; recalibrated, 0.93-0.96 and 0.82-0.86
+    (README, "Batch-norm recalibration"). Off reproduces models fit before the option existed.
     """
 
     enabled: bool = True
@@ -60,6 +71,7 @@ class VisualConfig:
     #: Largest random translation of a training image, as a fraction of its side; 0: none.
     augment_shift: float = 0.0
     lr_schedule: str = "constant"
+    recalibrate_batchnorm: bool = True
 
     def __post_init__(self) -> None:
         _require(self.image_size >= 16, "visual.image_size", self.image_size, "must be >= 16")
@@ -160,6 +172,16 @@ class ClusteringConfig:
     binding cap), and in 3-fold leave-demonstrations-out cross-validation on the main job's
     recordings (fast preset, 3 GMM seeds) held-out accuracy with task-order decoding rose from
     0.896 to 0.918 (32: 0.916).
+
+    ``name_every_segment`` (default on) applies to the level whose clusters name the segments
+    (the hierarchical model's visual level, through the leaves built under it, and every flat
+    mixture): the k that silhouette (and the k = 1 rule) prefers is kept only if the model built
+    on it names every segment of the training labels (each is the majority of some leaf);
+    otherwise the next k by silhouette is tried. Why: the silhouette favours the coarsest split,
+    and the task has one, its two halves. On one apparatus fold the visual codes' silhouette
+    peaked at both k = 2 (about 0.36) and k = 17-20 (0.35-0.38), the mixture's seed decided
+    which won, and at k = 2 the hierarchical model had 6 leaves for 9 segments and held-out
+    accuracy fell to 0.47 (flat GMM: 0.39). Off: the k the silhouette prefers, as the seed.
     """
 
     visual_k_min: int = 1
@@ -175,6 +197,7 @@ class ClusteringConfig:
     k1_silhouette_threshold: float = 0.1
     silhouette_max_samples: int = 2000
     min_cluster_frames: int = 10
+    name_every_segment: bool = True
 
     def __post_init__(self) -> None:
         for lvl in ("visual", "kinematic"):

@@ -119,6 +119,8 @@ class VisualFeatureExtractor(TransformerMixin, BaseEstimator):
                 raise DataError("supervised backbone training needs segment labels")
             y = np.concatenate([np.asarray(l, dtype=np.int64) for l in labels_list])
             self._train_supervised(net, frames, y, vc, rng)
+            if vc.recalibrate_batchnorm:
+                self._calibrate_batchnorm(net, frames, vc, rng)
         elif vc.backbone_training == "random":
             self._calibrate_batchnorm(net, frames, vc, rng)
         net.eval()
@@ -183,7 +185,9 @@ class VisualFeatureExtractor(TransformerMixin, BaseEstimator):
 
     def _calibrate_batchnorm(self, net: nn.Module, frames: np.ndarray, vc: VisualConfig,
                              rng: np.random.Generator) -> None:
-        """Batch-norm running statistics from training frames (cumulative average), no labels."""
+        """Batch-norm running statistics from ``frames_per_epoch`` training frames (cumulative
+        average), no labels, weights unchanged: the statistics of the random-backbone baseline,
+        and the recalibration after supervised training (``visual.recalibrate_batchnorm``)."""
         for m in net.modules():
             if isinstance(m, nn.BatchNorm2d):
                 m.reset_running_stats()

@@ -8,7 +8,7 @@ argmax, so both use :class:`MixtureScorer`.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Optional
+from typing import Callable, Optional
 
 import numpy as np
 from sklearn.metrics import silhouette_score
@@ -28,6 +28,8 @@ class Selection:
     bic_best: Optional[float] = None
     reason: str = ""
     n_frames: int = 0
+    #: k -> segments its model names, for each k tried by the naming rule (``names``)
+    named: dict = field(default_factory=dict)
 
 
 class MixtureScorer:
@@ -110,7 +112,9 @@ def select_and_fit(X: np.ndarray, k_min: int, k_max: int, *, covariance_type: st
                    reg_covar: float = 1e-3, max_iter: int = 100, n_init: int = 1,
                    k1_rule: str = "bic", k1_silhouette_threshold: float = 0.1,
                    silhouette_max_samples: int = 2000, min_cluster_frames: int = 10,
-                   random_state: int = 0) -> tuple[MixtureScorer, Selection]:
+                   random_state: int = 0,
+                   names: Optional[Callable[["MixtureScorer"], int]] = None,
+                   n_segments: int = 0) -> tuple[MixtureScorer, Selection]:
     """Fit GMMs for k in [max(2, k_min), k_max'] and keep the best silhouette; decide k = 1.
 
     ``k_max'`` caps ``k_max`` at ``n // min_cluster_frames`` so every component can hold enough
@@ -119,6 +123,12 @@ def select_and_fit(X: np.ndarray, k_min: int, k_max: int, *, covariance_type: st
     ``silhouette_threshold`` when the best silhouette is below ``k1_silhouette_threshold``.
     Components that no training frame falls in are pruned (``Selection.k`` is the count after
     pruning, ``k_fitted`` before).
+
+    ``names`` (with ``n_segments``): a level whose clusters must name the task's segments. The
+    candidate that the rule above prefers is kept only if ``names(scorer)``, the number of
+    segments that the model built on it names, reaches ``n_segments``; otherwise the next
+    candidate by silhouette is tried, and if none names them all, the first that names the most
+    is kept (``Selection.named`` records each tried k's count).
     """
     X = np.asarray(X, dtype=np.float64)
     n = len(X)
@@ -130,19 +140,21 @@ def select_and_fit(X: np.ndarray, k_min: int, k_max: int, *, covariance_type: st
     cap = max(1, min(k_max, n // max(min_cluster_frames, 1)))
     lo = max(2, k_min)
     sel = Selection(k=1, k_fitted=1, n_frames=n)
-    best_gmm, best_s = None, -np.inf
+    candidates: dict[int, GaussianMixture] = {}
     if cap >= lo:
         rng = np.random.default_rng(random_state)
         sub = rng.choice(n, size=min(n, silhouette_max_samples), replace=False)
         for k in range(lo, cap + 1):
             gmm = _fit(X, k, **kw)
-            lab = gmm.predict(X)
-            ls = lab[sub]
+            ls = gmm.predict(X)[sub]
             n_lab = len(np.unique(ls))
-            s = float(silhouette_score(X[sub], ls)) if 2 <= n_lab <= len(sub) - 1 else -1.0
-            sel.silhouettes[k] = s
-            if s > best_s:
-                best_gmm, best_s = gmm, s
+            sel.silhouettes[k] = float(silhouette_score(X[sub], ls)) \
+                if 2 <= n_lab <= len(sub) - 1 else -1.0
+            candidates[k] = gmm
+    # by silhouette, best first (ties: the smaller k, as a strict ">" scan would keep)
+    ranked = sorted(candidates, key=lambda k: (-sel.silhouettes[k], k))
+    best_gmm = candidates[ranked[0]] if ranked else None
+    best_s = sel.silhouettes[ranked[0]] if ranked else -np.inf
     if best_gmm is None:
         if k_min > 1 and n >= 2 and cap < lo:
             sel.reason = f"only {n} frames: too few for k >= {lo}, kept k = 1"
@@ -166,12 +178,37 @@ def select_and_fit(X: np.ndarray, k_min: int, k_max: int, *, covariance_type: st
                 gmm, sel.reason = best_gmm, "best silhouette above the k = 1 threshold"
     else:
         gmm, sel.reason = best_gmm, "best silhouette"
+    order = [gmm] + [candidates[k] for k in ranked if candidates[k] is not gmm]
+    scorer = None
+    if names is not None and n_segments > 0:
+        tried = []
+        for g in order:
+            sc = _pruned(g, X)
+            sel.named[g.n_components] = int(names(sc))
+            tried.append((sel.named[g.n_components], g, sc))
+            if sel.named[g.n_components] >= n_segments:
+                break
+        top = max(c for c, _, _ in tried)
+        _, g, sc = next(t for t in tried if t[0] == top)
+        if g is not gmm:
+            first = gmm.n_components
+            sel.reason += (f"; k = {first} names {sel.named[first]} of {n_segments} segments, "
+                           f"kept k = {g.n_components}, the best by silhouette that names "
+                           f"{'all' if top >= n_segments else f'the most ({top})'}")
+        elif top < n_segments:
+            sel.reason += f"; names {top} of {n_segments} segments, no k names more"
+        gmm, scorer = g, sc
     sel.k_fitted = gmm.n_components
-    full = MixtureScorer(gmm)
-    used = np.unique(full.predict(X))
-    scorer = MixtureScorer(gmm, keep=used) if len(used) < gmm.n_components else full
+    scorer = scorer if scorer is not None else _pruned(gmm, X)
     sel.k = scorer.n_components
     return scorer, sel
+
+
+def _pruned(gmm: GaussianMixture, X: np.ndarray) -> MixtureScorer:
+    """The mixture's scorer without the components that no training frame falls in."""
+    full = MixtureScorer(gmm)
+    used = np.unique(full.predict(X))
+    return MixtureScorer(gmm, keep=used) if len(used) < gmm.n_components else full
 
 
 def majority(y: np.ndarray, n_labels: Optional[int] = None) -> int:

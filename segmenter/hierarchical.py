@@ -42,7 +42,7 @@ class HierarchicalTSC(ClassifierMixin, BaseEstimator):
                  reg_covar: float = 1e-3, max_iter: int = 100, n_init: int = 1,
                  k1_rule: str = "bic", k1_silhouette_threshold: float = 0.1,
                  silhouette_max_samples: int = 2000, min_cluster_frames: int = 10,
-                 random_state: int = 0) -> None:
+                 name_every_segment: bool = True, random_state: int = 0) -> None:
         self.visual_k_min = visual_k_min
         self.visual_k_max = visual_k_max
         self.kinematic_k_min = kinematic_k_min
@@ -55,6 +55,7 @@ class HierarchicalTSC(ClassifierMixin, BaseEstimator):
         self.k1_silhouette_threshold = k1_silhouette_threshold
         self.silhouette_max_samples = silhouette_max_samples
         self.min_cluster_frames = min_cluster_frames
+        self.name_every_segment = name_every_segment
         self.random_state = random_state
 
     def _kw(self) -> dict:
@@ -77,18 +78,17 @@ class HierarchicalTSC(ClassifierMixin, BaseEstimator):
         if len(y) != len(V):
             raise DataError(f"{len(y)} labels for {len(V)} frames")
         self.classes_ = np.unique(y)
-        self.visual_, top = select_and_fit(V, self.visual_k_min, self.visual_k_max, **self._kw())
-        top_assign = self.visual_.predict(V)
-        self.kinematic_, self.leaf_labels_, subs = [], [], []
-        for c in range(self.visual_.n_components):
-            idx = np.flatnonzero(top_assign == c)
-            scorer, sel = select_and_fit(K[idx], self.kinematic_k_min, self.kinematic_k_max,
-                                         **self._kw())
-            sub_assign = scorer.predict(K[idx])
-            self.kinematic_.append(scorer)
-            self.leaf_labels_.append(np.array(
-                [majority(y[idx][sub_assign == j]) for j in range(scorer.n_components)]))
-            subs.append(sel)
+        levels: dict[int, tuple] = {}  # kinematic level built for each visual candidate tried
+
+        def names(top_scorer) -> int:
+            levels[id(top_scorer)] = self._kinematic_level(top_scorer, V, K, y)
+            return len(set(np.concatenate(levels[id(top_scorer)][1]).tolist()))
+
+        self.visual_, top = select_and_fit(
+            V, self.visual_k_min, self.visual_k_max, **self._kw(),
+            names=names if self.name_every_segment else None, n_segments=len(self.classes_))
+        self.kinematic_, self.leaf_labels_, subs = levels.get(id(self.visual_)) or \
+            self._kinematic_level(self.visual_, V, K, y)
         self.leaf_offset_ = np.concatenate(
             [[0], np.cumsum([s.n_components for s in self.kinematic_])]).astype(int)
         self.n_leaves_ = int(self.leaf_offset_[-1])
@@ -96,6 +96,23 @@ class HierarchicalTSC(ClassifierMixin, BaseEstimator):
         self.kinematic_k_ = [s.k for s in subs]
         self.selection_: dict[str, object] = {"visual": top, "kinematic": subs}
         return self
+
+    def _kinematic_level(self, top, V: np.ndarray, K: np.ndarray, y: np.ndarray
+                         ) -> tuple[list, list, list]:
+        """Inside each cluster of the visual scorer ``top``: a kinematic mixture, its leaves'
+        majority labels, and how its k was chosen."""
+        top_assign = top.predict(V)
+        scorers, labels, subs = [], [], []
+        for c in range(top.n_components):
+            idx = np.flatnonzero(top_assign == c)
+            scorer, sel = select_and_fit(K[idx], self.kinematic_k_min, self.kinematic_k_max,
+                                         **self._kw())
+            sub_assign = scorer.predict(K[idx])
+            scorers.append(scorer)
+            labels.append(np.array([majority(y[idx][sub_assign == j])
+                                    for j in range(scorer.n_components)]))
+            subs.append(sel)
+        return scorers, labels, subs
 
     def _check(self) -> None:
         if not hasattr(self, "leaf_labels_"):
@@ -138,4 +155,5 @@ class HierarchicalTSC(ClassifierMixin, BaseEstimator):
                    max_iter=cc.max_iter, n_init=cc.n_init, k1_rule=cc.k1_rule,
                    k1_silhouette_threshold=cc.k1_silhouette_threshold,
                    silhouette_max_samples=cc.silhouette_max_samples,
-                   min_cluster_frames=cc.min_cluster_frames, random_state=random_state)
+                   min_cluster_frames=cc.min_cluster_frames, name_every_segment=cc.name_every_segment,
+                   random_state=random_state)

@@ -124,15 +124,27 @@ def _first_difference(a, b, prefix: str) -> Optional[str]:
     return None if a == b else f"{prefix}: the model has {a!r}, requested {b!r}"
 
 
+#: Keys added to the schema with a default that is NOT the behaviour from before they existed:
+#: a model saved without the key is read with the old behaviour here.
+LEGACY_VALUES = {("visual", "recalibrate_batchnorm"): False}
+
+
 def _stored_feature_config(header: dict) -> dict:
     """The model's feature config, with keys added to the schema since it was saved filled with
-    their defaults. A new key's default must reproduce the behaviour from before the key existed
-    (``visual.augment_shift=0`` and ``visual.lr_schedule=constant`` do), so an older model is
-    compared as what it is rather than refused for a key it could not have had."""
+    the behaviour it was fit with: their default where that reproduces the behaviour from before
+    the key existed (``visual.augment_shift=0``, ``visual.lr_schedule=constant``), otherwise the
+    old value from :data:`LEGACY_VALUES` (a model without ``visual.recalibrate_batchnorm`` was
+    not recalibrated). So an older model is compared as what it is rather than refused for a key
+    it could not have had."""
     from segmenter.config import config_from_dict
 
     try:
-        return config_from_dict(header["config"]).feature_config()
+        config = {part: dict(v) if isinstance(v, dict) else v
+                  for part, v in header["config"].items()}
+        for (part, key), old in LEGACY_VALUES.items():
+            if isinstance(config.get(part), dict) and key not in config[part]:
+                config[part][key] = old
+        return config_from_dict(config).feature_config()
     except Exception:  # an unreadable config: compare the stored feature config as saved
         return header["feature_config"]
 

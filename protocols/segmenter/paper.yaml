@@ -21,6 +21,7 @@ visual:
   frames_per_epoch: 1000
   augment_shift: 0.0     # > 0: random translation of training images (fraction of the side)
   lr_schedule: constant  # onecycle: warm-up then annealing
+  recalibrate_batchnorm: true  # after training, batch-norm statistics from training frames
 autoencoder:
   code_dim: 128
   hidden: [256, 256, 448]
@@ -50,6 +51,7 @@ clustering:
   k1_silhouette_threshold: 0.1
   silhouette_max_samples: 2000
   min_cluster_frames: 10
+  name_every_segment: true  # the chosen k's model must name every segment; see the README
 decoder:
   mode: task_order       # task_order (HMM filter) | persistence | argmax
   switch_frames: 3

@@ -117,3 +117,49 @@ def test_a_node_with_one_frame_gets_one_gaussian():
     scorer, sel = select_and_fit(np.ones((1, 3)), 1, 4)
     assert sel.k == 1 and "only 1 frame" in sel.reason
     assert scorer.predict(np.zeros((2, 3))).tolist() == [0, 0]
+
+
+def coarse_and_fine(rng, n_per=80):
+    """4 labels in 2 far-apart visual groups (labels 0, 1 near -20; 2, 3 near +20), each label a
+    tight blob 3 apart from its neighbour: silhouette prefers k = 2; kinematics are pure noise."""
+    centres = [-21.5, -18.5, 18.5, 21.5]
+    V = np.vstack([rng.normal(c, 0.5, (n_per, 2)) for c in centres])
+    y = np.repeat(np.arange(4), n_per)
+    K = rng.normal(size=(len(y), 3))
+    n = len(y)
+    return FeatureSet(V, K, np.zeros((n, 14)), np.arange(n) * 0.1, [n], ["coarse"]), y
+
+
+def test_a_k_that_cannot_name_every_segment_is_passed_over(rng):
+    """The silhouette's coarse peak (k = 2 for 4 segments) is kept only when the naming rule is
+    off; with it, the next k by silhouette that names all 4 segments is kept, and says why."""
+    fs, y = coarse_and_fine(rng)
+    _, plain = select_and_fit(fs.visual, 2, 6)
+    assert plain.k == 2 and max(plain.silhouettes, key=plain.silhouettes.get) == 2
+
+    off = LabelledGMM(features="visual", k_max=6, name_every_segment=False,
+                      random_state=0).fit(fs, y)
+    on = LabelledGMM(features="visual", k_max=6, random_state=0).fit(fs, y)
+    assert off.k_ == 2 and len(set(off.labels_)) == 2
+    assert on.k_ >= 4 and set(on.labels_) == {0, 1, 2, 3}
+    assert on.selection_.named[2] == 2 and on.selection_.named[on.k_] == 4
+    assert "k = 2 names 2 of 4 segments" in on.selection_.reason
+    assert np.mean(on.predict(fs) == y) > 0.95 > 0.6 > np.mean(off.predict(fs) == y)
+
+    h_off = HierarchicalTSC(visual_k_max=6, name_every_segment=False, random_state=0).fit(fs, y)
+    h_on = HierarchicalTSC(visual_k_max=6, random_state=0).fit(fs, y)
+    assert h_off.visual_k_ == 2 and len(set(np.concatenate(h_off.leaf_labels_))) < 4
+    assert h_on.visual_k_ >= 4
+    assert set(np.concatenate(h_on.leaf_labels_).tolist()) == {0, 1, 2, 3}
+    assert np.mean(h_on.predict(fs) == y) > 0.95
+
+
+def test_where_no_k_names_every_segment_the_one_naming_most_is_kept(rng):
+    """Two labels drawn from the same blob can never both be named: the rule keeps the
+    silhouette's choice among the k that name the most, and says so."""
+    fs, y = coarse_and_fine(rng)
+    y = np.where(y == 3, rng.choice([3, 4], size=len(y)), y)  # 3 and 4 share one blob
+    model = LabelledGMM(features="visual", k_max=4, random_state=0).fit(fs, y)
+    assert set(model.labels_) <= {0, 1, 2, 3, 4} and len(set(model.labels_)) == 4
+    assert max(model.selection_.named.values()) == 4
+    assert "the most (4)" in model.selection_.reason

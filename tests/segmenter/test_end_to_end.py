@@ -120,17 +120,21 @@ def test_model_file_errors(fitted, config, tmp_path):
 
 
 def test_a_model_saved_before_a_config_key_existed_still_loads(fitted, config, tmp_path):
-    """A model file written before visual.augment_shift and visual.lr_schedule existed (their
-    defaults are the old behaviour) is compared with those defaults, not refused."""
+    """A model file written before visual.augment_shift, visual.lr_schedule and
+    visual.recalibrate_batchnorm existed is compared as what it was fit with (the first two's
+    defaults, no recalibration), not refused."""
     import torch
 
     obj = torch.load(save_model(fitted, tmp_path / "new.pt"), weights_only=True)
     for part in (obj["config"]["visual"], obj["feature_config"]["visual"]):
-        del part["augment_shift"], part["lr_schedule"]
+        del part["augment_shift"], part["lr_schedule"], part["recalibrate_batchnorm"]
     torch.save(obj, tmp_path / "old.pt")
-    load_model(tmp_path / "old.pt", expected=config)
-    shifted = dataclasses.replace(config, visual=dataclasses.replace(config.visual,
-                                                                     augment_shift=0.1))
+    old = dataclasses.replace(config, visual=dataclasses.replace(config.visual,
+                                                                 recalibrate_batchnorm=False))
+    load_model(tmp_path / "old.pt", expected=old)
+    with pytest.raises(ModelFileError, match=r"visual\.recalibrate_batchnorm: the model has False"):
+        load_model(tmp_path / "old.pt", expected=config)
+    shifted = dataclasses.replace(old, visual=dataclasses.replace(old.visual, augment_shift=0.1))
     with pytest.raises(ModelFileError, match=r"visual\.augment_shift: the model has 0\.0"):
         load_model(tmp_path / "old.pt", expected=shifted)
 

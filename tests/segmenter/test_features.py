@@ -10,7 +10,7 @@ from segmenter.config import AutoencoderConfig, VisualConfig
 from segmenter.data import Demonstration, validate_demonstration
 from segmenter.errors import DataError
 from segmenter.features import (FeaturePipeline, KinematicStandardizer, VisualFeatureExtractor,
-                                random_shift)
+                                preprocess, random_shift)
 
 
 def test_autoencoder_architecture_is_the_seeds():
@@ -104,6 +104,25 @@ def test_visual_extractor_shapes_and_frame_checks(rng):
                                               frames_per_epoch=16),
                                  AutoencoderConfig(code_dim=5, hidden=[16, 16, 16], epochs=2))
     assert rnd.fit([demo.frames], None, n_classes=3).transform(demo.frames).shape == (24, 5)
+
+
+def test_batchnorm_is_recalibrated_on_training_frames_after_training():
+    """With visual.recalibrate_batchnorm the stem's batch-norm mean is the mean of its input over
+    the training frames under the trained weights (not the lagging running average of training);
+    without it, it is the running average."""
+    demo = tiny_demo(n=24)
+    ae = AutoencoderConfig(code_dim=5, hidden=[16, 16, 16], epochs=2)
+
+    def stem_mean_gap(recalibrate: bool) -> float:
+        vc = VisualConfig(image_size=32, epochs=2, frames_per_epoch=0, batch_size=8, lr=0.05,
+                          recalibrate_batchnorm=recalibrate)
+        net = VisualFeatureExtractor(vc, ae).fit([demo.frames], [demo.labels], 3).backbone_
+        with torch.no_grad():
+            stem = net.conv1(preprocess(demo.frames, 32))
+        return float((net.bn1.running_mean - stem.mean(dim=(0, 2, 3))).abs().max())
+
+    assert stem_mean_gap(True) < 1e-4
+    assert stem_mean_gap(False) > 1e-2
 
 
 def test_bad_demonstrations_name_the_demo_and_value():
