@@ -155,5 +155,5 @@ class HierarchicalTSC(ClassifierMixin, BaseEstimator):
                    max_iter=cc.max_iter, n_init=cc.n_init, k1_rule=cc.k1_rule,
                    k1_silhouette_threshold=cc.k1_silhouette_threshold,
                    silhouette_max_samples=cc.silhouette_max_samples,
-                   min_cluster_frames=cc.min_cluster_frames, name_every_segment=cc.name_every_segment,
-                   random_state=random_state)
+                   min_cluster_frames=cc.min_cluster_frames,
+                   name_every_segment=cc.name_every_segment, random_state=random_state)
