@@ -36,7 +36,7 @@ from sklearn.preprocessing import StandardScaler
 
 from segmenter.data import GRIP_COLUMN
 from segmenter.errors import DataError, NotFittedError
-from segmenter.gmm import majority, select_and_fit
+from segmenter.gmm import component_labels, majority, select_and_fit
 
 FEATURE_SETS = ("concat", "visual", "kinematic")
 
@@ -84,9 +84,11 @@ class LabelledGMM(ClassifierMixin, BaseEstimator):
         y = np.asarray(y, dtype=np.int64)
         self.classes_ = np.unique(y)
 
+        labelled: dict[int, np.ndarray] = {}  # component labels of each candidate tried
+
         def names(scorer) -> int:
-            assign = scorer.predict(X)
-            return len({majority(y[assign == j]) for j in range(scorer.n_components)})
+            labelled[id(scorer)] = component_labels(scorer, X, y)
+            return len(set(labelled[id(scorer)].tolist()))
 
         self.scorer_, self.selection_ = select_and_fit(
             X, self.k_min, self.k_max, covariance_type=self.covariance_type,
@@ -95,9 +97,8 @@ class LabelledGMM(ClassifierMixin, BaseEstimator):
             silhouette_max_samples=self.silhouette_max_samples,
             min_cluster_frames=self.min_cluster_frames, random_state=self.random_state,
             names=names if self.name_every_segment else None, n_segments=len(self.classes_))
-        assign = self.scorer_.predict(X)
-        self.labels_ = np.array([majority(y[assign == j])
-                                 for j in range(self.scorer_.n_components)])
+        self.labels_ = labelled[id(self.scorer_)] if id(self.scorer_) in labelled else \
+            component_labels(self.scorer_, X, y)
         self.k_ = self.scorer_.n_components
         return self
 

@@ -215,3 +215,9 @@ def majority(y: np.ndarray, n_labels: Optional[int] = None) -> int:
     """The most frequent label (ties: the smallest id)."""
     y = np.asarray(y, dtype=np.int64)
     return int(np.argmax(np.bincount(y, minlength=n_labels or 0)))
+
+
+def component_labels(scorer: MixtureScorer, X: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """Each component's label: the majority label of the training frames it assigns."""
+    assign = scorer.predict(X)
+    return np.array([majority(y[assign == j]) for j in range(scorer.n_components)])

@@ -21,7 +21,7 @@ import numpy as np
 from sklearn.base import BaseEstimator, ClassifierMixin
 
 from segmenter.errors import DataError, NotFittedError
-from segmenter.gmm import majority, select_and_fit
+from segmenter.gmm import component_labels, select_and_fit
 
 
 class HierarchicalTSC(ClassifierMixin, BaseEstimator):
@@ -107,10 +107,8 @@ class HierarchicalTSC(ClassifierMixin, BaseEstimator):
             idx = np.flatnonzero(top_assign == c)
             scorer, sel = select_and_fit(K[idx], self.kinematic_k_min, self.kinematic_k_max,
                                          **self._kw())
-            sub_assign = scorer.predict(K[idx])
             scorers.append(scorer)
-            labels.append(np.array([majority(y[idx][sub_assign == j])
-                                    for j in range(scorer.n_components)]))
+            labels.append(component_labels(scorer, K[idx], y[idx]))
             subs.append(sel)
         return scorers, labels, subs
 
