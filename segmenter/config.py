@@ -182,6 +182,12 @@ class ClusteringConfig:
     peaked at both k = 2 (about 0.36) and k = 17-20 (0.35-0.38), the mixture's seed decided
     which won, and at k = 2 the hierarchical model had 6 leaves for 9 segments and held-out
     accuracy fell to 0.47 (flat GMM: 0.39). Off: the k the silhouette prefers, as the seed.
+    Inside each visual cluster the kinematic level must likewise name every segment holding at
+    least ``min_cluster_frames`` of the cluster's training frames: a visual cluster that mixed
+    five segments (grasp, transport and place of both halves, where the tool looks alike) kept
+    the silhouette's k = 2, so three of them could never be predicted there; on six cached
+    apparatus folds this rule raised held-out accuracy from 0.878 to 0.885 and lowered it on
+    none.
     """
 
     visual_k_min: int = 1

@@ -114,7 +114,8 @@ def select_and_fit(X: np.ndarray, k_min: int, k_max: int, *, covariance_type: st
                    silhouette_max_samples: int = 2000, min_cluster_frames: int = 10,
                    random_state: int = 0,
                    names: Optional[Callable[["MixtureScorer"], int]] = None,
-                   n_segments: int = 0) -> tuple[MixtureScorer, Selection]:
+                   n_segments: int = 0, names_split_k1: bool = True
+                   ) -> tuple[MixtureScorer, Selection]:
     """Fit GMMs for k in [max(2, k_min), k_max'] and keep the best silhouette; decide k = 1.
 
     ``k_max'`` caps ``k_max`` at ``n // min_cluster_frames`` so every component can hold enough
@@ -128,7 +129,9 @@ def select_and_fit(X: np.ndarray, k_min: int, k_max: int, *, covariance_type: st
     candidate that the rule above prefers is kept only if ``names(scorer)``, the number of
     segments that the model built on it names, reaches ``n_segments``; otherwise the next
     candidate by silhouette is tried, and if none names them all, the first that names the most
-    is kept (``Selection.named`` records each tried k's count).
+    is kept (``Selection.named`` records each tried k's count). With ``names_split_k1`` false a
+    k = 1 decision stands: the rule then picks among the k's the data supports, and never splits
+    a node whose frames form one Gaussian (where leaves would be named by noise).
     """
     X = np.asarray(X, dtype=np.float64)
     n = len(X)
@@ -180,7 +183,7 @@ def select_and_fit(X: np.ndarray, k_min: int, k_max: int, *, covariance_type: st
         gmm, sel.reason = best_gmm, "best silhouette"
     order = [gmm] + [candidates[k] for k in ranked if candidates[k] is not gmm]
     scorer = None
-    if names is not None and n_segments > 0:
+    if names is not None and n_segments > 0 and (names_split_k1 or gmm.n_components > 1):
         tried = []
         for g in order:
             sc = _pruned(g, X)

@@ -12,6 +12,13 @@ training frames, so a transition is predicted wherever consecutive frames fall i
 different labels. The clustering itself never sees labels; only the leaf labelling does, and only
 the training demonstrations'.
 
+With ``name_every_segment`` (default) a level must be able to name the segments it holds: the
+visual level every segment of the training labels (through the leaves built under it), each
+kinematic level every segment with at least ``min_cluster_frames`` frames in its visual cluster
+(unless the k = 1 rule finds no structure there); where the silhouette's k does not, the next k
+by silhouette is tried
+(:func:`segmenter.gmm.select_and_fit`).
+
 Prediction of a frame: the visual cluster of highest posterior, then the sub-cluster of highest
 posterior within it, then that leaf's label: one frame at a time, so it runs online.
 """
@@ -105,12 +112,29 @@ class HierarchicalTSC(ClassifierMixin, BaseEstimator):
         scorers, labels, subs = [], [], []
         for c in range(top.n_components):
             idx = np.flatnonzero(top_assign == c)
-            scorer, sel = select_and_fit(K[idx], self.kinematic_k_min, self.kinematic_k_max,
-                                         **self._kw())
+            kw = dict(self._kw())
+            if self.name_every_segment:
+                kw.update(self._naming_rule(K[idx], y[idx]))
+            scorer, sel = select_and_fit(K[idx], self.kinematic_k_min, self.kinematic_k_max, **kw)
             scorers.append(scorer)
             labels.append(component_labels(scorer, K[idx], y[idx]))
             subs.append(sel)
         return scorers, labels, subs
+
+    def _naming_rule(self, K: np.ndarray, y: np.ndarray) -> dict:
+        """The naming rule inside one visual cluster: its kinematic mixture should name every
+        segment that holds at least ``min_cluster_frames`` of the cluster's training frames
+        (enough for a component of its own). A visual cluster that mixes segments (the tool
+        seen alike in grasp, transport and place) otherwise keeps the silhouette's coarse k, and
+        the segments its leaves do not name can never be predicted there. A k = 1 decision
+        stands (kinematics with no structure there): splitting it would name leaves by noise."""
+        held = np.bincount(y)
+        need = set(np.flatnonzero(held >= max(self.min_cluster_frames, 1)).tolist())
+
+        def names(scorer) -> int:
+            return len(set(component_labels(scorer, K, y).tolist()) & need)
+
+        return {"names": names, "n_segments": len(need), "names_split_k1": False}
 
     def _check(self) -> None:
         if not hasattr(self, "leaf_labels_"):

@@ -1,6 +1,8 @@
 """Planted clusters are recovered; k = 1 is chosen where there is one; estimator conventions."""
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 from sklearn.base import clone
@@ -152,6 +154,29 @@ def test_a_k_that_cannot_name_every_segment_is_passed_over(rng):
     assert h_on.visual_k_ >= 4
     assert set(np.concatenate(h_on.leaf_labels_).tolist()) == {0, 1, 2, 3}
     assert np.mean(h_on.predict(fs) == y) > 0.95
+
+
+def test_a_kinematic_level_must_name_the_segments_its_visual_cluster_holds(rng):
+    """One visual cluster holding 4 segments that only kinematics tell apart, coarsely (k = 2)
+    and finely: the sub-level keeps the silhouette's k = 2 with the rule off, and with it a k
+    that names all 4. Kinematics with no structure (the test above: pure noise under each
+    visual cluster) are never split to name leaves by noise; the k = 1 decision stands."""
+    coarse, y = coarse_and_fine(rng)
+    fs = replace(coarse, visual=rng.normal(size=(len(y), 2)), kinematic=coarse.visual)
+    kw = dict(visual_k_max=1, kinematic_k_max=6, random_state=0)
+    off = HierarchicalTSC(name_every_segment=False, **kw).fit(fs, y)
+    on = HierarchicalTSC(**kw).fit(fs, y)
+    assert off.visual_k_ == on.visual_k_ == 1
+    assert off.kinematic_k_ == [2] and len(set(off.leaf_labels_[0].tolist())) == 2
+    sub = on.selection_["kinematic"][0]
+    assert on.kinematic_k_[0] >= 4 and set(on.leaf_labels_[0].tolist()) == {0, 1, 2, 3}
+    assert sub.named[2] == 2 and "k = 2 names 2 of 4 segments" in sub.reason
+    assert np.mean(on.predict(fs) == y) > 0.95 > 0.6 > np.mean(off.predict(fs) == y)
+
+    noise = replace(coarse, kinematic=rng.normal(size=(len(y), 3)))
+    flat_noise = HierarchicalTSC(visual_k_max=6, random_state=0).fit(noise, y)
+    assert all(k == 1 for k in flat_noise.kinematic_k_)
+    assert all(not s.named for s in flat_noise.selection_["kinematic"])
 
 
 def test_where_no_k_names_every_segment_the_one_naming_most_is_kept(rng):
