@@ -47,6 +47,14 @@ class VisualConfig:
     splits and datasets they did not beat the default (README, "Backbone training recipe"), so
     they stay options.
 
+    ``swa_epochs`` > 0 averages the backbone's weights, equally, over every optimisation step of
+    the last ``swa_epochs`` epochs (stochastic weight averaging, Izmailov et al. 2018, with the
+    constant learning rate the default schedule already has) and uses the average as the
+    backbone; its batch-norm statistics are then recomputed for the averaged weights, so it
+    needs ``recalibrate_batchnorm``. Why it exists: a single split moves by up to 0.08 with the
+    backbone's training run; an average of the weights along the end of the run is a flatter,
+    less seed-dependent solution than its last step, at no cost at prediction time.
+
     ``recalibrate_batchnorm`` (default on) recomputes every batch-norm layer's running mean and
     variance after supervised training, as a cumulative average over ``frames_per_epoch``
     training frames with the trained weights fixed (no labels, no gradient). Batch norm's
@@ -72,6 +80,8 @@ class VisualConfig:
     augment_shift: float = 0.0
     lr_schedule: str = "constant"
     recalibrate_batchnorm: bool = True
+    #: Epochs at the end of backbone training whose steps' weights are averaged; 0: off.
+    swa_epochs: int = 0
 
     def __post_init__(self) -> None:
         _require(self.image_size >= 16, "visual.image_size", self.image_size, "must be >= 16")
@@ -90,6 +100,11 @@ class VisualConfig:
                  "must be in [0, 0.5] (a fraction of the image side)")
         _require(self.lr_schedule in LR_SCHEDULES, "visual.lr_schedule", self.lr_schedule,
                  f"allowed: {', '.join(LR_SCHEDULES)}")
+        _require(0 <= self.swa_epochs <= self.epochs, "visual.swa_epochs", self.swa_epochs,
+                 f"must be in [0, visual.epochs={self.epochs}]")
+        _require(self.swa_epochs == 0 or self.recalibrate_batchnorm, "visual.swa_epochs",
+                 self.swa_epochs, "needs visual.recalibrate_batchnorm=true (averaged weights "
+                 "need batch-norm statistics of their own)")
 
 
 @dataclass

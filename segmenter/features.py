@@ -166,7 +166,10 @@ class VisualFeatureExtractor(TransformerMixin, BaseEstimator):
         if vc.lr_schedule == "onecycle" and steps > 0:
             schedule = torch.optim.lr_scheduler.OneCycleLR(opt, max_lr=vc.lr, total_steps=steps,
                                                            pct_start=0.15)
-        for _ in range(vc.epochs):
+        average = None  # stochastic weight averaging over the last vc.swa_epochs epochs
+        for epoch in range(vc.epochs):
+            if vc.swa_epochs and epoch == vc.epochs - vc.swa_epochs:
+                average = torch.optim.swa_utils.AveragedModel(net)
             idx_epoch = rng.choice(n, size=per_epoch, replace=False)
             total = 0.0
             for b in batch_orders(per_epoch, vc.batch_size, rng):
@@ -180,8 +183,14 @@ class VisualFeatureExtractor(TransformerMixin, BaseEstimator):
                 opt.step()
                 if schedule is not None:
                     schedule.step()
+                if average is not None:
+                    average.update_parameters(net)
                 total += loss.item() * len(idx)
             self.backbone_loss_.append(total / per_epoch)
+        if average is not None:  # the average becomes the backbone; batch norm is recalibrated
+            with torch.no_grad():
+                for mine, averaged in zip(net.parameters(), average.module.parameters()):
+                    mine.copy_(averaged)
 
     def _calibrate_batchnorm(self, net: nn.Module, frames: np.ndarray, vc: VisualConfig,
                              rng: np.random.Generator) -> None:

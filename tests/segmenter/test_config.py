@@ -41,6 +41,11 @@ def test_value_error_is_one_line_naming_the_key():
         VisualConfig(augment_shift=0.7)
     with pytest.raises(SegmenterConfigError, match="allowed: onecycle, constant"):
         VisualConfig(lr_schedule="cosine")
+    with pytest.raises(SegmenterConfigError,
+                       match=r"visual\.swa_epochs=4 .*\[0, visual\.epochs=3\]"):
+        VisualConfig(epochs=3, swa_epochs=4)
+    with pytest.raises(SegmenterConfigError, match="swa_epochs=2 .*recalibrate_batchnorm=true"):
+        VisualConfig(epochs=3, swa_epochs=2, recalibrate_batchnorm=False)
 
 
 def test_overrides_and_unknown_keys():

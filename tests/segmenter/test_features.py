@@ -125,6 +125,35 @@ def test_batchnorm_is_recalibrated_on_training_frames_after_training():
     assert stem_mean_gap(False) > 1e-2
 
 
+def test_weight_averaging_makes_the_backbone_the_mean_of_the_last_epochs_steps(monkeypatch):
+    """With visual.swa_epochs=1 the backbone's weights are the equal mean of its weights after
+    every optimisation step of the last epoch, and the default leaves the last step's."""
+    demo = tiny_demo(n=24)
+    ae = AutoencoderConfig(code_dim=5, hidden=[16, 16, 16], epochs=2)
+    steps: list[torch.Tensor] = []
+    step = torch.optim.Adam.step
+
+    def recording_step(self, *args, **kwargs):
+        out = step(self, *args, **kwargs)
+        steps.append(self.param_groups[0]["params"][0].detach().clone())  # conv1.weight
+        return out
+
+    monkeypatch.setattr(torch.optim.Adam, "step", recording_step)
+
+    def conv1(swa_epochs: int) -> torch.Tensor:
+        steps.clear()
+        vc = VisualConfig(image_size=32, epochs=2, frames_per_epoch=0, batch_size=8, lr=0.05,
+                          swa_epochs=swa_epochs)
+        return VisualFeatureExtractor(vc, ae).fit([demo.frames], [demo.labels],
+                                                  3).backbone_.conv1.weight.detach()
+
+    averaged = conv1(1)
+    assert len(steps) == 6  # 2 epochs of 3 batches
+    assert torch.allclose(averaged, torch.stack(steps[3:]).mean(0), atol=1e-6)
+    assert not torch.allclose(averaged, steps[-1], atol=1e-4)
+    assert torch.equal(conv1(0), steps[-1])
+
+
 def test_bad_demonstrations_name_the_demo_and_value():
     good = tiny_demo("good")
     validate_demonstration(good, n_segments=9)
