@@ -253,7 +253,9 @@ class DecoderConfig:
     to an allowed segment once predicted for ``switch_frames`` consecutive frames; ``argmax``:
     the raw per-frame prediction. ``drop_returns_to``: per segment id, where a drop returns
     (None: the seed task's rule, ids 0..4 back to 0 and 5..8 back to 5, for a 9-segment
-    vocabulary; else back to 0).
+    vocabulary; else back to 0). ``min_duration_fraction`` f > 0 gives each segment a minimum
+    duration in the ``task_order`` filter, f times its shortest occurrence in the training
+    labels (0: none, a plain HMM).
     """
 
     mode: str = "task_order"
@@ -262,6 +264,7 @@ class DecoderConfig:
     start_segment: int = 0
     emission_floor: float = 0.05
     drop_returns_to: Optional[list[int]] = None
+    min_duration_fraction: float = 0.0
 
     def __post_init__(self) -> None:
         _require(self.mode in DECODERS, "decoder.mode", self.mode,
@@ -273,6 +276,9 @@ class DecoderConfig:
                  "must be >= 0")
         _require(0 < self.emission_floor < 1, "decoder.emission_floor", self.emission_floor,
                  "must be in (0, 1)")
+        _require(0 <= self.min_duration_fraction <= 1, "decoder.min_duration_fraction",
+                 self.min_duration_fraction, "must be in [0, 1] (a fraction of the shortest "
+                 "training occurrence of each segment)")
 
 
 @dataclass

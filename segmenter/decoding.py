@@ -18,6 +18,18 @@ to 5; ``drop_returns_to``). Three modes, all causal (frame t uses frames up to t
     P(leaf | segment) keeps what a mixed cluster says about the segment. Each frame's segment is
     the argmax of the forward (filtering) posterior, starting at ``start_segment`` (every trial
     starts in reach_left).
+
+    With ``min_duration_fraction`` f > 0 every segment s is a chain of d_s = max(1, floor(f x
+    the shortest occurrence of s in the training labels)) states that must be passed in order
+    before s can be left (a minimum-duration, semi-Markov approximation); the last state of the
+    chain holds the counted stay, forward and drop moves, its stay count less the d_s - 1
+    steps the chain takes per occurrence. So no training sequence breaks the constraint (f <=
+    1), and the filter can no longer race through several segments in a few frames when the
+    observations favour a later one. Why: on one apparatus fold the tool placing the tube on
+    the right peg looked to the clusters like the start of the transport back (both hold the
+    tube at that peg), and the filter jumped from place_right through return, reach and grasp
+    to transport_left in four frames; the posterior of a segment is the sum over its chain,
+    so entering a segment is reported at once and a true transition is not delayed.
 ``persistence``
     a simple rule: move to an allowed segment (forward or drop, as above) once the prediction has
     named it for ``switch_frames`` consecutive frames; ignore any other prediction. Costs a delay of
@@ -52,7 +64,7 @@ class TaskOrderDecoder:
     def __init__(self, n_segments: int, mode: str = "task_order", switch_frames: int = 3,
                  max_skip: int = 1, start_segment: int = 0,
                  drop_returns_to: Optional[Sequence[int]] = None,
-                 emission_floor: float = 0.05) -> None:
+                 emission_floor: float = 0.05, min_duration_fraction: float = 0.0) -> None:
         if mode not in MODES:
             raise ValueError(f"decoder mode {mode!r}; allowed: {', '.join(MODES)}")
         self.n_segments = int(n_segments)
@@ -70,6 +82,10 @@ class TaskOrderDecoder:
                              f"{self.n_segments - 1}")
         self.drop_returns_to = drop
         self.emission_floor = float(emission_floor)
+        if not 0 <= min_duration_fraction <= 1:
+            raise ValueError(f"decoder.min_duration_fraction={min_duration_fraction} is outside "
+                             f"[0, 1]")
+        self.min_duration_fraction = float(min_duration_fraction)
         self._allowed = [self._allowed_from(s) for s in range(self.n_segments)]
         self.reset()
 
@@ -102,8 +118,44 @@ class TaskOrderDecoder:
         conf /= conf.sum(axis=1, keepdims=True)
         self.emission_ = (1 - self.emission_floor) * conf + self.emission_floor / n_sym
         self.n_obs_ = n_sym
+        self._fit_chains(labels_list, counts)
         self.reset()
         return self
+
+    def _fit_chains(self, labels_list: Sequence[np.ndarray], counts: np.ndarray) -> None:
+        """``min_duration_`` (d_s per segment), and the chain-expanded transition matrix
+        ``chain_transition_`` with ``chain_segment_`` (the segment of each chain state); where
+        every d_s is 1 the chain is the segment HMM itself and none is built."""
+        n = self.n_segments
+        runs: list[list[int]] = [[] for _ in range(n)]
+        for y in labels_list:
+            y = np.asarray(y, int)
+            if len(y) == 0:
+                continue
+            edges = np.r_[0, np.flatnonzero(np.diff(y)) + 1, len(y)]
+            for a, b in zip(edges[:-1], edges[1:]):
+                runs[y[a]].append(int(b - a))
+        f = self.min_duration_fraction
+        d = [max(1, int(np.floor(f * min(r)))) if r else 1 for r in runs]
+        self.min_duration_ = d
+        self.chain_transition_ = self.chain_segment_ = self.chain_start_ = None
+        if max(d) == 1:
+            return
+        start = np.r_[0, np.cumsum(d)].astype(int)
+        stay = counts.copy()
+        for s in range(n):  # the chain takes d_s - 1 of each occurrence's stays
+            stay[s, s] = max(1.0, stay[s, s] - (d[s] - 1) * len(runs[s]))
+        p = stay / stay.sum(axis=1, keepdims=True)
+        t = np.zeros((start[-1], start[-1]))
+        for s in range(n):
+            for i in range(d[s] - 1):
+                t[start[s] + i, start[s] + i + 1] = 1.0
+            last = start[s + 1] - 1
+            for j in np.flatnonzero(p[s]):
+                t[last, last if j == s else start[j]] += p[s, j]
+        self.chain_transition_ = t
+        self.chain_segment_ = np.repeat(np.arange(n), d)
+        self.chain_start_ = start[:-1]
 
     def with_mode(self, mode: str) -> "TaskOrderDecoder":
         """A copy (sharing the fitted tables) decoding with another mode."""
@@ -158,16 +210,24 @@ class TaskOrderDecoder:
         if not hasattr(self, "emission_"):
             raise ValueError("the task_order decoder is not fitted (fit it on training "
                              "predictions and labels)")
-        e = self.emission_[:, raw] if 0 <= raw < self.n_obs_ else 1.0
-        if self._alpha is None:
-            a = np.zeros(self.n_segments)
-            a[self.start_segment] = 1.0
+        e = self.emission_[:, raw] if 0 <= raw < self.n_obs_ else np.ones(self.n_segments)
+        chain = getattr(self, "chain_transition_", None)  # None: fitted before chains existed
+        if chain is None:
+            transition, start, segment_of = self.transition_, self.start_segment, None
         else:
-            a = self._alpha @ self.transition_
+            transition, segment_of = chain, self.chain_segment_
+            start, e = self.chain_start_[self.start_segment], e[segment_of]
+        if self._alpha is None:
+            a = np.zeros(len(transition))
+            a[start] = 1.0
+        else:
+            a = self._alpha @ transition
         a = a * e
         total = a.sum()
-        self._alpha = a / total if total > 0 else np.full(self.n_segments, 1 / self.n_segments)
-        self.current = int(np.argmax(self._alpha))
+        self._alpha = a / total if total > 0 else np.full(len(a), 1 / len(a))
+        posterior = self._alpha if segment_of is None else \
+            np.bincount(segment_of, self._alpha, self.n_segments)
+        self.current = int(np.argmax(posterior))
 
 
 def decode(raw: np.ndarray, decoder: TaskOrderDecoder, obs: Optional[np.ndarray] = None
@@ -185,4 +245,5 @@ def decoder_from_config(dc, n_segments: int) -> TaskOrderDecoder:
     return TaskOrderDecoder(n_segments, mode=dc.mode, switch_frames=dc.switch_frames,
                             max_skip=dc.max_skip, start_segment=dc.start_segment,
                             drop_returns_to=dc.drop_returns_to,
-                            emission_floor=dc.emission_floor)
+                            emission_floor=dc.emission_floor,
+                            min_duration_fraction=dc.min_duration_fraction)

@@ -6,8 +6,8 @@ import os
 import pytest
 from omegaconf import OmegaConf
 
-from segmenter.config import (SegmenterConfig, VisualConfig, ClusteringConfig, load_preset,
-                              register)
+from segmenter.config import (SegmenterConfig, VisualConfig, ClusteringConfig, DecoderConfig,
+                              load_preset, register)
 from segmenter.errors import SegmenterConfigError
 
 PROTOCOLS = os.path.join(os.path.dirname(__file__), "..", "..", "protocols")
@@ -44,6 +44,8 @@ def test_value_error_is_one_line_naming_the_key():
     with pytest.raises(SegmenterConfigError,
                        match=r"visual\.swa_epochs=4 .*\[0, visual\.epochs=3\]"):
         VisualConfig(epochs=3, swa_epochs=4)
+    with pytest.raises(SegmenterConfigError, match=r"decoder\.min_duration_fraction=-0\.1 "):
+        DecoderConfig(min_duration_fraction=-0.1)
     with pytest.raises(SegmenterConfigError, match="swa_epochs=2 .*recalibrate_batchnorm=true"):
         VisualConfig(epochs=3, swa_epochs=2, recalibrate_batchnorm=False)
 

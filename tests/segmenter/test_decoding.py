@@ -61,8 +61,9 @@ def test_persistence_needs_consecutive_frames():
     assert out.tolist() == [0, 0, 0, 0, 0, 1, 1, 1, 1, 1, 1, 1, 2]
 
 
-def test_step_reports_transitions_and_matches_batch():
-    dec = fitted_decoder()
+@pytest.mark.parametrize("fraction", [0.0, 0.5])
+def test_step_reports_transitions_and_matches_batch(fraction):
+    dec = fitted_decoder(min_duration_fraction=fraction)
     raw = np.repeat(truth_sequence(drop=True), 2)
     batch = decode(raw, dec)
     dec.reset()
@@ -98,3 +99,36 @@ def test_filter_on_cluster_observations():
     assert np.mean(out == truth) > 0.8
     with pytest.raises(ValueError, match="pass obs"):
         dec.reset() or dec.step(0)
+
+
+def test_minimum_durations_stop_the_filter_racing_through_segments():
+    """Observations that name a later segment for a few frames (transport_left while placing on
+    the right peg, which look alike) carry the plain filter through three segments in a few
+    frames; with minimum durations it cannot leave place_right that fast, and a true transition
+    is still reported on the frame it happens."""
+    truth = np.repeat(truth_sequence(), 2)
+    place = np.flatnonzero(truth == 3)
+    raw = truth.copy()
+    raw[place[2:8]] = 7                                  # 6 frames that look like transport_left
+    plain = decode(raw, fitted_decoder())
+    chained_dec = fitted_decoder(min_duration_fraction=0.5)
+    chained = decode(raw, chained_dec)
+    # shortest training runs are 8-12 frames (10 for reach_left, after the drop), so d = 4-6
+    assert chained_dec.min_duration_ == [5, 4, 6, 4, 5, 6, 4, 6, 5]
+    assert plain[place[2:8]].max() == 7                  # raced to transport_left
+    assert chained[place[2:8]].max() <= 4                # at most the next segment
+    assert np.mean(chained == truth) > np.mean(plain == truth)
+    clean = decode(truth, chained_dec)
+    assert np.array_equal(np.flatnonzero(np.diff(clean)), np.flatnonzero(np.diff(truth)))
+
+
+def test_minimum_duration_zero_is_the_plain_filter_and_old_decoders_still_run():
+    y = np.repeat(truth_sequence(drop=True), 2)
+    plain = fitted_decoder(min_duration_fraction=0.0)
+    assert plain.min_duration_ == [1] * 9 and plain.chain_transition_ is None
+    old = fitted_decoder(min_duration_fraction=0.5)
+    for name in ("chain_transition_", "chain_segment_", "chain_start_", "min_duration_"):
+        delattr(old, name)                               # a decoder pickled before chains
+    assert decode(y, old).tolist() == decode(y, plain).tolist()
+    with pytest.raises(ValueError, match=r"min_duration_fraction=1.5 is outside \[0, 1\]"):
+        TaskOrderDecoder(9, min_duration_fraction=1.5)
