@@ -194,10 +194,18 @@ def fit_method(method: str, cfg: SegmenterConfig, feats: dict, train: Sequence[D
     fs = _features_for(method, feats)
     y = np.concatenate([np.asarray(d.labels, np.int64) for d in train])
     model = METHODS[method].build(cfg).fit(fs, y)
+    return model, fit_decoder(method, model, cfg.decoder, feats, train, n_segments)
+
+
+def fit_decoder(method: str, model, decoder_config, feats: dict,
+                train: Sequence[Demonstration], n_segments: int):
+    """The task-order decoder of a fitted ``method``, counted on its predictions (or cluster
+    leaves) for the training demonstrations ``train`` and their labels; several decoder
+    configs can be compared on one fitted model (``study.bench.segmenter_cv --decoders``)."""
+    fs = _features_for(method, feats)
     raw, obs, n_obs = predict_with_observations(model, fs)
-    decoder = decoder_from_config(cfg.decoder, n_segments).fit(
+    return decoder_from_config(decoder_config, n_segments).fit(
         fs.split(raw), [d.labels for d in train], None if obs is None else fs.split(obs), n_obs)
-    return model, decoder
 
 
 def _demo_rows(demos, preds, method, mode, split, fold, preset, tol) -> list[dict]:

@@ -3,6 +3,7 @@
     python -m study.bench.segmenter_cv DEMOS [--preset fast] [--folds 3] [--gmm-seeds 0 1 2]
                                        [--methods hierarchical flat_gmm supervised]
                                        [--set visual.augment_shift=0 ...] [--out FILE.csv]
+                                       [--decoders min_duration_fraction=0 min_duration_fraction=0.5]
 
 Leave-demonstrations-out folds as ``study evaluate segmenter.evaluation.cv_folds=K`` (covering
 ``evaluation.stratify_by``, see :mod:`segmenter.splits`; ``--set 'evaluation.stratify_by=[]'``
@@ -14,7 +15,9 @@ training demonstrations, once per GMM seed, and scored on the fold's held-out de
 demonstrations). Averaging over
 GMM seeds separates the mixtures' own seed noise (about +-0.02 for the hierarchical model on
 these recordings) from differences between methods. ``study evaluate`` reports GMM seed
-``segmenter.seed`` only.
+``segmenter.seed`` only. ``--decoders`` scores several decoder configs (each a comma-separated
+list of ``decoder.*`` overrides) on the same fitted models, a paired comparison; the CSV's
+``decoder`` column names them.
 """
 from __future__ import annotations
 
@@ -39,12 +42,15 @@ def main(argv=None) -> int:
     ap.add_argument("--methods", nargs="+", default=["hierarchical", "flat_gmm", "supervised"])
     ap.add_argument("--threads", type=int, default=2)
     ap.add_argument("--out", help="per fold x method x GMM seed rows as CSV")
+    ap.add_argument("--decoders", nargs="+", default=[""],
+                    help="decoder variants compared on the same models, each a comma-separated "
+                         "list of decoder overrides, e.g. min_duration_fraction=0.5")
     a = ap.parse_args(argv)
 
     import torch
 
     from segmenter.config import load_preset
-    from segmenter.evaluate import fit_method, fit_split, predict_decoded
+    from segmenter.evaluate import fit_decoder, fit_method, fit_split, predict_decoded
     from segmenter.methods import METHODS, resolve_methods
     from segmenter.metrics import frame_accuracy
     from segmenter.splits import configured_folds
@@ -52,6 +58,8 @@ def main(argv=None) -> int:
 
     torch.set_num_threads(a.threads)
     cfg = load_preset(a.preset, a.set)
+    variants = {v: load_preset(a.preset, a.set + [f"decoder.{o}" for o in v.split(",") if o])
+                .decoder for v in a.decoders}
     methods = resolve_methods(a.methods)
     demos, segments, skipped = load_demonstrations(a.demos)
     if skipped:
@@ -71,17 +79,22 @@ def main(argv=None) -> int:
         for method in methods:
             for seed in a.gmm_seeds:
                 seeded = replace(cfg, seed=seed)
-                model, dec = fit_method(method, seeded, feats_train, train, len(segments))
-                preds = predict_decoded(method, model, dec, feats_test,
-                                        [seeded.decoder.mode])[seeded.decoder.mode]
-                acc = [frame_accuracy(d.labels, p) for d, p in zip(test, preds)]
-                rows.append(dict(fold=fold, method=method, gmm_seed=seed,
-                                 accuracy_mean=float(np.mean(acc)), n_test=len(test)))
+                model, preset_decoder = fit_method(method, seeded, feats_train, train,
+                                                   len(segments))
+                for name, dc in variants.items():
+                    dec = preset_decoder if not name else \
+                        fit_decoder(method, model, dc, feats_train, train, len(segments))
+                    preds = predict_decoded(method, model, dec, feats_test, [dc.mode])[dc.mode]
+                    acc = [frame_accuracy(d.labels, p) for d, p in zip(test, preds)]
+                    rows.append(dict(fold=fold, method=method, decoder=name or "preset",
+                                     gmm_seed=seed, accuracy_mean=float(np.mean(acc)),
+                                     n_test=len(test)))
     df = pd.DataFrame(rows)
-    per_fold = df.groupby(["method", "fold"], sort=False)["accuracy_mean"].mean().unstack()
+    keys = ["method", "decoder"] if len(variants) > 1 else ["method"]
+    per_fold = df.groupby(keys + ["fold"], sort=False)["accuracy_mean"].mean().unstack()
     per_fold["overall"] = per_fold.mean(axis=1)
-    per_fold["gmm_seed_sd"] = df.groupby(["method", "gmm_seed"], sort=False)[
-        "accuracy_mean"].mean().groupby(level=0, sort=False).std(ddof=0)
+    per_fold["gmm_seed_sd"] = df.groupby(keys + ["gmm_seed"], sort=False)[
+        "accuracy_mean"].mean().groupby(level=keys, sort=False).std(ddof=0)
     print(f"\nheld-out frame accuracy, {cfg.decoder.mode} decoding, mean over GMM seeds "
           f"{a.gmm_seeds} ({a.preset} preset{', ' + ' '.join(a.set) if a.set else ''}):")
     print(per_fold.round(3).to_string())

@@ -74,12 +74,14 @@ def test_demos_fit_evaluate_run_report(tmp_path):
     cv = subprocess.run(
         [sys.executable, "-m", "study.bench.segmenter_cv", "demos", "--folds", "3",
          "--gmm-seeds", "0", "1", "--methods", "hierarchical", "gripper_rule", "--threads", "1",
-         "--out", "cv.csv", "--set", *[t.removeprefix("segmenter.") for t in TINY]],
+         "--out", "cv.csv", "--decoders", "", "min_duration_fraction=0.5",
+         "--set", *[t.removeprefix("segmenter.") for t in TINY]],
         cwd=tmp_path, capture_output=True, text=True, timeout=600,
         env=dict(os.environ, MUJOCO_GL="egl", OMP_NUM_THREADS="1"))
     assert cv.returncode == 0, cv.stderr[-2000:]
     rows = pd.read_csv(tmp_path / "cv.csv")
-    assert len(rows) == 3 * 2 * 2 and set(rows.fold) == {0, 1, 2}   # folds x methods x seeds
+    assert len(rows) == 3 * 2 * 2 * 2 and set(rows.fold) == {0, 1, 2}  # folds x methods x
+    assert set(rows.decoder) == {"preset", "min_duration_fraction=0.5"}  # seeds x decoders
     assert rows.accuracy_mean.between(0, 1).all() and (rows.n_test == 1).all()
     assert "hierarchical" in cv.stdout and "overall" in cv.stdout
     blocks = ("protocol.blocks=[{phase:test,condition:unassisted,trials:1,tlx:true},"
