@@ -47,13 +47,20 @@ class VisualConfig:
     splits and datasets they did not beat the default (README, "Backbone training recipe"), so
     they stay options.
 
-    ``swa_epochs`` > 0 averages the backbone's weights, equally, over every optimisation step of
-    the last ``swa_epochs`` epochs (stochastic weight averaging, Izmailov et al. 2018, with the
-    constant learning rate the default schedule already has) and uses the average as the
-    backbone; its batch-norm statistics are then recomputed for the averaged weights, so it
-    needs ``recalibrate_batchnorm``. Why it exists: a single split moves by up to 0.08 with the
-    backbone's training run; an average of the weights along the end of the run is a flatter,
-    less seed-dependent solution than its last step, at no cost at prediction time.
+    ``swa_fraction`` > 0 averages the backbone's weights, equally, over every optimisation step
+    of the last ``swa_fraction`` of its training steps (stochastic weight averaging, Izmailov et
+    al. 2018, with the constant learning rate the default schedule already has) and uses the
+    average as the backbone; its batch-norm statistics are then recomputed for the averaged
+    weights, so it needs ``recalibrate_batchnorm``. A fraction rather than a number of epochs,
+    so that changing ``epochs`` never makes the preset invalid. The ``fast`` preset averages the
+    last half (its last 3 of 6 epochs); the ``paper`` preset keeps the seed's recipe (0; not
+    measured with averaging). Why: a single
+    split moves by up to 0.08 with the backbone's training run, and an average of the weights
+    along the end of the run is a flatter, less run-dependent solution than its last step, at no
+    cost at prediction time. In covering cross-validation on four apparatus datasets (fast
+    preset, 3 GMM seeds) it raised the supervised classifier on the same features, the bound on
+    every method, on all four (0.946, 0.899, 0.911, 0.917 -> 0.952, 0.901, 0.916, 0.920) and
+    the hierarchical model on three (mean 0.899 -> 0.906; README, "Weight averaging").
 
     ``recalibrate_batchnorm`` (default on) recomputes every batch-norm layer's running mean and
     variance after supervised training, as a cumulative average over ``frames_per_epoch``
@@ -80,8 +87,8 @@ class VisualConfig:
     augment_shift: float = 0.0
     lr_schedule: str = "constant"
     recalibrate_batchnorm: bool = True
-    #: Epochs at the end of backbone training whose steps' weights are averaged; 0: off.
-    swa_epochs: int = 0
+    #: Fraction of backbone training steps, at the end, whose weights are averaged; 0: off.
+    swa_fraction: float = 0.0
 
     def __post_init__(self) -> None:
         _require(self.image_size >= 16, "visual.image_size", self.image_size, "must be >= 16")
@@ -100,10 +107,10 @@ class VisualConfig:
                  "must be in [0, 0.5] (a fraction of the image side)")
         _require(self.lr_schedule in LR_SCHEDULES, "visual.lr_schedule", self.lr_schedule,
                  f"allowed: {', '.join(LR_SCHEDULES)}")
-        _require(0 <= self.swa_epochs <= self.epochs, "visual.swa_epochs", self.swa_epochs,
-                 f"must be in [0, visual.epochs={self.epochs}]")
-        _require(self.swa_epochs == 0 or self.recalibrate_batchnorm, "visual.swa_epochs",
-                 self.swa_epochs, "needs visual.recalibrate_batchnorm=true (averaged weights "
+        _require(0 <= self.swa_fraction <= 1, "visual.swa_fraction", self.swa_fraction,
+                 "must be in [0, 1] (a fraction of the backbone's training steps)")
+        _require(self.swa_fraction == 0 or self.recalibrate_batchnorm, "visual.swa_fraction",
+                 self.swa_fraction, "needs visual.recalibrate_batchnorm=true (averaged weights "
                  "need batch-norm statistics of their own)")
 
 
@@ -255,7 +262,11 @@ class DecoderConfig:
     (None: the seed task's rule, ids 0..4 back to 0 and 5..8 back to 5, for a 9-segment
     vocabulary; else back to 0). ``min_duration_fraction`` f > 0 gives each segment a minimum
     duration in the ``task_order`` filter, f times its shortest occurrence in the training
-    labels (0: none, a plain HMM).
+    labels (0: none, the plain HMM of sessions before 7). The default 0.5 was the one value
+    tried: the filter had raced from place_right through three segments to transport_left in
+    four frames where the two look alike; on the same fitted models of four datasets' covering
+    CV it raised the hierarchical model on all four (+0.007 to +0.015) and the flat GMM on all
+    four (+0.003 to +0.010) (README, "Minimum segment durations").
     """
 
     mode: str = "task_order"
@@ -264,7 +275,7 @@ class DecoderConfig:
     start_segment: int = 0
     emission_floor: float = 0.05
     drop_returns_to: Optional[list[int]] = None
-    min_duration_fraction: float = 0.0
+    min_duration_fraction: float = 0.5
 
     def __post_init__(self) -> None:
         _require(self.mode in DECODERS, "decoder.mode", self.mode,

@@ -166,10 +166,10 @@ class VisualFeatureExtractor(TransformerMixin, BaseEstimator):
         if vc.lr_schedule == "onecycle" and steps > 0:
             schedule = torch.optim.lr_scheduler.OneCycleLR(opt, max_lr=vc.lr, total_steps=steps,
                                                            pct_start=0.15)
-        average = None  # stochastic weight averaging over the last vc.swa_epochs epochs
-        for epoch in range(vc.epochs):
-            if vc.swa_epochs and epoch == vc.epochs - vc.swa_epochs:
-                average = torch.optim.swa_utils.AveragedModel(net)
+        # stochastic weight averaging over the last vc.swa_fraction of the steps
+        first_averaged = steps - int(round(vc.swa_fraction * steps)) if vc.swa_fraction else None
+        average, step = None, 0
+        for _ in range(vc.epochs):
             idx_epoch = rng.choice(n, size=per_epoch, replace=False)
             total = 0.0
             for b in batch_orders(per_epoch, vc.batch_size, rng):
@@ -183,8 +183,11 @@ class VisualFeatureExtractor(TransformerMixin, BaseEstimator):
                 opt.step()
                 if schedule is not None:
                     schedule.step()
-                if average is not None:
+                if first_averaged is not None and step >= first_averaged:
+                    if average is None:
+                        average = torch.optim.swa_utils.AveragedModel(net)
                     average.update_parameters(net)
+                step += 1
                 total += loss.item() * len(idx)
             self.backbone_loss_.append(total / per_epoch)
         if average is not None:  # the average becomes the backbone; batch norm is recalibrated

@@ -22,6 +22,7 @@ visual:
   augment_shift: 0.0     # > 0: random translation of training images (fraction of the side)
   lr_schedule: constant  # onecycle: warm-up then annealing
   recalibrate_batchnorm: true  # after training, batch-norm statistics from training frames
+  swa_fraction: 0.0      # > 0: weights averaged over that last part of the steps (fast: 0.5)
 autoencoder:
   code_dim: 128
   hidden: [256, 256, 448]
@@ -59,6 +60,7 @@ decoder:
   start_segment: 0
   emission_floor: 0.05
   drop_returns_to: null  # null: the seed task's rule (0..4 -> 0, 5..8 -> 5)
+  min_duration_fraction: 0.5  # each segment lasts >= 0.5 x its shortest training occurrence
 evaluation:
   n_test: 5              # the seed: 14 demonstrations, 5 held out
   min_train: 2

@@ -59,10 +59,14 @@ def to_object(cfg: DictConfig, verb: str | None = None) -> Any:
                           + (f" (and {len(extra) - 1} more)" if len(extra) > 1 else "")
                           + (f"; 'study {verb} --help' lists the allowed keys" if verb
                              else "; no schema declares it"))
+    from segmenter.errors import SegmenterConfigError
+
     try:
         return OmegaConf.to_object(cfg)
     except ConfigError:
         raise
+    except SegmenterConfigError as exc:  # a segmenter schema's own value check
+        raise ConfigError(str(exc)) from None
     except OmegaConfBaseException as exc:
         raise ConfigError(str(exc).splitlines()[0]) from None
 

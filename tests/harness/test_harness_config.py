@@ -70,6 +70,10 @@ def test_cli_gives_one_line_errors(tmp_path):
         (["plan", "protocol.blocks.0.condition=assited"], "protocol.blocks[0].condition"),
         (["status", f"storage.root={tmp_path}", "study=nostudy"], "no study 'nostudy'"),
         (["tlx", f"storage.root={tmp_path}", "study=s", "participant=P01"], "block="),
+        (["fit", "study=s", "demos=d", "segmenter.visual.image_size=8"],
+         "segmenter.visual.image_size=8 is invalid: must be >= 16"),
+        (["fit", "study=s", "demos=d", "segmenter.visual.swa_fraction=1.5"],
+         "segmenter.visual.swa_fraction=1.5 is invalid"),
     ]:
         r = study_cli(*args)
         assert r.returncode == 2, (args, r.stdout, r.stderr)

@@ -41,13 +41,13 @@ def test_value_error_is_one_line_naming_the_key():
         VisualConfig(augment_shift=0.7)
     with pytest.raises(SegmenterConfigError, match="allowed: onecycle, constant"):
         VisualConfig(lr_schedule="cosine")
-    with pytest.raises(SegmenterConfigError,
-                       match=r"visual\.swa_epochs=4 .*\[0, visual\.epochs=3\]"):
-        VisualConfig(epochs=3, swa_epochs=4)
+    with pytest.raises(SegmenterConfigError, match=r"visual\.swa_fraction=1\.5 .*\[0, 1\]"):
+        VisualConfig(swa_fraction=1.5)
     with pytest.raises(SegmenterConfigError, match=r"decoder\.min_duration_fraction=-0\.1 "):
         DecoderConfig(min_duration_fraction=-0.1)
-    with pytest.raises(SegmenterConfigError, match="swa_epochs=2 .*recalibrate_batchnorm=true"):
-        VisualConfig(epochs=3, swa_epochs=2, recalibrate_batchnorm=False)
+    with pytest.raises(SegmenterConfigError, match="swa_fraction=0.5 .*recalibrate_batchnorm=true"):
+        VisualConfig(swa_fraction=0.5, recalibrate_batchnorm=False)
+    assert load_preset("fast", ["visual.epochs=1"]).visual.swa_fraction == 0.5  # still valid
 
 
 def test_overrides_and_unknown_keys():

@@ -125,9 +125,10 @@ def test_batchnorm_is_recalibrated_on_training_frames_after_training():
     assert stem_mean_gap(False) > 1e-2
 
 
-def test_weight_averaging_makes_the_backbone_the_mean_of_the_last_epochs_steps(monkeypatch):
-    """With visual.swa_epochs=1 the backbone's weights are the equal mean of its weights after
-    every optimisation step of the last epoch, and the default leaves the last step's."""
+def test_weight_averaging_makes_the_backbone_the_mean_of_the_last_steps(monkeypatch):
+    """With visual.swa_fraction=0.5 the backbone's weights are the equal mean of its weights
+    after each of the last half of its optimisation steps, and the default leaves the last
+    step's."""
     demo = tiny_demo(n=24)
     ae = AutoencoderConfig(code_dim=5, hidden=[16, 16, 16], epochs=2)
     steps: list[torch.Tensor] = []
@@ -140,14 +141,14 @@ def test_weight_averaging_makes_the_backbone_the_mean_of_the_last_epochs_steps(m
 
     monkeypatch.setattr(torch.optim.Adam, "step", recording_step)
 
-    def conv1(swa_epochs: int) -> torch.Tensor:
+    def conv1(swa_fraction: float) -> torch.Tensor:
         steps.clear()
         vc = VisualConfig(image_size=32, epochs=2, frames_per_epoch=0, batch_size=8, lr=0.05,
-                          swa_epochs=swa_epochs)
+                          swa_fraction=swa_fraction)
         return VisualFeatureExtractor(vc, ae).fit([demo.frames], [demo.labels],
                                                   3).backbone_.conv1.weight.detach()
 
-    averaged = conv1(1)
+    averaged = conv1(0.5)
     assert len(steps) == 6  # 2 epochs of 3 batches
     assert torch.allclose(averaged, torch.stack(steps[3:]).mean(0), atol=1e-6)
     assert not torch.allclose(averaged, steps[-1], atol=1e-4)
