@@ -46,6 +46,8 @@ from typing import Optional, Sequence
 
 import numpy as np
 
+from segmenter.metrics import segments_of
+
 MODES = ("task_order", "persistence", "argmax")
 
 
@@ -129,12 +131,8 @@ class TaskOrderDecoder:
         n = self.n_segments
         runs: list[list[int]] = [[] for _ in range(n)]
         for y in labels_list:
-            y = np.asarray(y, int)
-            if len(y) == 0:
-                continue
-            edges = np.r_[0, np.flatnonzero(np.diff(y)) + 1, len(y)]
-            for a, b in zip(edges[:-1], edges[1:]):
-                runs[y[a]].append(int(b - a))
+            for label, a, b in zip(*segments_of(np.asarray(y, int))):
+                runs[label].append(int(b - a))
         f = self.min_duration_fraction
         d = [max(1, int(np.floor(f * min(r)))) if r else 1 for r in runs]
         self.min_duration_ = d
