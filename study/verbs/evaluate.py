@@ -111,7 +111,7 @@ def run(cfg: EvaluateConfig) -> Path:
         "times": np.asarray(test[0].t).tolist(), "segments": segments}))
     summary = {"model": f"hierarchical, {cfg.segmenter.preset} preset",
                "n_demos": len(demos), "n_test": ev.n_test, "cv_folds": ev.cv_folds,
-               "stratify_by": list(ev.stratify_by),
+               "stratify_by": list(ev.stratify_by), "tolerance_s": ev.tolerance_s,
                "conditions": {d.name: d.conditions for d in demos},
                "skipped": skipped, "test_demonstrations": [d.name for d in test],
                "evaluation_wall_s": eval_s, "fit_seconds": result.fit_seconds}

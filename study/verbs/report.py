@@ -43,7 +43,7 @@ def register(cs) -> None:
 
 def segmentation_inputs(folder: Path, trials: pd.DataFrame) -> Optional[dict]:
     """The segmentation part of the report: offline evaluation + closed loop."""
-    from study.closed_loop import study_closed_loop
+    from study.closed_loop import DEFAULT_TOLERANCE_S, study_closed_loop
 
     seg: dict = {}
     ev = folder / EVALUATION_DIR
@@ -57,7 +57,8 @@ def segmentation_inputs(folder: Path, trials: pd.DataFrame) -> Optional[dict]:
         seg["latency"] = pd.read_csv(ev / "online_latency.csv")
     if (ev / "timeline.json").exists():
         seg["timeline"] = json.loads((ev / "timeline.json").read_text())
-    cl, live_latency = study_closed_loop(folder, trials)
+    tolerance = seg.get("evaluation", {}).get("tolerance_s", DEFAULT_TOLERANCE_S)
+    cl, live_latency = study_closed_loop(folder, trials, tolerance_s=float(tolerance))
     if len(cl):
         seg["closed_loop"] = cl
         if "latency" in seg:  # offline (evaluation) and live (this study's trials) side by side
