@@ -11,8 +11,22 @@ imports ``study``. Entry points::
     save_model(model, "models/x.pt"); load_model("models/x.pt", expected=config)
     evaluate(demos, segment_names, config)   # Table I; latency_table(model, demos) Table II
 """
-from segmenter.config import SegmenterConfig, register
-from segmenter.errors import DataError, ModelFileError, SegmenterConfigError, SegmenterError
+import os
+
+# Reproducible MKL arithmetic (torch's CPU BLAS): with MKL_DYNAMIC on, MKL may run a GEMM on fewer
+# threads than set when the machine is busy, which changes the summation order; over a training
+# run such rounding differences grow into other features (in session 8 one of four fits of a
+# covering fold, made while another process was busy, gave visual codes up to 10.6 away from
+# three other fits of the same code and data, which agreed exactly). Intel's
+# conditions for run-to-run reproducibility are a fixed thread count (the caller's
+# torch.set_num_threads), MKL_DYNAMIC=FALSE and a fixed code path (MKL_CBWR). Set before torch
+# loads MKL; a user's own setting wins.
+os.environ.setdefault("MKL_DYNAMIC", "FALSE")
+os.environ.setdefault("MKL_CBWR", "AUTO")
+
+from segmenter.config import SegmenterConfig, register  # noqa: E402
+from segmenter.errors import (DataError, ModelFileError, SegmenterConfigError,  # noqa: E402
+                              SegmenterError)
 
 # The rest is imported on first use (PEP 562): ``import segmenter.config`` (what every ``study``
 # verb does to register its schemas) must not pay for torch and scikit-learn, about 2 s.

@@ -218,6 +218,7 @@ class ClusteringConfig:
     kinematic_k_max: int = 4
     flat_k_max: int = 24
     covariance_type: str = "diag"
+    kinematic_covariance_type: Optional[str] = None
     reg_covar: float = 1e-3
     max_iter: int = 100
     n_init: int = 1
@@ -237,6 +238,10 @@ class ClusteringConfig:
                  "must be in 2..128")
         _require(self.covariance_type in COVARIANCE_TYPES, "clustering.covariance_type",
                  self.covariance_type, f"allowed: {', '.join(COVARIANCE_TYPES)}")
+        _require(self.kinematic_covariance_type is None
+                 or self.kinematic_covariance_type in COVARIANCE_TYPES,
+                 "clustering.kinematic_covariance_type", self.kinematic_covariance_type,
+                 f"allowed: null (covariance_type's) or {', '.join(COVARIANCE_TYPES)}")
         _require(self.reg_covar > 0, "clustering.reg_covar", self.reg_covar, "must be > 0")
         _require(self.max_iter >= 1, "clustering.max_iter", self.max_iter, "must be >= 1")
         _require(self.n_init >= 1, "clustering.n_init", self.n_init, "must be >= 1")

@@ -24,6 +24,8 @@ posterior within it, then that leaf's label: one frame at a time, so it runs onl
 """
 from __future__ import annotations
 
+from typing import Optional
+
 import numpy as np
 from sklearn.base import BaseEstimator, ClassifierMixin
 
@@ -49,7 +51,8 @@ class HierarchicalTSC(ClassifierMixin, BaseEstimator):
                  reg_covar: float = 1e-3, max_iter: int = 100, n_init: int = 1,
                  k1_rule: str = "bic", k1_silhouette_threshold: float = 0.1,
                  silhouette_max_samples: int = 2000, min_cluster_frames: int = 10,
-                 name_every_segment: bool = True, random_state: int = 0) -> None:
+                 name_every_segment: bool = True, random_state: int = 0,
+                 kinematic_covariance_type: Optional[str] = None) -> None:
         self.visual_k_min = visual_k_min
         self.visual_k_max = visual_k_max
         self.kinematic_k_min = kinematic_k_min
@@ -64,6 +67,7 @@ class HierarchicalTSC(ClassifierMixin, BaseEstimator):
         self.min_cluster_frames = min_cluster_frames
         self.name_every_segment = name_every_segment
         self.random_state = random_state
+        self.kinematic_covariance_type = kinematic_covariance_type
 
     def _kw(self) -> dict:
         return dict(covariance_type=self.covariance_type, reg_covar=self.reg_covar,
@@ -113,6 +117,8 @@ class HierarchicalTSC(ClassifierMixin, BaseEstimator):
         for c in range(top.n_components):
             idx = np.flatnonzero(top_assign == c)
             kw = dict(self._kw())
+            if self.kinematic_covariance_type is not None:
+                kw["covariance_type"] = self.kinematic_covariance_type
             if self.name_every_segment:
                 kw.update(self._naming_rule(K[idx], y[idx]))
             scorer, sel = select_and_fit(K[idx], self.kinematic_k_min, self.kinematic_k_max, **kw)
@@ -178,4 +184,5 @@ class HierarchicalTSC(ClassifierMixin, BaseEstimator):
                    k1_silhouette_threshold=cc.k1_silhouette_threshold,
                    silhouette_max_samples=cc.silhouette_max_samples,
                    min_cluster_frames=cc.min_cluster_frames,
-                   name_every_segment=cc.name_every_segment, random_state=random_state)
+                   name_every_segment=cc.name_every_segment, random_state=random_state,
+                   kinematic_covariance_type=cc.kinematic_covariance_type)

@@ -17,7 +17,9 @@ GMM seeds separates the mixtures' own seed noise (about +-0.02 for the hierarchi
 these recordings) from differences between methods. ``study evaluate`` reports GMM seed
 ``segmenter.seed`` only. ``--decoders`` scores several decoder configs (each a comma-separated
 list of ``decoder.*`` overrides) on the same fitted models, a paired comparison; the CSV's
-``decoder`` column names them.
+``decoder`` column names them. Each row also carries the open-loop activation measures of the
+held-out demonstrations (``ACTIVATION_COLUMNS``, as :mod:`study.closed_loop` counts them in a
+study's assisted trials), so a decoder change is judged by its timing as well as its accuracy.
 """
 from __future__ import annotations
 
@@ -28,6 +30,11 @@ from dataclasses import replace
 
 import numpy as np
 import pandas as pd
+
+#: Per-row means over the held-out demonstrations (study.closed_loop.activation_measures, open
+#: loop: the decoded segment of each held-out frame as the controller would be given it).
+ACTIVATION_COLUMNS = ("activation_delay_s", "early_activations", "false_activations",
+                      "missed_activations")
 
 
 def main(argv=None) -> int:
@@ -54,6 +61,7 @@ def main(argv=None) -> int:
     from segmenter.methods import METHODS, resolve_methods
     from segmenter.metrics import frame_accuracy
     from segmenter.splits import configured_folds
+    from study.closed_loop import activation_measures
     from study.demodata import load_demonstrations
 
     torch.set_num_threads(a.threads)
@@ -86,9 +94,12 @@ def main(argv=None) -> int:
                         fit_decoder(method, model, dc, feats_train, train, len(segments))
                     preds = predict_decoded(method, model, dec, feats_test, [dc.mode])[dc.mode]
                     acc = [frame_accuracy(d.labels, p) for d, p in zip(test, preds)]
+                    act = pd.DataFrame([activation_measures(d.labels, p, d.t, ev.tolerance_s)
+                                        for d, p in zip(test, preds)])
                     rows.append(dict(fold=fold, method=method, decoder=name or "preset",
                                      gmm_seed=seed, accuracy_mean=float(np.mean(acc)),
-                                     n_test=len(test)))
+                                     n_test=len(test), **{c: float(act[c].mean()) for c in
+                                                          ACTIVATION_COLUMNS}))
     df = pd.DataFrame(rows)
     keys = ["method", "decoder"] if len(variants) > 1 else ["method"]
     per_fold = df.groupby(keys + ["fold"], sort=False)["accuracy_mean"].mean().unstack()
@@ -98,6 +109,9 @@ def main(argv=None) -> int:
     print(f"\nheld-out frame accuracy, {cfg.decoder.mode} decoding, mean over GMM seeds "
           f"{a.gmm_seeds} ({a.preset} preset{', ' + ' '.join(a.set) if a.set else ''}):")
     print(per_fold.round(3).to_string())
+    print(f"\nopen-loop activations per held-out demonstration (as the study's closed loop "
+          f"counts them, tolerance {ev.tolerance_s} s), mean over folds and GMM seeds:")
+    print(df.groupby(keys, sort=False)[list(ACTIVATION_COLUMNS)].mean().round(3).to_string())
     if a.out:
         df.to_csv(a.out, index=False)
     return 0

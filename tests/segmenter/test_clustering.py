@@ -188,3 +188,29 @@ def test_where_no_k_names_every_segment_the_one_naming_most_is_kept(rng):
     assert set(model.labels_) <= {0, 1, 2, 3, 4} and len(set(model.labels_)) == 4
     assert max(model.selection_.named.values()) == 4
     assert "the most (4)" in model.selection_.reason
+
+
+def test_the_kinematic_level_can_use_full_covariances_where_the_visual_level_uses_diagonal(rng):
+    """Two sub-clusters that are parallel, correlated streaks (velocity along position, say):
+    only a full covariance separates them with one component each."""
+    V, K, y = [], [], []
+    for c in range(2):
+        for s in range(2):
+            u = rng.uniform(-1.5, 1.5, 150)
+            offset = (1.5 if s else -1.5) * np.array([1.0, -1.0]) / np.sqrt(2)
+            streak = np.c_[u, u] + offset + rng.normal(0, 0.15, (150, 2))
+            V.append(rng.normal(0, 0.3, (150, 4)) + 8.0 * np.eye(4)[c])
+            K.append(streak)
+            y.append(np.full(150, 2 * c + s))
+    V, K, y = np.vstack(V), np.vstack(K), np.concatenate(y)
+    n = len(y)
+    fs = FeatureSet(V, K, np.zeros((n, 14)), np.arange(n) * 0.1, [n], ["streaks"])
+    full = HierarchicalTSC(visual_k_max=4, kinematic_k_max=2, random_state=0,
+                           kinematic_covariance_type="full").fit(fs, y)
+    assert full.visual_.covariance_type == "diag"
+    assert all(s.covariance_type == "full" for s in full.kinematic_)
+    assert np.mean(full.predict(fs) == y) > 0.97
+    assert clone(full).get_params()["kinematic_covariance_type"] == "full"
+    # the default: both levels diagonal
+    diag = HierarchicalTSC(visual_k_max=4, kinematic_k_max=2, random_state=0).fit(fs, y)
+    assert all(s.covariance_type == "diag" for s in diag.kinematic_)

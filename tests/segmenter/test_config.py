@@ -43,6 +43,9 @@ def test_value_error_is_one_line_naming_the_key():
         VisualConfig(lr_schedule="cosine")
     with pytest.raises(SegmenterConfigError, match=r"visual\.swa_fraction=1\.5 .*\[0, 1\]"):
         VisualConfig(swa_fraction=1.5)
+    with pytest.raises(SegmenterConfigError,
+                       match=r"clustering\.kinematic_covariance_type='dense' .*allowed: null"):
+        ClusteringConfig(kinematic_covariance_type="dense")
     with pytest.raises(SegmenterConfigError, match=r"decoder\.min_duration_fraction=-0\.1 "):
         DecoderConfig(min_duration_fraction=-0.1)
     with pytest.raises(SegmenterConfigError, match="swa_fraction=0.5 .*recalibrate_batchnorm=true"):

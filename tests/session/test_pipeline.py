@@ -83,6 +83,8 @@ def test_demos_fit_evaluate_run_report(tmp_path):
     assert len(rows) == 3 * 2 * 2 * 2 and set(rows.fold) == {0, 1, 2}  # folds x methods x
     assert set(rows.decoder) == {"preset", "min_duration_fraction=0.5"}  # seeds x decoders
     assert rows.accuracy_mean.between(0, 1).all() and (rows.n_test == 1).all()
+    assert (rows.early_activations >= 0).all() and (rows.false_activations >= 0).all()
+    assert "open-loop activations" in cv.stdout
     assert "hierarchical" in cv.stdout and "overall" in cv.stdout
     blocks = ("protocol.blocks=[{phase:test,condition:unassisted,trials:1,tlx:true},"
               "{phase:test,condition:assisted,trials:1,tlx:true}]")
@@ -100,4 +102,6 @@ def test_demos_fit_evaluate_run_report(tmp_path):
     _run(["report", "study=p"], tmp_path)
     report = (tmp_path / "reports" / "p" / "report.md").read_text()
     assert "Closed loop" in report and "Completion time" in report
+    closed = pd.read_csv(tmp_path / "reports" / "p" / "data" / "closed_loop_per_trial.csv")
+    assert {"early_activations", "false_activations", "missed_activations"} <= set(closed)
     assert (tmp_path / "reports" / "p" / "report.html").stat().st_size > 10_000
