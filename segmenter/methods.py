@@ -48,6 +48,9 @@ METHODS: dict[str, MethodSpec] = {m.name: m for m in [
     MethodSpec("hierarchical_unsup_visual",
                lambda c: HierarchicalTSC.from_config(c.clustering, c.seed), True, "unsupervised",
                description="the seed's clustering on visual features learned without labels"),
+    MethodSpec("flat_gmm_unsup_visual", _flat("concat"), True, "unsupervised",
+               description="one GMM on visual features learned without labels + kinematic "
+                           "features (the flat pair of hierarchical_unsup_visual)"),
     MethodSpec("tsc", lambda c: TransitionStateClustering(random_state=c.seed), False,
                description="Transition State Clustering (Krishnan et al.), DP mixtures"),
     MethodSpec("time_prior", lambda c: ElapsedTimePrior(), False,

@@ -180,8 +180,8 @@ def test_evaluate_protocol_and_label_permutation(demos, segments):
     """Table I on the seed's protocol, and: permuting the TEST demonstrations' labels changes no
     test prediction of any method or decoder (nothing learned sees test labels)."""
     cfg = tiny_config()
-    methods = ["hierarchical", "flat_gmm", "hierarchical_unsup_visual", "tsc", "time_prior",
-               "gripper_rule", "supervised"]
+    methods = ["hierarchical", "flat_gmm", "hierarchical_unsup_visual", "flat_gmm_unsup_visual",
+               "tsc", "time_prior", "gripper_rule", "supervised"]
     ev = evaluate(demos, segments, cfg, methods=methods)
     test_names = set(ev.test_names[0])
     assert len(test_names) == 3
