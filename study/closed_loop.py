@@ -11,10 +11,13 @@ tolerance_s``, 1 s by default; :func:`segmenter.metrics.activation_scores`):
 - ``activation_delay_s``: per trial the median, over true entries into an engaging segment, of
   (engagement time - true start); negative where the assistance engaged up to ``tolerance_s``
   early; an entry it never engaged for is ``missed_activations``;
-- ``early_activations``: engagements in an untargeted segment that a true entry into the
-  engaged segment follows within the tolerance (the end of return_centre read as reach_right);
-- ``false_activations``: engagements with no true entry into the engaged segment within the
-  tolerance, either side: the assistance acting in the middle of a wrong segment.
+- ``early_activations``: engagements in another segment that a true entry into the engaged
+  segment follows within the tolerance (the end of return_centre read as reach_right);
+- ``false_activations``: every other engagement outside its segment: no true entry into it
+  follows within the tolerance, so the assistance acts in the middle of a wrong segment, or
+  after its segment has ended.
+
+Every engagement is therefore on time (in its segment), early or false.
 
 Before session 8 every engagement in an untargeted segment counted as false, one frame early
 included, and an early engagement counted as delay 0.
@@ -50,11 +53,11 @@ def activation_measures(labels: np.ndarray, predicted: np.ndarray, t: np.ndarray
     early = false = 0
     for j in onsets:
         g = predicted[j]
-        if labels[j] == g:
+        if labels[j] == g:  # on time, or late within the segment (its delay says how late)
             continue
-        near = entry & (labels == g) & (np.abs(t - t[j]) <= tolerance_s)
-        if near.any():
-            early += int(labels[j] not in TARGETED)
+        ahead = entry & (labels == g) & (t >= t[j]) & (t - t[j] <= tolerance_s)
+        if ahead.any():
+            early += 1
         else:
             false += 1
     delays = timing["delays"]

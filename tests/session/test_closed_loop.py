@@ -45,3 +45,12 @@ def test_a_true_entry_never_engaged_is_missed():
     pred = np.array([0, 0, 1, 2, 2, 2, 2, 2])
     m = activation_measures(truth, pred, _t(8))
     assert m["missed_activations"] == 1 and m["activations"] == 1
+
+
+def test_an_engagement_after_its_segment_has_ended_is_false_and_every_engagement_is_classed():
+    truth = np.array([0, 0, 1, 2, 2, 3, 3, 4, 4, 4, 4])
+    pred = np.array([0, 0, 1, 2, 2, 2, 2, 2, 3, 3, 4])  # place_right read once return began
+    m = activation_measures(truth, pred, _t(11), tolerance_s=1.0)
+    assert m["false_activations"] == 1 and m["early_activations"] == 0
+    assert m["missed_activations"] == 1  # the true place_right entry was never engaged in time
+    assert m["activations"] == 2
