@@ -191,8 +191,11 @@ def test_where_no_k_names_every_segment_the_one_naming_most_is_kept(rng):
 
 
 def test_the_kinematic_level_can_use_full_covariances_where_the_visual_level_uses_diagonal(rng):
-    """Two sub-clusters that are parallel, correlated streaks (velocity along position, say):
-    only a full covariance separates them with one component each."""
+    """Two kinematic sub-clusters per visual cluster, parallel correlated streaks (velocity
+    along position, say): the option gives the kinematic level full covariances, the visual
+    level keeps diagonal ones, and the sub-clusters are recovered. (At this separation the
+    diagonal default recovers them too; the test is of the option's wiring, not of full
+    covariances being needed.)"""
     V, K, y = [], [], []
     for c in range(2):
         for s in range(2):
