@@ -137,6 +137,11 @@ def run_participant(cfg: RunConfig, *, ask=input, out=None) -> dict:
     say = (lambda s: print(s, file=out, flush=True)) if cfg.verbose else (lambda s: None)
     index = cfg.participant_index if cfg.participant_index is not None else \
         default_index(cfg.participant)
+    if not cfg.synthetic:
+        # a person's session: fail before anything is asked or recorded when no screen opens
+        from study.station import require_display
+
+        require_display(cfg.operator.kind)
     conditions = sorted({b.condition for b in cfg.protocol.blocks})
     segmenter = None
     if needs_segmenter(conditions):

@@ -6,7 +6,8 @@ Public API:
 
 - :class:`DeviceOperator` (the Operator protocol, from the station's input) and
   :func:`run_station_trial` (one trial with the ready and complete screens, for session runners);
-- :class:`Station` (the window) and :func:`shared_station` (the process's one window);
+- :class:`Station` (the window), :func:`shared_station` (the process's one window) and
+  :func:`require_display` (fail before a session starts when no screen can be opened);
 - :class:`KeyboardInput`, :class:`GamepadInput`, :class:`NetworkInput`, :class:`NetworkSender`,
   :mod:`study.station.netmsg` (the network message format);
 - :class:`AsyncSegmenter` (an online segmenter in its own thread: the view never waits for it).
@@ -16,10 +17,10 @@ from study.station.inputs import GamepadInput, Intent, KeyboardInput, resolve_ke
 from study.station.network import NetworkInput, NetworkSender
 from study.station.operator import DeviceOperator, PausableClock, view_axes
 from study.station.session import run_station_trial
-from study.station.window import Station, StationTimeout, shared_station
+from study.station.window import Station, StationTimeout, require_display, shared_station
 
 __all__ = [
     "AsyncSegmenter", "DeviceOperator", "GamepadInput", "Intent", "KeyboardInput",
     "NetworkInput", "NetworkSender", "PausableClock", "Station", "StationTimeout",
-    "resolve_key_map", "run_station_trial", "shared_station", "view_axes",
+    "require_display", "resolve_key_map", "run_station_trial", "shared_station", "view_axes",
 ]

@@ -1,6 +1,7 @@
 """A scripted participant for tests and benchmarks: it watches the apparatus and drives the station
-through its real inputs, either by posting key events (``pygame.event.post``) or by sending
-network messages on loopback.
+through its real inputs: key events posted into the window's queue (``pygame.event.post``), key
+presses sent through an X server (``xdotool``, :class:`XdotoolKeys`), or network messages on
+loopback.
 
 :class:`ScriptedParticipant` decides, each control step, where the tool should go (a position and
 orientation error and a jaw target) for the seed task: reach, align and grasp the tube, lift it,
@@ -13,7 +14,7 @@ exactly as a person's would be.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Iterator, Optional
+from typing import Callable, Iterator, Optional
 
 import numpy as np
 
@@ -172,13 +173,74 @@ class ScriptedParticipant:
             yield from self._hold(1.0)
 
 
-class KeyDriver:
-    """Presses and releases keys (posted events) to follow a :class:`ScriptedParticipant`."""
+def post_key(down: bool, code: int) -> None:
+    """Post a KEYDOWN or KEYUP event into the window's own queue."""
+    pygame.event.post(pygame.event.Event(pygame.KEYDOWN if down else pygame.KEYUP, key=code,
+                                         mod=0))
 
-    def __init__(self, participant: ScriptedParticipant, station, cfg: DeviceOperatorConfig
-                 ) -> None:
+
+#: pygame key names whose X keysym is spelled differently (single characters are the same).
+_X_KEYSYMS = {
+    "space": "space", "return": "Return", "escape": "Escape", "tab": "Tab",
+    "up": "Up", "down": "Down", "left": "Left", "right": "Right",
+    "left shift": "Shift_L", "right shift": "Shift_R",
+    "left ctrl": "Control_L", "right ctrl": "Control_R",
+    "left alt": "Alt_L", "right alt": "Alt_R",
+}
+
+
+def x_keysym(code: int) -> str:
+    """The X keysym of a pygame key code (``pygame.K_LSHIFT`` -> ``Shift_L``)."""
+    name = pygame.key.name(code)
+    if len(name) == 1:
+        return name
+    if name in _X_KEYSYMS:
+        return _X_KEYSYMS[name]
+    raise ValueError(f"no X keysym known for pygame key {name!r}")
+
+
+class XdotoolKeys:
+    """Presses and releases keys on an X server through ``xdotool`` (the XTEST extension), so
+    they reach the window the way a physical keyboard's do: through the server, to the focused
+    window, read by SDL.
+
+    Parameters
+    ----------
+    display : str
+        The X display, e.g. ``":77"``.
+    """
+
+    def __init__(self, display: str) -> None:
+        import os
+
+        self.env = dict(os.environ, DISPLAY=display)
+
+    def __call__(self, down: bool, code: int) -> None:
+        import subprocess
+
+        subprocess.run(["xdotool", "keydown" if down else "keyup", x_keysym(code)],
+                       env=self.env, check=True, timeout=10)
+
+
+class KeyDriver:
+    """Presses and releases keys to follow a :class:`ScriptedParticipant`.
+
+    Parameters
+    ----------
+    participant : ScriptedParticipant
+    station : Station
+        Its key map names the key of each action.
+    cfg : DeviceOperatorConfig
+    send : callable, optional
+        ``send(down, pygame_key_code)``; default :func:`post_key` (events posted into the window's
+        queue). :class:`XdotoolKeys` sends them through an X server instead.
+    """
+
+    def __init__(self, participant: ScriptedParticipant, station, cfg: DeviceOperatorConfig,
+                 send: Callable[[bool, int], None] = post_key) -> None:
         self.p = participant
         self.cfg = cfg
+        self.send = send
         inv: dict[str, int] = {}
         for code, action in station.keyboard.key_map.items():
             inv.setdefault(action, code)
@@ -192,7 +254,7 @@ class KeyDriver:
         self.held.clear()
 
     def _post(self, kind: int, action: str) -> None:
-        pygame.event.post(pygame.event.Event(kind, key=self.code[action], mod=0))
+        self.send(kind == pygame.KEYDOWN, self.code[action])
         self.events += 1
 
     def _axis(self, want: set, name: str, value: float, on: float, off: float) -> None:

@@ -35,6 +35,22 @@ RED = (250, 90, 80)
 GREY = (170, 170, 170)
 
 
+def require_display(kind: str) -> None:
+    """Check that the participant's window can open, before a session asks or records anything.
+
+    Raises
+    ------
+    UserError
+        One line naming what is missing, when no screen can be opened.
+    """
+    try:
+        _pygame.init()
+    except _pygame.NoDisplayError as exc:
+        raise UserError(f"operator={kind} needs a screen for the participant's window, and none "
+                        f"could be opened ({exc}): run it in the station's desktop session, or "
+                        f"under a virtual X server (xvfb-run)") from None
+
+
 class StationTimeout(RuntimeError):
     """A screen waited longer than ``max_wait_s`` (set in tests so a missing event fails fast)."""
 
@@ -48,7 +64,7 @@ class Station:
         self.cfg = cfg
         self.wcfg = cfg.window
         self.max_wait_s = max_wait_s
-        _pygame.init()
+        require_display(cfg.kind)
         flags = 0
         if self.wcfg.resizable:
             flags |= pygame.RESIZABLE

@@ -11,6 +11,7 @@ from pathlib import Path
 
 from study.config.schema import TrialVerbConfig
 from study.errors import UserError
+from study.sim.operators.config import DeviceOperatorConfig
 from study.trialfile import SUFFIX, write_trial
 
 
@@ -27,6 +28,10 @@ def run(cfg: TrialVerbConfig) -> dict:
     path = Path(cfg.out) / f"{name}{SUFFIX}"
     if path.exists():
         raise UserError(f"{path} exists; recorded trials are never overwritten (choose out=)")
+    if isinstance(cfg.operator, DeviceOperatorConfig):
+        from study.station import require_display
+
+        require_display(cfg.operator.kind)
     ap = Apparatus(cfg.apparatus)
     operator = make_operator(cfg.operator, ap, cfg.origin, cfg.target)
     spec = TrialSpec(trial_id=name, origin=cfg.origin, target=cfg.target, seed=cfg.seed,
