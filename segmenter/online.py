@@ -23,27 +23,15 @@ from typing import Callable, Optional
 
 import numpy as np
 
+from contracts.interfaces import SegmenterTimings
 from segmenter.data import N_KINEMATIC, validate_kinematics_sample
 from segmenter.errors import NotFittedError
 from segmenter.features import FeatureSet
 from segmenter.methods import predict_with_observations
 
 
-@dataclass(frozen=True)
-class Timings:
-    """Seconds per module for one step (field names as ``study.interfaces.SegmenterTimings``)."""
-
-    features: float = 0.0
-    standardization: float = 0.0
-    prediction: float = 0.0
-    delivery: float = 0.0
-
-    @property
-    def total(self) -> float:
-        return self.features + self.standardization + self.prediction + self.delivery
-
-    def as_tuple(self) -> tuple[float, float, float, float]:
-        return (self.features, self.standardization, self.prediction, self.delivery)
+#: Seconds per module for one step: the contract's record (``contracts.interfaces``).
+Timings = SegmenterTimings
 
 
 MODULES = ("features", "standardization", "prediction", "delivery")

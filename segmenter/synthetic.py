@@ -17,10 +17,9 @@ from typing import Optional
 
 import numpy as np
 
+from contracts.labels import SEGMENTS
 from segmenter.data import Demonstration
 
-SEGMENTS = ("reach_left", "grasp_left", "transport_right", "place_right", "return_centre",
-            "reach_right", "grasp_right", "transport_left", "place_left")
 LEFT_PEGS = ((-0.055, -0.035), (-0.060, 0.0), (-0.055, 0.035))
 RIGHT_PEGS = ((0.055, -0.035), (0.060, 0.0), (0.055, 0.035))
 CENTRE = np.array([0.0, 0.0, 0.045])

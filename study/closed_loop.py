@@ -30,7 +30,7 @@ import numpy as np
 import pandas as pd
 
 from segmenter.metrics import activation_scores
-from study.labels import GRASP_SEGMENTS, PLACE_SEGMENTS
+from contracts.labels import GRASP_SEGMENTS, PLACE_SEGMENTS
 from study.trialfile import read_trial
 
 TARGETED = sorted(GRASP_SEGMENTS | PLACE_SEGMENTS)

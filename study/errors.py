@@ -1,6 +1,6 @@
 """Errors a user can cause. The CLI prints them as one line and exits with status 2; anything
 else is a bug and keeps its traceback."""
-from study.sim.config import ConfigError
+from contracts.errors import ConfigError
 
 
 class UserError(Exception):

@@ -13,9 +13,9 @@ from omegaconf import DictConfig, OmegaConf
 from omegaconf.errors import OmegaConfBaseException
 
 from study.config.schema import register_schemas
-from study.sim.config import ConfigError
+from contracts.errors import ConfigError, require
 
-__all__ = ["ConfigError", "register_schemas", "to_object", "compose", "CONFIG_MODULE"]
+__all__ = ["ConfigError", "require", "register_schemas", "to_object", "compose", "CONFIG_MODULE"]
 
 #: Where the configuration tree lives, as a package (found from an installed package too).
 CONFIG_MODULE = "protocols"

@@ -37,11 +37,11 @@ class DemosConfig:
     workers: int = 1
 
     def __post_init__(self) -> None:
-        from study.sim.config import _require
+        from contracts.errors import require
 
-        _require(self.n >= 1, "n", self.n, "must be >= 1")
-        _require(bool(self.out), "out", self.out, "must be a folder path")
-        _require(0 <= self.skill_spread < 1, "skill_spread", self.skill_spread, "must be in [0, 1)")
+        require(self.n >= 1, "n", self.n, "must be >= 1")
+        require(bool(self.out), "out", self.out, "must be a folder path")
+        require(0 <= self.skill_spread < 1, "skill_spread", self.skill_spread, "must be in [0, 1)")
 
 
 @dataclass
@@ -60,15 +60,15 @@ class TrialVerbConfig:
     out: str = "trials"
 
     def __post_init__(self) -> None:
-        from study.sim.config import _require
+        from contracts.errors import require
 
         n_left = len(self.apparatus.board.left_pegs)
         n_right = len(self.apparatus.board.right_pegs)
-        _require(0 <= self.origin < n_left, "origin", self.origin,
+        require(0 <= self.origin < n_left, "origin", self.origin,
                  f"must be a left peg index 0..{n_left - 1}")
-        _require(0 <= self.target < n_right, "target", self.target,
+        require(0 <= self.target < n_right, "target", self.target,
                  f"must be a right peg index 0..{n_right - 1}")
-        _require(self.trial_index >= 0, "trial_index", self.trial_index, "must be >= 0")
+        require(self.trial_index >= 0, "trial_index", self.trial_index, "must be >= 0")
 
 
 def register_schemas() -> None:

@@ -21,7 +21,7 @@ from typing import Optional
 
 from omegaconf import MISSING
 
-from study.sim.config import ConfigError, _require
+from contracts.errors import ConfigError, require
 
 #: Conditions a block can have.
 CONDITIONS: tuple[str, ...] = ("unassisted", "assisted", "assisted_oracle", "placebo",
@@ -83,24 +83,24 @@ class ProtocolConfig:
     participant_fields: list[ParticipantField] = field(default_factory=list)
 
     def __post_init__(self) -> None:
-        _require(bool(self.name) and re.fullmatch(r"[A-Za-z0-9_.-]+", self.name) is not None,
+        require(bool(self.name) and re.fullmatch(r"[A-Za-z0-9_.-]+", self.name) is not None,
                  "protocol.name", self.name, "letters, digits, '_', '.', '-' only")
-        _require(len(self.blocks) >= 1, "protocol.blocks", list(self.blocks),
+        require(len(self.blocks) >= 1, "protocol.blocks", list(self.blocks),
                  "needs at least one block")
         for i, b in enumerate(self.blocks):
             key = f"protocol.blocks[{i}]"
-            _require(b.phase in PHASES, f"{key}.phase", b.phase, f"allowed: {', '.join(PHASES)}")
-            _require(b.condition in CONDITIONS, f"{key}.condition", b.condition,
+            require(b.phase in PHASES, f"{key}.phase", b.phase, f"allowed: {', '.join(PHASES)}")
+            require(b.condition in CONDITIONS, f"{key}.condition", b.condition,
                      f"allowed: {', '.join(CONDITIONS)}")
-            _require(1 <= b.trials <= 1000, f"{key}.trials", b.trials, "must be 1..1000")
-            _require(b.rest_after_s >= 0, f"{key}.rest_after_s", b.rest_after_s, "must be >= 0")
-        _require(self.counterbalance in COUNTERBALANCE, "protocol.counterbalance",
+            require(1 <= b.trials <= 1000, f"{key}.trials", b.trials, "must be 1..1000")
+            require(b.rest_after_s >= 0, f"{key}.rest_after_s", b.rest_after_s, "must be >= 0")
+        require(self.counterbalance in COUNTERBALANCE, "protocol.counterbalance",
                  self.counterbalance, f"allowed: {', '.join(COUNTERBALANCE)}")
-        _require(1 <= self.n_left_pegs <= 16, "protocol.n_left_pegs", self.n_left_pegs,
+        require(1 <= self.n_left_pegs <= 16, "protocol.n_left_pegs", self.n_left_pegs,
                  "must be 1..16")
-        _require(1 <= self.n_right_pegs <= 16, "protocol.n_right_pegs", self.n_right_pegs,
+        require(1 <= self.n_right_pegs <= 16, "protocol.n_right_pegs", self.n_right_pegs,
                  "must be 1..16")
-        _require(self.rest_between_blocks_s >= 0, "protocol.rest_between_blocks_s",
+        require(self.rest_between_blocks_s >= 0, "protocol.rest_between_blocks_s",
                  self.rest_between_blocks_s, "must be >= 0")
         try:
             re.compile(self.participant_id_pattern)
@@ -110,13 +110,13 @@ class ProtocolConfig:
         names = set()
         for i, f in enumerate(self.participant_fields):
             key = f"protocol.participant_fields[{i}]"
-            _require(re.fullmatch(r"[a-z][a-z0-9_]*", f.name or "") is not None, f"{key}.name",
+            require(re.fullmatch(r"[a-z][a-z0-9_]*", f.name or "") is not None, f"{key}.name",
                      f.name, "lower-case letters, digits and '_', starting with a letter")
-            _require(f.name not in FORBIDDEN_FIELDS, f"{key}.name", f.name,
+            require(f.name not in FORBIDDEN_FIELDS, f"{key}.name", f.name,
                      "the harness never records who a participant is (no names or contacts)")
-            _require(f.name not in names, f"{key}.name", f.name, "defined twice")
+            require(f.name not in names, f"{key}.name", f.name, "defined twice")
             names.add(f.name)
-            _require(len(f.allowed) >= 1 and len(set(f.allowed)) == len(f.allowed),
+            require(len(f.allowed) >= 1 and len(set(f.allowed)) == len(f.allowed),
                      f"{key}.allowed", list(f.allowed), "needs at least one value, no repeats")
         if self.same_trials_across_conditions:
             for phase in PHASES:

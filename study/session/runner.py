@@ -16,19 +16,20 @@ import sys
 import time
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
-from typing import Any, Optional
+from typing import Any, Callable, Optional
 
 import numpy as np
 from omegaconf import MISSING
 
 from study.errors import UserError
-from study.outcome import Outcome
+from contracts.outcomes import Outcome
 from study.protocol.schema import ProtocolConfig
 from study.session.conditions import assistance_for, needs_segmenter
-from study.sim.config import ApparatusConfig, AssistanceConfig, _require
+from study.sim.config import ApparatusConfig, AssistanceConfig
+from contracts.errors import require
 from study.storage.config import StorageConfig, check_study_name
 
-from study.studyfiles import model_file
+from contracts.files import model_file
 
 
 @dataclass
@@ -61,13 +62,13 @@ class RunConfig:
 
     def __post_init__(self) -> None:
         check_study_name(self.study)
-        _require(bool(self.participant), "participant", self.participant,
+        require(bool(self.participant), "participant", self.participant,
                  "required: participant=ID (a pseudonym such as P01)")
-        _require(self.participant_index is None or self.participant_index >= 0,
+        require(self.participant_index is None or self.participant_index >= 0,
                  "participant_index", self.participant_index, "must be >= 0")
-        _require(self.consent in ("", "confirmed"), "consent", self.consent,
+        require(self.consent in ("", "confirmed"), "consent", self.consent,
                  "allowed: confirmed (the experimenter confirmed informed consent)")
-        _require(0 <= self.skill_sd <= 1, "skill_sd", self.skill_sd, "must be in [0, 1]")
+        require(0 <= self.skill_sd <= 1, "skill_sd", self.skill_sd, "must be in [0, 1]")
 
     @property
     def synthetic(self) -> bool:
@@ -127,8 +128,27 @@ def trial_metrics(record) -> dict:
     }
 
 
-def run_participant(cfg: RunConfig, *, ask=input, out=None) -> dict:
-    """Run (or resume) one participant's session; returns a summary."""
+def run_participant(cfg: RunConfig, *, ask=input, out=None,
+                    ensure_prompt_possible: Optional[Callable[[], None]] = None) -> dict:
+    """Run (or resume) one participant's session.
+
+    Parameters
+    ----------
+    cfg : RunConfig
+    ask : callable
+        ``ask(prompt) -> str``, the experimenter's answers (consent, metadata, NASA-TLX).
+    out : file, optional
+        Where progress and prompts go (default stdout).
+    ensure_prompt_possible : callable, optional
+        Called before the first prompt; raises when nobody can answer (the CLI refuses inside a
+        multirun job or without a terminal). Default: no check.
+
+    Returns
+    -------
+    dict
+        ``participant``, ``session``, ``trials_run`` (and ``stopped`` when it stopped early).
+    """
+    ensure = ensure_prompt_possible or (lambda: None)
     from study.protocol import make_plan, plan_lines, plan_rng
     from study.storage import StudyStore
     from study.trialfile import write_trial
@@ -150,7 +170,7 @@ def run_participant(cfg: RunConfig, *, ask=input, out=None) -> dict:
     try:
         p = store.get_participant(cfg.participant)
         if p is None:
-            p = _enrol(store, cfg, index, ask, out)
+            p = _enrol(store, cfg, index, ask, out, ensure)
         elif p.index != index and cfg.participant_index is not None:
             raise UserError(f"participant {cfg.participant} was enrolled with index {p.index}, "
                             f"not {index}")
@@ -181,12 +201,13 @@ def run_participant(cfg: RunConfig, *, ask=input, out=None) -> dict:
                 f"{plan['n_trials']} trials")
             for line in plan_lines(plan):
                 say("  " + line)
-        return _run_trials(store, session.id, cfg, p, segmenter, say, ask, out, write_trial)
+        return _run_trials(store, session.id, cfg, p, segmenter, say, ask, out, ensure,
+                           write_trial)
     finally:
         store.close()
 
 
-def _enrol(store, cfg: RunConfig, index: int, ask, out):
+def _enrol(store, cfg: RunConfig, index: int, ask, out, ensure_prompt_possible):
     from study.protocol import ask_consent, ask_metadata
 
     fields = list(cfg.protocol.participant_fields)
@@ -194,12 +215,10 @@ def _enrol(store, cfg: RunConfig, index: int, ask, out):
         return store.enroll_participant(cfg.participant, synthetic=True, metadata=cfg.metadata,
                                         fields=fields, participant_index=index,
                                         id_pattern=cfg.protocol.participant_id_pattern)
-    from study.verbs._records import require_prompt_possible
-
     metadata = dict(cfg.metadata)
     missing = [f for f in fields if f.name not in metadata]
     if missing or cfg.consent != "confirmed":
-        require_prompt_possible("run")
+        ensure_prompt_possible()
     if missing:
         metadata.update(ask_metadata(missing, ask, out))
     if cfg.consent == "confirmed":
@@ -221,11 +240,11 @@ def _snapshot(cfg: RunConfig) -> dict:
 
 
 def _run_trials(store, session_id, cfg: RunConfig, participant, segmenter, say, ask, out,
-                write_trial) -> dict:
+                ensure_prompt_possible, write_trial) -> dict:
     from study.sim.apparatus import Apparatus
     from study.sim.episode import TrialSpec as EpisodeSpec
     from study.sim.episode import run_episode
-    from study.sim.operators import make_operator
+    from study.operators import make_operator
 
     ap = Apparatus(cfg.apparatus)
     op_cfg = cfg.operator
@@ -274,7 +293,7 @@ def _run_trials(store, session_id, cfg: RunConfig, participant, segmenter, say, 
                 f"{'' if spec.attempt == 1 else f' (attempt {spec.attempt})'}; "
                 f"elapsed {time.perf_counter() - t_session:.0f} s")
             if spec.is_last_of_block and spec.block_tlx and outcome.kind != "aborted":
-                _take_tlx(store, session_id, spec, cfg, ask, out, say)
+                _take_tlx(store, session_id, spec, cfg, ask, out, say, ensure_prompt_possible)
             if not go_on:
                 say("  the experimenter stopped the session; continue it with resume=true")
                 raise SessionStopped("experimenter")
@@ -307,15 +326,14 @@ def _commit(store, spec, outcome: Outcome, record, write_trial) -> None:
                        trial_file=spec.file_rel, metrics=trial_metrics(record))
 
 
-def _take_tlx(store, session_id, spec, cfg: RunConfig, ask, out, say) -> None:
+def _take_tlx(store, session_id, spec, cfg: RunConfig, ask, out, say,
+              ensure_prompt_possible) -> None:
     if cfg.synthetic:
         res = store.add_model_tlx(session_id, spec.block)
         say(f"  NASA-TLX after block {spec.block}: model form stored ({res.status})")
         return
     from study.tlx import presentation_rng, run_form
-    from study.verbs._records import require_prompt_possible
-
-    require_prompt_possible("run")
+    ensure_prompt_possible()
     form = run_form(presentation_rng(cfg.seed, spec.seq, spec.block), ask=ask, out=out,
                     title=f"NASA-TLX for the block just finished (block {spec.block})")
     if form is None:

@@ -28,7 +28,7 @@ from typing import Optional
 
 import numpy as np
 
-from study.labels import GRASP_SEGMENTS, PLACE_SEGMENTS
+from contracts.labels import GRASP_SEGMENTS, PLACE_SEGMENTS
 from study.sim.apparatus import PegRef
 from study.sim.config import AssistanceConfig
 from study.sim.geometry import frame_from_axes, rot_z, rotvec_to_mat, slerp_mat

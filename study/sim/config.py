@@ -10,14 +10,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Any
 
-
-class ConfigError(ValueError):
-    """A configuration value a user can get wrong; the message is one line naming the key."""
-
-
-def _require(cond: bool, key: str, value: Any, allowed: str) -> None:
-    if not cond:
-        raise ConfigError(f"{key}={value!r} is invalid: {allowed}")
+from contracts.errors import require
 
 
 @dataclass
@@ -30,9 +23,9 @@ class FramesConfig:
     height: int = 224
 
     def __post_init__(self) -> None:
-        _require(self.hz > 0, "apparatus.frames.hz", self.hz, "must be > 0")
-        _require(16 <= self.width <= 4096, "apparatus.frames.width", self.width, "must be 16..4096")
-        _require(16 <= self.height <= 4096, "apparatus.frames.height", self.height,
+        require(self.hz > 0, "apparatus.frames.hz", self.hz, "must be > 0")
+        require(16 <= self.width <= 4096, "apparatus.frames.width", self.width, "must be 16..4096")
+        require(16 <= self.height <= 4096, "apparatus.frames.height", self.height,
                  "must be 16..4096")
 
 
@@ -54,10 +47,10 @@ class GraspConfig:
     def __post_init__(self) -> None:
         for key in ("approach_tol_deg", "opening_tol_deg"):
             v = getattr(self, key)
-            _require(0 < v < 90, f"apparatus.grasp.{key}", v, "must be in (0, 90) degrees")
-        _require(self.capture_radius_m > 0, "apparatus.grasp.capture_radius_m",
+            require(0 < v < 90, f"apparatus.grasp.{key}", v, "must be in (0, 90) degrees")
+        require(self.capture_radius_m > 0, "apparatus.grasp.capture_radius_m",
                  self.capture_radius_m, "must be > 0")
-        _require(0 <= self.closed_rad < self.release_rad, "apparatus.grasp.closed_rad",
+        require(0 <= self.closed_rad < self.release_rad, "apparatus.grasp.closed_rad",
                  self.closed_rad, "must be >= 0 and below release_rad")
 
 
@@ -90,10 +83,10 @@ class TaskConfig:
         for key in ("grasp_zone_m", "lift_m", "place_zone_m", "return_radius_m", "seat_height_m",
                     "drop_time_s", "timeout_s", "rcm_fail_m"):
             v = getattr(self, key)
-            _require(v > 0, f"apparatus.task.{key}", v, "must be > 0")
-        _require(0 < self.seat_tilt_deg < 45, "apparatus.task.seat_tilt_deg", self.seat_tilt_deg,
+            require(v > 0, f"apparatus.task.{key}", v, "must be > 0")
+        require(0 < self.seat_tilt_deg < 45, "apparatus.task.seat_tilt_deg", self.seat_tilt_deg,
                  "must be in (0, 45)")
-        _require(self.drop_policy in ("reach", "fail"), "apparatus.task.drop_policy",
+        require(self.drop_policy in ("reach", "fail"), "apparatus.task.drop_policy",
                  self.drop_policy, "allowed: reach, fail")
 
 
@@ -117,18 +110,18 @@ class BoardConfig:
     def __post_init__(self) -> None:
         for key in ("left_pegs", "right_pegs"):
             pegs = getattr(self, key)
-            _require(len(pegs) >= 1 and all(len(p) == 2 for p in pegs), f"apparatus.board.{key}",
+            require(len(pegs) >= 1 and all(len(p) == 2 for p in pegs), f"apparatus.board.{key}",
                      pegs, "must be a non-empty list of [x, y] pairs")
-        _require(0 < self.peg_radius_m < self.tube_inner_radius_m, "apparatus.board.peg_radius_m",
+        require(0 < self.peg_radius_m < self.tube_inner_radius_m, "apparatus.board.peg_radius_m",
                  self.peg_radius_m, "must be > 0 and below tube_inner_radius_m")
-        _require(self.tube_inner_radius_m < self.tube_outer_radius_m,
+        require(self.tube_inner_radius_m < self.tube_outer_radius_m,
                  "apparatus.board.tube_inner_radius_m", self.tube_inner_radius_m,
                  "must be below tube_outer_radius_m")
-        _require(self.tube_length_m > 0, "apparatus.board.tube_length_m", self.tube_length_m,
+        require(self.tube_length_m > 0, "apparatus.board.tube_length_m", self.tube_length_m,
                  "must be > 0")
-        _require(self.peg_height_m > self.tube_length_m * 0.5, "apparatus.board.peg_height_m",
+        require(self.peg_height_m > self.tube_length_m * 0.5, "apparatus.board.peg_height_m",
                  self.peg_height_m, "must exceed half the tube length")
-        _require(len(self.view_centre) == 3, "apparatus.board.view_centre", self.view_centre,
+        require(len(self.view_centre) == 3, "apparatus.board.view_centre", self.view_centre,
                  "must be [x, y, z]")
 
 
@@ -155,11 +148,11 @@ class RobotConfig:
     def __post_init__(self) -> None:
         for key in ("base_position", "trocar", "workspace_min", "workspace_max"):
             v = getattr(self, key)
-            _require(len(v) == 3, f"apparatus.robot.{key}", v, "must be [x, y, z]")
+            require(len(v) == 3, f"apparatus.robot.{key}", v, "must be [x, y, z]")
         for key in ("shaft_length_m", "servo_kp", "servo_kv", "ik_damping", "max_tip_speed",
                     "max_angular_speed"):
             v = getattr(self, key)
-            _require(v > 0, f"apparatus.robot.{key}", v, "must be > 0")
+            require(v > 0, f"apparatus.robot.{key}", v, "must be > 0")
 
 
 @dataclass
@@ -178,13 +171,13 @@ class ApparatusConfig:
     task: TaskConfig = field(default_factory=TaskConfig)
 
     def __post_init__(self) -> None:
-        _require(0 < self.timestep <= 0.01, "apparatus.timestep", self.timestep,
+        require(0 < self.timestep <= 0.01, "apparatus.timestep", self.timestep,
                  "must be in (0, 0.01] s")
-        _require(self.control_hz > 0, "apparatus.control_hz", self.control_hz, "must be > 0")
+        require(self.control_hz > 0, "apparatus.control_hz", self.control_hz, "must be > 0")
         steps = 1.0 / (self.control_hz * self.timestep)
-        _require(abs(steps - round(steps)) < 1e-6 and round(steps) >= 1, "apparatus.control_hz",
+        require(abs(steps - round(steps)) < 1e-6 and round(steps) >= 1, "apparatus.control_hz",
                  self.control_hz, "must divide the physics rate 1/timestep into whole steps")
-        _require(self.noslip_iterations >= 0, "apparatus.noslip_iterations",
+        require(self.noslip_iterations >= 0, "apparatus.noslip_iterations",
                  self.noslip_iterations, "must be >= 0")
 
     @property
@@ -215,11 +208,11 @@ class AssistanceConfig:
     yield_time_s: float = 0.25
 
     def __post_init__(self) -> None:
-        _require(self.mode in ("none", "assist", "placebo", "wrong_target"), "assistance.mode",
+        require(self.mode in ("none", "assist", "placebo", "wrong_target"), "assistance.mode",
                  self.mode, "allowed: none, assist, placebo, wrong_target")
-        _require(self.source in ("segmenter", "oracle"), "assistance.source", self.source,
+        require(self.source in ("segmenter", "oracle"), "assistance.source", self.source,
                  "allowed: segmenter, oracle")
-        _require(self.blend_s > 0, "assistance.blend_s", self.blend_s, "must be > 0")
-        _require(self.prediction_delay_s >= 0, "assistance.prediction_delay_s",
+        require(self.blend_s > 0, "assistance.blend_s", self.blend_s, "must be > 0")
+        require(self.prediction_delay_s >= 0, "assistance.prediction_delay_s",
                  self.prediction_delay_s, "must be >= 0")
-        _require(self.yield_rate >= 0, "assistance.yield_rate", self.yield_rate, "must be >= 0")
+        require(self.yield_rate >= 0, "assistance.yield_rate", self.yield_rate, "must be >= 0")

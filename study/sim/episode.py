@@ -17,9 +17,9 @@ from typing import Any, Callable, Optional
 
 import numpy as np
 
-from study.interfaces import Command, OnlineSegmenter, Operator, Perception
-from study.labels import vocabulary
-from study.outcome import Outcome, SUCCESS
+from contracts.interfaces import Command, OnlineSegmenter, Operator, Perception
+from contracts.labels import vocabulary
+from contracts.outcomes import Outcome, SUCCESS
 from study.sim.apparatus import Apparatus, UnstablePhysics
 from study.sim.assistance import Assistance, SegmentDelay
 from study.sim.config import AssistanceConfig

@@ -6,7 +6,7 @@ from typing import Optional
 
 import numpy as np
 
-from study.interfaces import SegmenterTimings
+from contracts.interfaces import SegmenterTimings
 
 
 class OracleSegmenter:

@@ -34,7 +34,7 @@ from typing import Optional
 
 import numpy as np
 
-from study.labels import CARRY_SEGMENTS, REACH_FOR
+from contracts.labels import CARRY_SEGMENTS, REACH_FOR
 from study.sim.apparatus import Apparatus, PegRef
 
 

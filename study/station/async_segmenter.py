@@ -24,7 +24,7 @@ from typing import Optional
 
 import numpy as np
 
-from study.interfaces import OnlineSegmenter, SegmenterTimings
+from contracts.interfaces import OnlineSegmenter, SegmenterTimings
 
 
 class AsyncSegmenter:

@@ -38,7 +38,7 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 import numpy as np  # noqa: E402
 
-from study.interfaces import SegmenterTimings  # noqa: E402
+from contracts.interfaces import SegmenterTimings  # noqa: E402
 from study.sim.apparatus import Apparatus  # noqa: E402
 from study.sim.config import ApparatusConfig, AssistanceConfig  # noqa: E402
 from study.sim.episode import TrialSpec, run_episode  # noqa: E402

@@ -13,7 +13,7 @@ from typing import Any, Optional
 
 import numpy as np
 
-from study.sim.config import ConfigError
+from contracts.errors import ConfigError
 from study.sim.operators.config import (
     CONTROL_ACTIONS, DEFAULT_KEY_MAP, DeviceOperatorConfig, GamepadConfig, KEY_ACTIONS,
 )

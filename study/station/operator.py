@@ -28,11 +28,11 @@ from typing import Optional
 
 import numpy as np
 
-from study.interfaces import Command, Perception
+from contracts.interfaces import Command, Perception
 from study.sim.episode import AbortTrial
 from study.sim.operators.config import DeviceOperatorConfig
 from study.station.inputs import Intent
-from study.station.window import AMBER, GREEN, GREY, RED, WHITE, Station
+from study.station.window import AMBER, GREEN, GREY, RED, WHITE, Station, shared_station
 
 
 #: At most this many view frames in a row are dropped while the loop is behind the wall clock.
@@ -343,3 +343,22 @@ class DeviceOperator:
         if st.network is not None:
             s["network"] = dict(st.network.stats)
         return s
+
+
+def device_operator(cfg: DeviceOperatorConfig, apparatus):
+    """The operator of a person's device in the process's station window.
+
+    A person is in the loop, so the trial runs on the wall clock: an apparatus configured
+    otherwise is switched to ``realtime`` with a note on stderr.
+
+    Returns
+    -------
+    DeviceOperator
+    """
+    import sys
+
+    if not apparatus.cfg.realtime:
+        print(f"operator={cfg.kind}: pacing the trial to the wall clock "
+              f"(apparatus.realtime=true)", file=sys.stderr)
+        apparatus.cfg.realtime = True
+    return DeviceOperator(cfg, apparatus, shared_station(cfg))

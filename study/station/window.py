@@ -354,3 +354,4 @@ def shared_station(cfg: DeviceOperatorConfig) -> Station:
         _SHARED.close()
     _SHARED = Station(cfg)
     return _SHARED
+

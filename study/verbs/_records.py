@@ -5,11 +5,11 @@ from __future__ import annotations
 import sys
 
 from study.errors import UserError
-from study.sim.config import _require
+from contracts.errors import require
 
 
 def require_study(study) -> str:
-    _require(bool(study), "study", study, "required: study=NAME names the study's records")
+    require(bool(study), "study", study, "required: study=NAME names the study's records")
     return str(study)
 
 

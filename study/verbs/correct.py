@@ -18,7 +18,7 @@ from typing import Optional
 
 from omegaconf import MISSING
 
-from study.sim.config import _require
+from contracts.errors import require
 from study.storage.config import StorageConfig
 from study.verbs._records import open_store, require_study
 
@@ -46,20 +46,20 @@ class CorrectConfig:
 
     def __post_init__(self) -> None:
         require_study(self.study)
-        _require(self.target in TARGETS, "target", self.target, f"one of {', '.join(TARGETS)}")
+        require(self.target in TARGETS, "target", self.target, f"one of {', '.join(TARGETS)}")
         if self.target == "audit":
             return
-        _require(bool(self.participant), "participant", self.participant,
+        require(bool(self.participant), "participant", self.participant,
                  "required: participant=ID")
         if self.target in ("tlx", "trial"):
-            _require(self.block is not None, "block", self.block, "required: block=K")
+            require(self.block is not None, "block", self.block, "required: block=K")
         if self.target == "trial":
-            _require(self.trial is not None, "trial", self.trial, "required: trial=K")
-        _require(bool(self.field), "field", self.field, "required: field=NAME")
-        _require(self.value is not None, "value", self.value, "required: value=...")
-        _require(bool(self.reason and str(self.reason).strip()), "reason", self.reason,
+            require(self.trial is not None, "trial", self.trial, "required: trial=K")
+        require(bool(self.field), "field", self.field, "required: field=NAME")
+        require(self.value is not None, "value", self.value, "required: value=...")
+        require(bool(self.reason and str(self.reason).strip()), "reason", self.reason,
                  "required: why the value is corrected")
-        _require(bool(self.by and str(self.by).strip()), "by", self.by,
+        require(bool(self.by and str(self.by).strip()), "by", self.by,
                  "required: who makes the correction")
 
 

@@ -50,7 +50,7 @@ def record_one(cfg: DemosConfig, plan: dict, out: str) -> dict:
     from study.sim.apparatus import Apparatus
     from study.sim.config import AssistanceConfig
     from study.sim.episode import TrialSpec, run_episode
-    from study.sim.operators import make_operator
+    from study.operators import make_operator
 
     ap = Apparatus(cfg.apparatus)
     op_cfg = replace(cfg.operator, skill=plan["skill"])

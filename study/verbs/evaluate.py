@@ -31,10 +31,11 @@ import pandas as pd
 from omegaconf import MISSING
 
 from study.errors import UserError
-from study.sim.config import _require
+from contracts.errors import require
 from study.storage.config import StorageConfig, check_study_name
 
-from study.studyfiles import evaluation_dir, model_file
+from contracts.files import EvaluationFiles as EF
+from contracts.files import evaluation_dir, model_file
 
 
 @dataclass
@@ -54,7 +55,7 @@ class EvaluateConfig:
     deploy: bool = False
 
     def __post_init__(self) -> None:
-        _require(bool(self.study), "study", self.study, "required: study=NAME")
+        require(bool(self.study), "study", self.study, "required: study=NAME")
         check_study_name(self.study)
 
 
@@ -99,13 +100,13 @@ def run(cfg: EvaluateConfig) -> Path:
     stage = out.with_name(f".{out.name}.tmp")
     shutil.rmtree(stage, ignore_errors=True)
     stage.mkdir(parents=True)
-    result.table.to_csv(stage / "table1.csv", index=False)
-    result.per_demo.to_csv(stage / "per_sequence.csv", index=False)
-    result.selection.to_csv(stage / "selection.csv", index=False)
-    latency.to_csv(stage / "latency.csv", index=False)
-    per_frame.to_csv(stage / "online_latency.csv", index=False)
+    result.table.to_csv(stage / EF.TABLE1, index=False)
+    result.per_demo.to_csv(stage / EF.PER_SEQUENCE, index=False)
+    result.selection.to_csv(stage / EF.SELECTION, index=False)
+    latency.to_csv(stage / EF.LATENCY, index=False)
+    per_frame.to_csv(stage / EF.ONLINE_LATENCY, index=False)
     pred = model.predict([test[0]])[0]
-    (stage / "timeline.json").write_text(json.dumps({
+    (stage / EF.TIMELINE).write_text(json.dumps({
         "title": f"{test[0].name} (held out), hierarchical, {model.cfg.decoder.mode} decoding",
         "truth": np.asarray(test[0].labels).tolist(), "predicted": np.asarray(pred).tolist(),
         "times": np.asarray(test[0].t).tolist(), "segments": segments}))
@@ -115,7 +116,7 @@ def run(cfg: EvaluateConfig) -> Path:
                "conditions": {d.name: d.conditions for d in demos},
                "skipped": skipped, "test_demonstrations": [d.name for d in test],
                "evaluation_wall_s": eval_s, "fit_seconds": result.fit_seconds}
-    (stage / "summary.json").write_text(json.dumps(summary, indent=1, default=str))
+    (stage / EF.SUMMARY).write_text(json.dumps(summary, indent=1, default=str))
     if out.exists():
         shutil.rmtree(out)
     os.replace(stage, out)

@@ -17,7 +17,7 @@ from typing import Optional
 from omegaconf import MISSING
 
 from study.errors import UserError
-from study.sim.config import _require
+from contracts.errors import require
 from study.storage.config import StorageConfig
 from study.verbs._records import open_store, require_study
 
@@ -38,7 +38,7 @@ class ExportConfig:
 
     def __post_init__(self) -> None:
         require_study(self.study)
-        _require(len(self.formats) >= 1 and set(self.formats) <= set(FORMATS), "formats",
+        require(len(self.formats) >= 1 and set(self.formats) <= set(FORMATS), "formats",
                  list(self.formats), f"a non-empty list of {', '.join(FORMATS)}")
 
 

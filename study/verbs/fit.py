@@ -20,10 +20,10 @@ from typing import Any, Optional
 from omegaconf import MISSING
 
 from study.errors import UserError
-from study.sim.config import _require
+from contracts.errors import require
 from study.storage.config import StorageConfig, check_study_name
 
-from study.studyfiles import model_file as _model_file
+from contracts.files import model_file as _model_file
 
 
 @dataclass
@@ -39,9 +39,9 @@ class FitConfig:
     threads: int = 2
 
     def __post_init__(self) -> None:
-        _require(bool(self.study), "study", self.study, "required: study=NAME")
+        require(bool(self.study), "study", self.study, "required: study=NAME")
         check_study_name(self.study)
-        _require(self.threads >= 1, "threads", self.threads, "must be >= 1")
+        require(self.threads >= 1, "threads", self.threads, "must be >= 1")
 
 
 def register(cs) -> None:

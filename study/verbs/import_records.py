@@ -51,11 +51,11 @@ class ImportConfig:
 
     def __post_init__(self) -> None:
         require_study(self.study)
-        from study.sim.config import _require
+        from contracts.errors import require
 
-        _require(bool(self.trials), "trials", self.trials,
+        require(bool(self.trials), "trials", self.trials,
                  "required: trials=FILE (a .csv or .parquet table as study export writes)")
-        _require(bool(str(self.by).strip()), "by", self.by, "must name who imports")
+        require(bool(str(self.by).strip()), "by", self.by, "must name who imports")
 
 
 def register(cs) -> None:

@@ -27,8 +27,10 @@ from typing import Any
 
 from omegaconf import MISSING
 
+from contracts.files import MAIN_TIMINGS
 from study.errors import UserError
-from study.sim.config import ApparatusConfig, AssistanceConfig, _require
+from study.sim.config import ApparatusConfig, AssistanceConfig
+from contracts.errors import require
 from study.storage.config import StorageConfig, check_study_name
 
 
@@ -53,10 +55,10 @@ class MainConfig:
 
     def __post_init__(self) -> None:
         check_study_name(self.study)
-        _require(self.n_demos >= 2, "n_demos", self.n_demos, "must be >= 2")
-        _require(1 <= self.participants <= 999, "participants", self.participants,
+        require(self.n_demos >= 2, "n_demos", self.n_demos, "must be >= 2")
+        require(1 <= self.participants <= 999, "participants", self.participants,
                  "must be 1..999")
-        _require(self.workers >= 1, "workers", self.workers, "must be >= 1")
+        require(self.workers >= 1, "workers", self.workers, "must be >= 1")
 
 
 def register(cs) -> None:
@@ -122,7 +124,7 @@ def run(cfg: MainConfig) -> Path:
     timings["total"] = time.perf_counter() - t_all
     tmp = folder / ".main_timings.json.tmp"
     tmp.write_text(json.dumps(timings, indent=1))
-    os.replace(tmp, folder / "main_timings.json")
+    os.replace(tmp, folder / MAIN_TIMINGS)
     print("\nstage times (s): " + ", ".join(f"{k} {v:.0f}" for k, v in timings.items()))
     print(f"report: {report}")
     return report

@@ -10,7 +10,7 @@ from dataclasses import dataclass
 from omegaconf import MISSING
 
 from study.protocol.schema import ProtocolConfig
-from study.sim.config import _require
+from contracts.errors import require
 
 
 @dataclass
@@ -24,7 +24,7 @@ class PlanConfig:
     json: bool = False
 
     def __post_init__(self) -> None:
-        _require(self.participant_index >= 0, "participant_index", self.participant_index,
+        require(self.participant_index >= 0, "participant_index", self.participant_index,
                  "must be >= 0")
 
 

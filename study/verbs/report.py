@@ -20,7 +20,8 @@ from study.errors import UserError
 from study.storage.config import StorageConfig
 from study.verbs._records import open_store, require_study
 
-from study.studyfiles import EVALUATION_DIR, MODEL_FILE
+from contracts.files import EVALUATION_DIR, MODEL_FILE
+from contracts.files import EvaluationFiles as EF
 
 
 @dataclass
@@ -47,16 +48,16 @@ def segmentation_inputs(folder: Path, trials: pd.DataFrame) -> Optional[dict]:
 
     seg: dict = {}
     ev = folder / EVALUATION_DIR
-    if (ev / "per_sequence.csv").exists():
-        seg["accuracy"] = pd.read_csv(ev / "per_sequence.csv")
-    if (ev / "summary.json").exists():
-        summary = json.loads((ev / "summary.json").read_text())
+    if (ev / EF.PER_SEQUENCE).exists():
+        seg["accuracy"] = pd.read_csv(ev / EF.PER_SEQUENCE)
+    if (ev / EF.SUMMARY).exists():
+        summary = json.loads((ev / EF.SUMMARY).read_text())
         seg["model"] = summary.get("model", "")
         seg["evaluation"] = summary
-    if (ev / "online_latency.csv").exists():
-        seg["latency"] = pd.read_csv(ev / "online_latency.csv")
-    if (ev / "timeline.json").exists():
-        seg["timeline"] = json.loads((ev / "timeline.json").read_text())
+    if (ev / EF.ONLINE_LATENCY).exists():
+        seg["latency"] = pd.read_csv(ev / EF.ONLINE_LATENCY)
+    if (ev / EF.TIMELINE).exists():
+        seg["timeline"] = json.loads((ev / EF.TIMELINE).read_text())
     tolerance = seg.get("evaluation", {}).get("tolerance_s", DEFAULT_TOLERANCE_S)
     cl, live_latency = study_closed_loop(folder, trials, tolerance_s=float(tolerance))
     if len(cl):

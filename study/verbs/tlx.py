@@ -22,7 +22,7 @@ from typing import Optional
 from omegaconf import MISSING
 
 from study.errors import UserError
-from study.sim.config import _require
+from contracts.errors import require
 from study.storage.config import StorageConfig
 from study.verbs._records import open_store, require_prompt_possible, require_study
 
@@ -51,12 +51,12 @@ class TlxVerbConfig:
         if self.template:
             return
         require_study(self.study)
-        _require(bool(self.participant), "participant", self.participant,
+        require(bool(self.participant), "participant", self.participant,
                  "required: participant=ID")
-        _require(self.block is not None and self.block >= 1, "block", self.block,
+        require(self.block is not None and self.block >= 1, "block", self.block,
                  "required: block=K (blocks count from 1)")
-        _require(self.entry in (1, 2), "entry", self.entry, "1 or 2 (double data entry)")
-        _require(self.file is not None or self.entry == 1, "entry", self.entry,
+        require(self.entry in (1, 2), "entry", self.entry, "1 or 2 (double data entry)")
+        require(self.file is not None or self.entry == 1, "entry", self.entry,
                  "a second entry is for paper forms: give file=PATH")
 
 

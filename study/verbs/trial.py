@@ -18,7 +18,7 @@ from study.trialfile import SUFFIX, write_trial
 def run(cfg: TrialVerbConfig) -> dict:
     from study.sim.apparatus import Apparatus
     from study.sim.episode import TrialSpec, run_episode
-    from study.sim.operators import make_operator
+    from study.operators import make_operator
 
     if cfg.assistance.mode != "none" and cfg.assistance.source == "segmenter":
         raise UserError("assistance driven by the segmenter needs a trained model; use "

@@ -53,14 +53,14 @@ def test_online_stream_equals_batch(fitted, demos, mode):
 def test_timings_match_the_harness_interface():
     names = tuple(f.name for f in dataclasses.fields(Timings))
     assert names == ("features", "standardization", "prediction", "delivery")
-    interfaces = pytest.importorskip("study.interfaces")
+    interfaces = pytest.importorskip("contracts.interfaces")
     assert names == tuple(f.name for f in dataclasses.fields(interfaces.SegmenterTimings))
     with pytest.raises(dataclasses.FrozenInstanceError):
         Timings().features = 1.0
 
 
 def test_online_segmenter_satisfies_the_harness_protocol(fitted):
-    interfaces = pytest.importorskip("study.interfaces")
+    interfaces = pytest.importorskip("contracts.interfaces")
     assert isinstance(fitted.online(), interfaces.OnlineSegmenter)
 
 

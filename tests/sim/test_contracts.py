@@ -5,8 +5,8 @@ import zipfile
 import numpy as np
 import pytest
 
-from study import labels
-from study.outcome import Outcome
+from contracts import labels
+from contracts.outcomes import Outcome
 from study.trialfile import (
     REQUIRED_ARRAYS, TrialFileError, TrialRecord, read_manifest, read_trial, write_trial,
 )

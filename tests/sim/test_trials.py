@@ -6,7 +6,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from study.labels import GRASP_SEGMENTS, PLACE_SEGMENTS, REACH_FOR
+from contracts.labels import GRASP_SEGMENTS, PLACE_SEGMENTS, REACH_FOR
 from study.sim.apparatus import Apparatus
 from study.sim.assistance import target_orientation
 from study.sim.config import AssistanceConfig

@@ -9,10 +9,12 @@ import pytest
 import yaml
 
 from study.config import compose, to_object
-from study.interfaces import Operator
+from contracts.interfaces import Operator
 from study.sim.apparatus import Apparatus
-from study.sim.config import ApparatusConfig, ConfigError
-from study.sim.operators import make_operator
+from study.sim.config import ApparatusConfig
+from contracts.errors import ConfigError
+from study.operators import make_operator
+from study.sim.operators import make_operator as sim_make_operator
 from study.sim.operators.config import (
     DEFAULT_KEY_MAP, DeviceOperatorConfig, GamepadConfig, StationWindowConfig,
 )
@@ -69,11 +71,15 @@ def test_key_map_checks():
 
 
 def test_make_operator_builds_the_station_and_paces_a_person_in_real_time(capsys):
+    """study.operators.make_operator injects the station's device operator into the simulation's
+    make_operator; the simulation alone refuses a device config instead of opening a window."""
     cfg = ApparatusConfig()
     cfg.frames.enabled = False
     ap = Apparatus(cfg)
     oc = DeviceOperatorConfig()
     oc.window.render_width, oc.window.render_height = 160, 120
+    with pytest.raises(TypeError, match="person's device"):
+        sim_make_operator(oc, ap, 0, 0)
     op = make_operator(oc, ap, 0, 0)
     try:
         assert isinstance(op, DeviceOperator) and isinstance(op, Operator)

@@ -10,7 +10,8 @@ import pytest
 
 from station_helpers import small_cfg, start
 from study.errors import UserError
-from study.sim.config import AssistanceConfig, ConfigError
+from study.sim.config import AssistanceConfig
+from contracts.errors import ConfigError
 from study.sim.episode import TrialSpec, run_episode
 from study.sim.operators.config import NetworkConfig
 from study.station import NetworkInput, NetworkSender

@@ -4,7 +4,7 @@ import time
 import numpy as np
 import pytest
 
-from study.interfaces import SegmenterTimings
+from contracts.interfaces import SegmenterTimings
 from study.station import AsyncSegmenter
 
 

@@ -1,6 +1,11 @@
 """Operators: the synthetic operator for headless runs and the interface a person's device plugs
-into. :func:`make_operator` builds one for a trial from its config."""
+into. :func:`make_operator` builds one for a trial from its config; a device operator's factory
+is injected (the station lives above the simulation)."""
 from __future__ import annotations
+
+from typing import Callable, Optional
+
+from contracts.interfaces import Operator
 
 from study.sim.apparatus import Apparatus
 from study.sim.operators.config import DeviceOperatorConfig, SyntheticOperatorConfig
@@ -21,20 +26,31 @@ def task_knowledge(apparatus: Apparatus, origin: int, target: int) -> TaskKnowle
     )
 
 
-def make_operator(cfg, apparatus: Apparatus, origin: int, target: int):
+def make_operator(cfg, apparatus: Apparatus, origin: int, target: int, *,
+                  device_operator: Optional[Callable[[DeviceOperatorConfig, Apparatus],
+                                                     Operator]] = None) -> Operator:
+    """The operator of one trial.
+
+    Parameters
+    ----------
+    cfg : SyntheticOperatorConfig or DeviceOperatorConfig
+    apparatus : Apparatus
+    origin, target : int
+        The trial's pegs (what a synthetic operator is told).
+    device_operator : callable, optional
+        ``device_operator(cfg, apparatus)`` builds the operator of a person's device; the
+        simulation knows no window, so whoever runs a person injects it
+        (:func:`study.operators.make_operator` passes the station's).
+
+    Returns
+    -------
+    Operator
+    """
     if isinstance(cfg, SyntheticOperatorConfig):
         return SyntheticOperator(cfg, task_knowledge(apparatus, origin, target))
     if isinstance(cfg, DeviceOperatorConfig):
-        # the participant's station (a window with keyboard, gamepad or network input); imported
-        # here so the simulation runs without pygame
-        import sys
-
-        from study.station import DeviceOperator, shared_station
-
-        if not apparatus.cfg.realtime:
-            # a person is in the loop: the trial runs on the wall clock
-            print(f"operator={cfg.kind}: pacing the trial to the wall clock "
-                  f"(apparatus.realtime=true)", file=sys.stderr)
-            apparatus.cfg.realtime = True
-        return DeviceOperator(cfg, apparatus, shared_station(cfg))
+        if device_operator is None:
+            raise TypeError(f"operator kind {cfg.kind!r} is a person's device: pass "
+                            f"device_operator= (study.operators.make_operator does)")
+        return device_operator(cfg, apparatus)
     raise TypeError(f"unknown operator config {type(cfg).__name__}")

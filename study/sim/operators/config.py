@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-from study.sim.config import _require
+from contracts.errors import require
 
 
 @dataclass
@@ -56,19 +56,19 @@ class SyntheticOperatorConfig:
     carry_height_m: float = 0.045
 
     def __post_init__(self) -> None:
-        _require(self.kind == "synthetic", "operator.kind", self.kind, "must be 'synthetic' here")
-        _require(0.2 <= self.skill <= 5.0, "operator.skill", self.skill, "must be in [0.2, 5]")
+        require(self.kind == "synthetic", "operator.kind", self.kind, "must be 'synthetic' here")
+        require(0.2 <= self.skill <= 5.0, "operator.skill", self.skill, "must be in [0.2, 5]")
         for key in ("reaction_time_s", "fitts_a_s", "fitts_b_s_per_bit", "fitts_width_m",
                     "position_tolerance_m", "rot_threshold_deg", "rot_a_s", "rot_b_s_per_bit",
                     "grip_time_s", "hover_m", "carry_height_m"):
             v = getattr(self, key)
-            _require(v > 0, f"operator.{key}", v, "must be > 0")
+            require(v > 0, f"operator.{key}", v, "must be > 0")
         for key in ("reaction_sd_s", "gain_sd", "motor_noise", "perception_pos_sd_m",
                     "perception_rot_sd_deg", "rot_gain_sd", "rot_drift_deg_per_sqrt_m",
                     "decision_time_s", "learning_rate"):
             v = getattr(self, key)
-            _require(v >= 0, f"operator.{key}", v, "must be >= 0")
-        _require(0 < self.dual_task_speed <= 1, "operator.dual_task_speed", self.dual_task_speed,
+            require(v >= 0, f"operator.{key}", v, "must be >= 0")
+        require(0 < self.dual_task_speed <= 1, "operator.dual_task_speed", self.dual_task_speed,
                  "must be in (0, 1]")
 
 
@@ -131,8 +131,8 @@ class StationWindowConfig:
     def __post_init__(self) -> None:
         for key in ("width", "height", "render_width", "render_height"):
             v = getattr(self, key)
-            _require(16 <= v <= 8192, f"operator.window.{key}", v, "must be 16..8192 px")
-        _require(1 <= self.display_hz <= 240, "operator.window.display_hz", self.display_hz,
+            require(16 <= v <= 8192, f"operator.window.{key}", v, "must be 16..8192 px")
+        require(1 <= self.display_hz <= 240, "operator.window.display_hz", self.display_hz,
                  "must be in [1, 240]")
 
 
@@ -160,28 +160,28 @@ class GamepadConfig:
         "pause": 6, "ready": 7})
 
     def __post_init__(self) -> None:
-        _require(self.index >= 0, "operator.gamepad.index", self.index, "must be >= 0")
-        _require(0.5 <= self.exponent <= 4, "operator.gamepad.exponent", self.exponent,
+        require(self.index >= 0, "operator.gamepad.index", self.index, "must be >= 0")
+        require(0.5 <= self.exponent <= 4, "operator.gamepad.exponent", self.exponent,
                  "must be in [0.5, 4]")
-        _require(self.scale > 0, "operator.gamepad.scale", self.scale, "must be > 0")
+        require(self.scale > 0, "operator.gamepad.scale", self.scale, "must be > 0")
         for name, spec in dict(self.axes).items():
-            _require(name in GAMEPAD_AXES, f"operator.gamepad.axes.{name}", spec,
+            require(name in GAMEPAD_AXES, f"operator.gamepad.axes.{name}", spec,
                      f"unknown axis; allowed: {', '.join(GAMEPAD_AXES)}")
             s = str(spec).strip()
-            _require(s.lstrip("+-").isdigit(), f"operator.gamepad.axes.{name}", spec,
+            require(s.lstrip("+-").isdigit(), f"operator.gamepad.axes.{name}", spec,
                      "must be a stick axis index, '-' to invert (e.g. '-1')")
         directions = [f"{a}_{s}" for a in GAMEPAD_AXES if a != "grip" for s in ("pos", "neg")]
         for name, idx in dict(self.triggers).items():
-            _require(name in directions + ["open", "close"], f"operator.gamepad.triggers.{name}",
+            require(name in directions + ["open", "close"], f"operator.gamepad.triggers.{name}",
                      idx, "unknown action; allowed: x_pos .. roll_neg, open, close")
-            _require(isinstance(idx, int) and idx >= 0, f"operator.gamepad.triggers.{name}", idx,
+            require(isinstance(idx, int) and idx >= 0, f"operator.gamepad.triggers.{name}", idx,
                      "must be an axis index >= 0")
         allowed = directions + ["open", "close", "slow", "fast", *CONTROL_ACTIONS]
         for name, idx in dict(self.buttons).items():
-            _require(name in allowed, f"operator.gamepad.buttons.{name}", idx,
+            require(name in allowed, f"operator.gamepad.buttons.{name}", idx,
                      "unknown action; allowed: x_pos .. roll_neg, open, close, slow, fast, "
                      "ready, pause, abort")
-            _require(isinstance(idx, int) and idx >= 0, f"operator.gamepad.buttons.{name}", idx,
+            require(isinstance(idx, int) and idx >= 0, f"operator.gamepad.buttons.{name}", idx,
                      "must be a button index >= 0")
 
 
@@ -201,13 +201,13 @@ class NetworkConfig:
     allow_remote: bool = False
 
     def __post_init__(self) -> None:
-        _require(1 <= self.port <= 65535, "operator.network.port", self.port, "must be 1..65535")
-        _require(self.format in ("auto", "json", "binary"), "operator.network.format",
+        require(1 <= self.port <= 65535, "operator.network.port", self.port, "must be 1..65535")
+        require(self.format in ("auto", "json", "binary"), "operator.network.format",
                  self.format, "allowed: auto, json, binary")
-        _require(self.max_age_s > 0, "operator.network.max_age_s", self.max_age_s, "must be > 0")
-        _require(self.hold_s > 0, "operator.network.hold_s", self.hold_s, "must be > 0")
+        require(self.max_age_s > 0, "operator.network.max_age_s", self.max_age_s, "must be > 0")
+        require(self.hold_s > 0, "operator.network.hold_s", self.hold_s, "must be > 0")
         loopback = self.host in ("127.0.0.1", "localhost", "::1") or self.host.startswith("127.")
-        _require(loopback or self.allow_remote, "operator.network.host", self.host,
+        require(loopback or self.allow_remote, "operator.network.host", self.host,
                  "must be a loopback address unless operator.network.allow_remote=true")
 
 
@@ -241,26 +241,26 @@ class DeviceOperatorConfig:
     network: NetworkConfig = field(default_factory=NetworkConfig)
 
     def __post_init__(self) -> None:
-        _require(self.kind in ("keyboard", "gamepad", "network"), "operator.kind", self.kind,
+        require(self.kind in ("keyboard", "gamepad", "network"), "operator.kind", self.kind,
                  "allowed: synthetic, keyboard, gamepad, network")
-        _require(self.linear_speed > 0, "operator.linear_speed", self.linear_speed, "must be > 0")
-        _require(self.angular_speed > 0, "operator.angular_speed", self.angular_speed,
+        require(self.linear_speed > 0, "operator.linear_speed", self.linear_speed, "must be > 0")
+        require(self.angular_speed > 0, "operator.angular_speed", self.angular_speed,
                  "must be > 0")
-        _require(0 < self.slow_factor <= 1, "operator.slow_factor", self.slow_factor,
+        require(0 < self.slow_factor <= 1, "operator.slow_factor", self.slow_factor,
                  "must be in (0, 1]")
-        _require(self.fast_factor >= 1, "operator.fast_factor", self.fast_factor, "must be >= 1")
-        _require(0 <= self.deadzone < 1, "operator.deadzone", self.deadzone, "must be in [0, 1)")
-        _require(self.grip_rate > 0, "operator.grip_rate", self.grip_rate, "must be > 0")
-        _require(0 < self.grip_open_rad <= 0.7, "operator.grip_open_rad", self.grip_open_rad,
+        require(self.fast_factor >= 1, "operator.fast_factor", self.fast_factor, "must be >= 1")
+        require(0 <= self.deadzone < 1, "operator.deadzone", self.deadzone, "must be in [0, 1)")
+        require(self.grip_rate > 0, "operator.grip_rate", self.grip_rate, "must be > 0")
+        require(0 < self.grip_open_rad <= 0.7, "operator.grip_open_rad", self.grip_open_rad,
                  "must be in (0, 0.7] rad")
-        _require(self.translation_frame in ("view", "world"), "operator.translation_frame",
+        require(self.translation_frame in ("view", "world"), "operator.translation_frame",
                  self.translation_frame, "allowed: view, world")
-        _require(self.rotation_frame in ("tool", "view"), "operator.rotation_frame",
+        require(self.rotation_frame in ("tool", "view"), "operator.rotation_frame",
                  self.rotation_frame, "allowed: tool, view")
         for action, keys in dict(self.key_map).items():
-            _require(action in KEY_ACTIONS, f"operator.key_map.{action}", keys,
+            require(action in KEY_ACTIONS, f"operator.key_map.{action}", keys,
                      f"unknown action; allowed: {', '.join(KEY_ACTIONS)}")
             names = [keys] if isinstance(keys, str) else list(keys)
-            _require(len(names) >= 1 and all(isinstance(k, str) and k for k in names),
+            require(len(names) >= 1 and all(isinstance(k, str) and k for k in names),
                      f"operator.key_map.{action}", keys,
                      "must be a key name or a list of key names")

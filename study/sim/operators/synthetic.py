@@ -27,7 +27,7 @@ from typing import Iterator, Optional
 
 import numpy as np
 
-from study.interfaces import Command, Perception
+from contracts.interfaces import Command, Perception
 from study.sim.geometry import (
     angle_between, frame_from_axes, mat_to_rotvec, rot_z, rotvec_to_mat,
 )

@@ -75,6 +75,9 @@ class SegmenterTimings:
     def total(self) -> float:
         return self.features + self.standardization + self.prediction + self.delivery
 
+    def as_tuple(self) -> tuple[float, float, float, float]:
+        return (self.features, self.standardization, self.prediction, self.delivery)
+
 
 @runtime_checkable
 class OnlineSegmenter(Protocol):

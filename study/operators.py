@@ -1,0 +1,19 @@
+"""The operator of a trial, synthetic or a person at the station: :func:`study.sim.operators.
+make_operator` with the station's device operator injected (imported only when a person's device
+is configured, so headless runs never load the window code)."""
+from __future__ import annotations
+
+from contracts.interfaces import Operator
+from study.sim.operators import make_operator as _make_operator
+
+
+def device_operator(cfg, apparatus) -> Operator:
+    """A person's device operator in the process's station window, paced to the wall clock."""
+    from study.station import device_operator as station_device_operator
+
+    return station_device_operator(cfg, apparatus)
+
+
+def make_operator(cfg, apparatus, origin: int, target: int) -> Operator:
+    """The operator of one trial (see :func:`study.sim.operators.make_operator`)."""
+    return _make_operator(cfg, apparatus, origin, target, device_operator=device_operator)
