@@ -92,14 +92,20 @@ def ask_metadata(fields: Iterable[ParticipantField], ask: Callable[[str], str] =
 
 
 def ask_consent(ask: Callable[[str], str] = input, out: Optional[TextIO] = None) -> bool:
-    """The experimenter confirms that informed consent was obtained: True only for 'yes'."""
+    """The experimenter confirms that informed consent was obtained, before anything else is
+    asked. Only the whole word ``yes`` confirms; ``no``, an empty answer or end of input refuse;
+    anything else (``y``, say) is asked again."""
     out = out or sys.stdout
-    try:
-        answer = ask("Has the participant given informed consent for this study? Type yes to "
-                     "confirm: ").strip().lower()
-    except (EOFError, KeyboardInterrupt):
-        answer = ""
-    if answer != "yes":
-        out.write("Consent not confirmed: nothing is recorded and the session does not start.\n")
-        return False
-    return True
+    while True:
+        try:
+            answer = ask("Has the participant given informed consent for this study? Type yes "
+                         "to confirm, no to stop: ").strip().lower()
+        except (EOFError, KeyboardInterrupt):
+            answer = ""
+        if answer == "yes":
+            return True
+        if answer in ("no", ""):
+            out.write("Consent not confirmed: nothing is recorded and the session does not "
+                      "start.\n")
+            return False
+        out.write(f"  not understood: {answer!r}; type the whole word yes to confirm, or no\n")

@@ -219,15 +219,20 @@ def _enrol(store, cfg: RunConfig, index: int, ask, out, ensure_prompt_possible):
     missing = [f for f in fields if f.name not in metadata]
     if missing or cfg.consent != "confirmed":
         ensure_prompt_possible()
-    if missing:
-        metadata.update(ask_metadata(missing, ask, out))
+    # consent comes first: nothing is asked or stored before it
     if cfg.consent == "confirmed":
         consent = "command_line"
     else:
         if not ask_consent(ask, out):
             raise UserError(f"informed consent was not confirmed for {cfg.participant}; nothing "
-                            f"was recorded")
+                            f"was asked or recorded")
         consent = "prompt"
+    if missing:
+        answers = ask_metadata(missing, ask, out)
+        if answers is None:
+            raise UserError(f"the participant fields of {cfg.participant} were not completed; "
+                            f"nothing was recorded")
+        metadata.update(answers)
     return store.enroll_participant(cfg.participant, synthetic=False, metadata=metadata,
                                     fields=fields, consent=consent, participant_index=index,
                                     id_pattern=cfg.protocol.participant_id_pattern)
@@ -254,6 +259,8 @@ def _run_trials(store, session_id, cfg: RunConfig, participant, segmenter, say, 
     t_session = time.perf_counter()
     done = 0
     try:
+        _take_missing_tlx(store, session_id, cfg, participant, ask, out, say,
+                          ensure_prompt_possible)
         while True:
             spec = store.begin_trial(session_id)
             if spec is None:
@@ -284,6 +291,8 @@ def _run_trials(store, session_id, cfg: RunConfig, participant, segmenter, say, 
                 _commit(store, spec, outcome, record, write_trial)
                 say(f"  trial {spec.seq} of {spec.n_trials}: aborted ({outcome.reason}); the "
                     f"session stops here; continue it with resume=true")
+                if outcome.reason == "interrupted":
+                    raise KeyboardInterrupt
                 raise SessionStopped(outcome.reason)
             _commit(store, spec, outcome, record, write_trial)
             done += 1
@@ -293,7 +302,8 @@ def _run_trials(store, session_id, cfg: RunConfig, participant, segmenter, say, 
                 f"{'' if spec.attempt == 1 else f' (attempt {spec.attempt})'}; "
                 f"elapsed {time.perf_counter() - t_session:.0f} s")
             if spec.is_last_of_block and spec.block_tlx and outcome.kind != "aborted":
-                _take_tlx(store, session_id, spec, cfg, ask, out, say, ensure_prompt_possible)
+                _take_tlx(store, session_id, spec.block, cfg, participant, ask, out, say,
+                          ensure_prompt_possible)
             if not go_on:
                 say("  the experimenter stopped the session; continue it with resume=true")
                 raise SessionStopped("experimenter")
@@ -305,7 +315,8 @@ def _run_trials(store, session_id, cfg: RunConfig, participant, segmenter, say, 
     session = store.session(session_id)
     remaining = store.next_unfinished_trial(session_id)
     if remaining is None and session.status == "running":
-        _missing_tlx(store, session_id, cfg, ask, out, say)
+        _take_missing_tlx(store, session_id, cfg, participant, ask, out, say,
+                          ensure_prompt_possible)
         store.finish_session(session_id)
         say(f"{cfg.participant}: session {session.number} finished")
     return {"participant": cfg.participant, "session": session.number, "trials_run": done}
@@ -326,28 +337,47 @@ def _commit(store, spec, outcome: Outcome, record, write_trial) -> None:
                        trial_file=spec.file_rel, metrics=trial_metrics(record))
 
 
-def _take_tlx(store, session_id, spec, cfg: RunConfig, ask, out, say,
+def _take_tlx(store, session_id, block: int, cfg: RunConfig, participant, ask, out, say,
               ensure_prompt_possible) -> None:
+    """The NASA-TLX form of a block just over: the response model's for a synthetic participant,
+    the prompt for a person. An interrupted form (Ctrl-C, end of input) pauses the session: it
+    stops with KeyboardInterrupt and the form is asked first on ``resume=true`` (or entered with
+    ``study tlx``)."""
     if cfg.synthetic:
-        res = store.add_model_tlx(session_id, spec.block)
-        say(f"  NASA-TLX after block {spec.block}: model form stored ({res.status})")
+        res = store.add_model_tlx(session_id, block)
+        say(f"  NASA-TLX after block {block}: model form stored ({res.status})")
         return
     from study.tlx import presentation_rng, run_form
+
     ensure_prompt_possible()
-    form = run_form(presentation_rng(cfg.seed, spec.seq, spec.block), ask=ask, out=out,
-                    title=f"NASA-TLX for the block just finished (block {spec.block})")
+    form = run_form(presentation_rng(cfg.seed, participant.index, block), ask=ask, out=out,
+                    title=f"NASA-TLX for the block just finished (block {block})")
     if form is None:
-        say(f"  NASA-TLX not saved; enter it later with 'study tlx study={cfg.study} "
-            f"participant={cfg.participant} block={spec.block}'")
-        return
-    store.add_tlx(session_id, spec.block, form, source="cli", entered_by="experimenter")
+        say(f"  NASA-TLX for block {block} not saved: the session pauses here. Continue it with "
+            f"resume=true (the form is asked first), or enter the form with 'study tlx "
+            f"study={cfg.study} participant={cfg.participant} block={block}'")
+        raise KeyboardInterrupt
+    store.add_tlx(session_id, block, form, source="cli", entered_by="experimenter")
 
 
-def _missing_tlx(store, session_id, cfg, ask, out, say) -> None:
-    """Blocks whose form is still missing (e.g. after a resume) get it before the session ends."""
-    if not cfg.synthetic:
-        return
+def missing_forms(store, session_id) -> list[int]:
+    """Blocks that are over whose NASA-TLX form the protocol asks for and none is stored."""
     session = store.session(session_id)
+    nxt = store.next_unfinished_trial(session_id)
+    blocks = []
     for b in session.plan["blocks"]:
+        if nxt is not None and b["block"] == nxt.block:
+            break
         if b["tlx"] and not store.tlx_forms(session_id, b["block"]):
-            store.add_model_tlx(session_id, b["block"])
+            blocks.append(b["block"])
+    return blocks
+
+
+def _take_missing_tlx(store, session_id, cfg, participant, ask, out, say,
+                      ensure_prompt_possible) -> None:
+    """Forms of blocks already over that are missing (a form interrupted before a resume)."""
+    for block in missing_forms(store, session_id):
+        if not cfg.synthetic:
+            say(f"  NASA-TLX for block {block} is missing: it is taken now")
+        _take_tlx(store, session_id, block, cfg, participant, ask, out, say,
+                  ensure_prompt_possible)

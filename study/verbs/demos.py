@@ -8,8 +8,10 @@ from __future__ import annotations
 
 import json
 import os
+import sys
 import time
 from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures.process import BrokenProcessPool
 from dataclasses import asdict, replace
 from pathlib import Path
 
@@ -60,6 +62,8 @@ def record_one(cfg: DemosConfig, plan: dict, out: str) -> dict:
                      extra={"skill": plan["skill"]})
     record = run_episode(ap, spec, operator, AssistanceConfig(mode="none"))
     ap.close()
+    if record.manifest["outcome"] == {"kind": "aborted", "reason": "interrupted"}:
+        raise KeyboardInterrupt  # a dataset holds only finished recordings
     path = Path(out) / f"{plan['name']}{SUFFIX}"
     checksum = write_trial(path, record)
     m = record.manifest
@@ -85,27 +89,42 @@ def run(cfg: DemosConfig) -> list[dict]:
     workers = max(1, min(cfg.workers, len(plans)))
     print(f"recording {len(plans)} demonstrations into {out}/ ({workers} worker(s))", flush=True)
     summaries: list[dict] = []
-    if workers == 1:
-        for plan in plans:
-            s = record_one(cfg, plan, str(out))
-            _report(s, len(summaries) + 1, len(plans))
-            summaries.append(s)
-    else:
-        with ProcessPoolExecutor(max_workers=workers) as pool:
-            for s in pool.map(record_one, [cfg] * len(plans), plans, [str(out)] * len(plans)):
+    try:
+        if workers == 1:
+            for plan in plans:
+                s = record_one(cfg, plan, str(out))
                 _report(s, len(summaries) + 1, len(plans))
                 summaries.append(s)
+        else:
+            with ProcessPoolExecutor(max_workers=workers) as pool:
+                for s in pool.map(record_one, [cfg] * len(plans), plans,
+                                  [str(out)] * len(plans)):
+                    _report(s, len(summaries) + 1, len(plans))
+                    summaries.append(s)
+    except (KeyboardInterrupt, BrokenProcessPool):
+        _write_index(cfg, out, plans, summaries, t0, interrupted=True)
+        print(f"interrupted after {len(summaries)} of {len(plans)} demonstrations: "
+              f"{DATASET_INDEX} lists them; the one cut off was not kept",
+              file=sys.stderr, flush=True)
+        raise KeyboardInterrupt from None
+    _write_index(cfg, out, plans, summaries, t0, interrupted=False)
+    ok = sum(s["outcome"]["kind"] == "success" for s in summaries)
+    print(f"done: {ok}/{len(summaries)} succeeded, {time.perf_counter() - t0:.1f} s", flush=True)
+    print(drop_coverage(summaries), flush=True)
+    return summaries
+
+
+def _write_index(cfg: DemosConfig, out: Path, plans: list[dict], summaries: list[dict],
+                 t0: float, *, interrupted: bool) -> None:
+    """``dataset.json``: the plan and the finished recordings (written last, atomically)."""
     index = {"schema": "assistance-study/demos", "schema_version": 1, "seed": cfg.seed,
              "n": cfg.n, "plans": plans, "demonstrations": summaries,
+             "interrupted": interrupted,
              "apparatus": asdict(cfg.apparatus), "operator": asdict(cfg.operator),
              "wall_time_s": time.perf_counter() - t0}
     tmp = out / f".{DATASET_INDEX}.tmp"
     tmp.write_text(json.dumps(index, indent=1))
     os.replace(tmp, out / DATASET_INDEX)
-    ok = sum(s["outcome"]["kind"] == "success" for s in summaries)
-    print(f"done: {ok}/{len(summaries)} succeeded, {time.perf_counter() - t0:.1f} s", flush=True)
-    print(drop_coverage(summaries), flush=True)
-    return summaries
 
 
 def drop_coverage(summaries: list[dict]) -> str:

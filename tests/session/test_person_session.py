@@ -1,0 +1,83 @@
+"""A person's session through the runner (`run_participant`), with the experimenter's answers
+scripted: consent comes before every other question, an interrupted NASA-TLX form pauses the
+session (KeyboardInterrupt; asked first on resume), and nothing is recorded before consent.
+
+The participant's window runs under SDL's dummy driver (tests/conftest.py); each trial times out
+after half a second of simulated time, so no key input is needed."""
+import io
+
+import pytest
+
+from study.config import compose, to_object
+from study.errors import UserError
+from study.session.runner import missing_forms, run_participant
+from study.storage import StudyStore
+from study.tlx import presentation, presentation_rng
+
+ONE_BLOCK = ["protocol.blocks=[{phase:test,condition:unassisted,trials:1,tlx:true}]"]
+PERSON = ["operator=keyboard", "operator.window.ready_screen=false",
+          "operator.window.complete_screen=false", "operator.window.width=160",
+          "operator.window.height=120", "operator.window.render_width=160",
+          "operator.window.render_height=120", "apparatus.frames.enabled=false",
+          "apparatus.realtime=false", "apparatus.task.timeout_s=0.5"]
+META = ["+metadata.age_band=18-24", "+metadata.handedness=right",
+        "+metadata.surgical_experience=none", "+metadata.teleoperation_experience=none"]
+
+
+def _cfg(tmp_path, *extra):
+    return to_object(compose("run", ["study=s", "participant=P01",
+                                     f"storage.root={tmp_path}", *ONE_BLOCK, *PERSON,
+                                     *extra]), "run")
+
+
+def _asker(answers):
+    it = iter(answers)
+
+    def ask(prompt=""):
+        a = next(it, None)
+        if a is None:
+            raise EOFError
+        if a is KeyboardInterrupt:
+            raise KeyboardInterrupt
+        return a
+
+    return ask
+
+
+def _form_answers(participant_index, block):
+    shown = presentation(presentation_rng(0, participant_index, block))
+    return ["50"] * 6 + ["1"] * len(shown) + ["y"]
+
+
+def test_consent_is_asked_before_anything_else(tmp_path):
+    out = io.StringIO()
+    with pytest.raises(UserError, match="consent was not confirmed"):
+        run_participant(_cfg(tmp_path), ask=_asker(["y", "no"]), out=out)
+    text = out.getvalue()
+    assert "type the whole word yes" in text          # 'y' was asked again, not taken as no
+    assert "Handedness" not in text and "age_band" not in text   # no field was asked
+    with StudyStore.open(tmp_path, "s", create=True) as store:
+        assert store.get_participant("P01") is None
+
+
+def test_an_interrupted_form_pauses_the_session_and_is_asked_on_resume(tmp_path):
+    cfg = _cfg(tmp_path, "consent=confirmed", *META)
+    out = io.StringIO()
+    with pytest.raises(KeyboardInterrupt):
+        run_participant(cfg, ask=_asker(["50", KeyboardInterrupt]), out=out)
+    assert "NASA-TLX for block 1 not saved: the session pauses here" in out.getvalue()
+    with StudyStore.open(tmp_path, "s", create=False) as store:
+        session = store.latest_session("P01")
+        assert session.status == "running"           # not finished with a form missing
+        assert missing_forms(store, session.id) == [1]
+        index = store.get_participant("P01").index
+    out = io.StringIO()
+    res = run_participant(_cfg(tmp_path, "resume=true"),
+                          ask=_asker(_form_answers(index, 1)), out=out)
+    assert "NASA-TLX for block 1 is missing: it is taken now" in out.getvalue()
+    assert res["trials_run"] == 0
+    with StudyStore.open(tmp_path, "s", create=False) as store:
+        session = store.latest_session("P01")
+        assert session.status == "completed"
+        (form,) = store.tlx_forms(session.id, 1)
+        assert form["source"] == "cli" and not missing_forms(store, session.id)
