@@ -4,7 +4,7 @@ from __future__ import annotations
 import re
 from dataclasses import dataclass
 
-from study.sim.config import _require
+from contracts.errors import require
 
 STUDY_NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,63}$")
 
@@ -18,13 +18,13 @@ class StorageConfig:
     busy_timeout_s: float = 60.0
 
     def __post_init__(self) -> None:
-        _require(bool(self.root), "storage.root", self.root, "must be a folder path")
-        _require(0 < self.busy_timeout_s <= 3600, "storage.busy_timeout_s", self.busy_timeout_s,
+        require(bool(self.root), "storage.root", self.root, "must be a folder path")
+        require(0 < self.busy_timeout_s <= 3600, "storage.busy_timeout_s", self.busy_timeout_s,
                  "must be in (0, 3600]")
 
 
 def check_study_name(name) -> str:
-    from study.sim.config import ConfigError
+    from contracts.errors import ConfigError
 
     if not isinstance(name, str) or not STUDY_NAME.match(name):
         raise ConfigError(f"study={name!r} is invalid: a study name is 1-64 letters, digits, "

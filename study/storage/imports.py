@@ -10,6 +10,10 @@ object, exactly as read, so ``study export`` of an imported study writes back th
 A study holds either harness records (participants, sessions, trials) or one import, never both:
 mixing the two would let a table silently combine data of different provenance. The store refuses
 ``study run`` into an imported study and an import into a study that has records.
+
+This module records an import (:func:`record_import`), reads it back (:func:`import_info`,
+:func:`imported_table`) and refuses harness records in an imported study
+(:func:`refuse_imported`).
 """
 from __future__ import annotations
 
@@ -18,6 +22,10 @@ import math
 from typing import Any, Mapping, Optional
 
 import numpy as np
+
+from study.storage.database import StudyDb, now_iso, to_json, write
+from study.storage.errors import StorageError
+from study.storage.version import code_version as _code_version
 
 IMPORT_TABLES = ("trials", "tlx", "participants")
 
@@ -94,3 +102,63 @@ def imported_table(conn, table: str):
         "ORDER BY row_number", (info["id"], table))]
     types = info["columns"][table]
     return _restore_types(pd.DataFrame.from_records(rows, columns=[n for n, _ in types]), types)
+
+
+def refuse_imported(db: StudyDb, what: str) -> None:
+    """Raise :class:`StorageError` if the study holds an import: it cannot also ``what``."""
+    info = import_info(db.conn)
+    if info is not None:
+        raise StorageError(f"study {db.name} holds records imported on "
+                           f"{info['imported_at']} (study import); it cannot also {what}: "
+                           "use another study=NAME for sessions run here")
+
+
+def record_import(db: StudyDb, tables: Mapping[str, Any], sources: Mapping[str, Any], *,
+                  actor: str) -> dict:
+    """Record validated tables as this study's records, in one transaction. Refused when the
+    study already has participants or an import: nothing is ever merged or replaced.
+
+    Parameters
+    ----------
+    db : StudyDb
+        The study.
+    tables : Mapping[str, DataFrame]
+        Table name (from :data:`IMPORT_TABLES`; ``trials`` required) -> the validated table.
+    sources : Mapping[str, dict]
+        Table name -> where it was read from (``path``, ``sha256``, ...), recorded as is.
+    actor : str
+        Who imports (the audit log's actor).
+
+    Returns
+    -------
+    dict
+        :func:`import_info` of the new import.
+    """
+    if "trials" not in tables:
+        raise StorageError("an import needs a trials table")
+    unknown = set(tables) - set(IMPORT_TABLES)
+    if unknown:
+        raise StorageError(f"unknown imported table(s) {', '.join(sorted(unknown))}; allowed: "
+                           + ", ".join(IMPORT_TABLES))
+    conn = db.conn
+    with write(conn, actor, "study import: " + ", ".join(
+            f"{k}={v.get('path', '?')}" for k, v in sources.items())):
+        refuse_imported(db, "take a second import")
+        n = conn.execute("SELECT COUNT(*) FROM participants").fetchone()[0]
+        if n:
+            raise StorageError(f"study {db.name} already has {n} participant(s) recorded "
+                               "here; import into a new study=NAME (records are never "
+                               "merged)")
+        cur = conn.execute(
+            "INSERT INTO imports (imported_at, actor, code_version, sources_json, "
+            "columns_json) VALUES (?, ?, ?, ?, ?)",
+            (now_iso(), actor, _code_version(), to_json(dict(sources)),
+             to_json({k: column_types(df) for k, df in tables.items()})))
+        import_id = cur.lastrowid
+        for name, df in tables.items():
+            conn.executemany(
+                "INSERT INTO imported_rows (import_id, table_name, row_number, row_json) "
+                "VALUES (?, ?, ?, ?)",
+                ((import_id, name, i + 1, row_json(row))
+                 for i, row in enumerate(df.to_dict(orient="records"))))
+    return import_info(conn)  # type: ignore[return-value]

@@ -19,7 +19,7 @@ import sqlite3
 from dataclasses import dataclass
 from typing import Callable, Sequence
 
-from study.outcome import OUTCOMES
+from contracts.outcomes import OUTCOMES
 from study.protocol.schema import CONDITIONS, PHASES
 from study.tlx.scales import KEYS as TLX_KEYS
 

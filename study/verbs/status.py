@@ -12,6 +12,7 @@ from typing import Optional
 from omegaconf import MISSING
 
 from study.storage.config import StorageConfig
+from study.storage.status import StudyStatus
 from study.verbs._records import open_store, require_study
 
 
@@ -31,5 +32,57 @@ def register(cs) -> None:
 def run(cfg: StatusConfig):
     with open_store(cfg.storage, cfg.study) as store:
         st = store.status()
-    print("\n".join(st.lines()))
+    print("\n".join(status_lines(st)))
     return st
+
+
+def status_lines(st: StudyStatus) -> list[str]:
+    """The study's status (:meth:`StudyStore.status`) as the lines ``study status`` prints.
+
+    Parameters
+    ----------
+    st : StudyStatus
+        What :meth:`study.storage.StudyStore.status` returned.
+
+    Returns
+    -------
+    list[str]
+        One line for the study, then per participant and session; for an imported study, where
+        its records came from.
+    """
+    if st.imported is not None:
+        imp = st.imported
+        src = ", ".join(f"{k} {v.get('path', '?')}" for k, v in imp["sources"].items())
+        return [f"study {st.study} ({st.path}, schema v{st.schema_version}): imported "
+                f"{imp['imported_at']} by {imp['actor']} from {src}",
+                f"  {imp['rows']['trials']} trial row(s), {imp['rows']['tlx']} NASA-TLX "
+                f"form(s), {imp['rows']['participants'] or 'no'} participant row(s); "
+                "sessions were run outside this harness"]
+    n_syn = sum(p.synthetic for p in st.participants)
+    out = [f"study {st.study} ({st.path}, schema v{st.schema_version}): "
+           f"{len(st.participants)} participant(s), {n_syn} synthetic"]
+    for p in st.participants:
+        kind = "synthetic" if p.synthetic else "person"
+        out.append(f"  {p.code} (index {p.index}, {kind}, enrolled {p.enrolled_at})"
+                   + ("" if p.sessions else ": no session yet"))
+        for s in p.sessions:
+            out.append(f"    session {s.number} [{s.status}] protocol {s.protocol}: trials "
+                       f"{s.trials_done}/{s.trials_total} done, {s.trials_remaining} "
+                       f"remaining, {s.aborted_attempts} aborted attempt(s)")
+            for t in s.in_progress:
+                out.append(f"      in progress, not recorded (crash?): {t}")
+            if s.tlx_missing:
+                out.append("      NASA-TLX missing for block(s) "
+                           + ", ".join(map(str, s.tlx_missing)))
+            for u in s.tlx_unresolved:
+                out.append(f"      NASA-TLX unresolved: {u}")
+    missing = sum(len(s.tlx_missing) for p in st.participants for s in p.sessions)
+    unresolved = sum(len(s.tlx_unresolved) for p in st.participants for s in p.sessions)
+    out.append(f"NASA-TLX: {missing} form(s) missing, {unresolved} double entr(ies) "
+               "unresolved")
+    if st.unreferenced_files:
+        out.append(f"{len(st.unreferenced_files)} trial file(s) on disk not referenced by "
+                   "any record (written just before a crash): "
+                   + ", ".join(st.unreferenced_files[:5])
+                   + (" ..." if len(st.unreferenced_files) > 5 else ""))
+    return out

@@ -36,7 +36,7 @@ def seed_protocol():
 
 def make_record(spec, n: int = 50, frames: int = 0):
     """A small valid trial record for a planned attempt (no simulator needed)."""
-    from study.labels import vocabulary
+    from contracts.labels import vocabulary
     from study.trialfile import TrialRecord
 
     rng = np.random.default_rng(spec.seed)
@@ -75,7 +75,7 @@ def enroll_and_start(store, code: str, *, synthetic: bool = True, study_seed: in
 
 
 def run_trial(store, spec, *, frames: int = 0, time_s: float | None = None):
-    from study.outcome import SUCCESS
+    from contracts.outcomes import SUCCESS
     from study.trialfile import write_trial
 
     write_trial(spec.file_path, make_record(spec, frames=frames))

@@ -129,7 +129,7 @@ def test_racing_writers_on_the_same_records(tmp_path):
     with pytest.raises(TrialInProgressError):
         b.begin_trial(session.id)
     run_trial(a, spec)
-    from study.outcome import SUCCESS
+    from contracts.outcomes import SUCCESS
 
     with pytest.raises(StorageError, match="already recorded"):
         b.commit_trial(spec, SUCCESS, completion_time_s=1.0, trial_file=spec.file_path)

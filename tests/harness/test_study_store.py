@@ -11,11 +11,12 @@ from harness_helpers import (PERSON_META, check_consistent, enroll_and_start, ma
                              run_session, run_trial, seed_protocol, study_cli)
 
 from study.errors import UserError
-from study.outcome import SUCCESS, Outcome
+from contracts.outcomes import SUCCESS, Outcome
 from study.storage import LATEST_VERSION, StorageError, StudyStore, TrialInProgressError
 from study.storage import schema as S
 from study.storage.store import migrate
 from study.trialfile import write_trial
+from study.verbs.status import status_lines
 
 TRIAL_COLUMNS = ["study", "participant", "session", "block", "phase", "condition", "trial",
                  "attempt", "peg_from", "peg_to", "outcome", "reason", "completion_time_s",
@@ -235,7 +236,7 @@ def test_an_unrecorded_attempt_is_aborted_and_rerun_with_its_seed(store):
     with pytest.raises(TrialInProgressError, match="never recorded"):
         store.begin_trial(session.id)
     assert [s.trial for s in store.in_progress(session.id)] == [2]
-    assert "in progress, not recorded" in "\n".join(store.status().lines())
+    assert "in progress, not recorded" in "\n".join(status_lines(store.status()))
     (marked,) = store.mark_aborted_in_progress(session.id)
     assert (marked.block, marked.trial, marked.attempt) == (1, 2, 1)
     retry = store.begin_trial(session.id)
