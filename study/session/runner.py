@@ -25,9 +25,11 @@ from study.errors import UserError
 from contracts.outcomes import Outcome
 from study.protocol.schema import ProtocolConfig
 from study.session.conditions import assistance_for, needs_segmenter
+from study.session.experimenter_view import ExperimenterView
 from study.sim.config import ApparatusConfig, AssistanceConfig
 from contracts.errors import require
 from study.storage.config import StorageConfig, check_study_name
+from study.tlx.model import model_form
 
 from contracts.files import model_file
 
@@ -59,6 +61,9 @@ class RunConfig:
     skill_sd: float = 0.2
     #: Print a line per trial.
     verbose: bool = True
+    #: For a person: the experimenter's live view of the trial in the terminal (never shown in
+    #: the participant's window).
+    experimenter_view: bool = True
 
     def __post_init__(self) -> None:
         check_study_name(self.study)
@@ -284,8 +289,19 @@ def _run_trials(store, session_id, cfg: RunConfig, participant, segmenter, say, 
 
                 if seg is not None:
                     assist = replace(assist, prediction_delay_s=0.0)
-                record, go_on = run_station_trial(ap, ep, operator, assist, seg, k=spec.seq,
-                                                  n=spec.n_trials)
+                view = ExperimenterView(out) if cfg.experimenter_view else None
+                if view is not None:
+                    view.begin(f"{cfg.participant} trial {spec.seq} of {spec.n_trials} "
+                               f"({spec.phase}, {spec.condition})")
+                record = None
+                try:
+                    record, go_on = run_station_trial(
+                        ap, ep, operator, assist, seg, k=spec.seq, n=spec.n_trials,
+                        on_step=None if view is None else view.on_step)
+                finally:
+                    if view is not None:
+                        o = None if record is None else record.manifest["outcome"]
+                        view.end("stopped" if o is None else f"{o['kind']} ({o['reason']})")
             outcome = Outcome.from_dict(record.manifest["outcome"])
             if outcome.kind == "aborted" and (outcome.reason == "interrupted" or not go_on):
                 _commit(store, spec, outcome, record, write_trial)
@@ -344,7 +360,7 @@ def _take_tlx(store, session_id, block: int, cfg: RunConfig, participant, ask, o
     stops with KeyboardInterrupt and the form is asked first on ``resume=true`` (or entered with
     ``study tlx``)."""
     if cfg.synthetic:
-        res = store.add_model_tlx(session_id, block)
+        res = model_form(store, session_id, block)
         say(f"  NASA-TLX after block {block}: model form stored ({res.status})")
         return
     from study.tlx import presentation_rng, run_form

@@ -60,7 +60,13 @@ def run_episode(apparatus: Apparatus, spec: TrialSpec, operator: Operator,
                 assistance_cfg: AssistanceConfig,
                 segmenter: Optional[OnlineSegmenter] = None,
                 on_step: Optional[Callable[[float, dict], None]] = None) -> TrialRecord:
-    """Run one trial to success, failure or abort; return its record."""
+    """Run one trial to success, failure or abort; return its record.
+
+    ``on_step(t, info)`` is called after every control step with ``info``: ``segment`` (the true
+    segment id), ``assist`` (whether the assistance shows as active), ``predicted`` (the segment
+    the assistance acts on, -1 when none drives it) and ``first_motion_t`` (when the
+    completion-time clock started, None before the first motion). Only the session's observers
+    read it; the operator never does."""
     ap = apparatus
     cfg = ap.cfg
     ap.reset(ap.pegs["left"][spec.origin])
@@ -165,7 +171,8 @@ def run_episode(apparatus: Apparatus, spec: TrialSpec, operator: Operator,
             rec["assist_active"].append(1 if override is not None else 0)
             rec["predicted"].append(predicted)
             if on_step is not None:
-                on_step(ap.time, {"segment": task.state.segment, "assist": shown})
+                on_step(ap.time, {"segment": task.state.segment, "assist": shown,
+                                  "predicted": predicted, "first_motion_t": t_first})
             if cfg.realtime:
                 ahead = ap.time - (time.perf_counter() - wall0)
                 if ahead > 0:

@@ -81,3 +81,35 @@ def test_an_interrupted_form_pauses_the_session_and_is_asked_on_resume(tmp_path)
         assert session.status == "completed"
         (form,) = store.tlx_forms(session.id, 1)
         assert form["source"] == "cli" and not missing_forms(store, session.id)
+
+
+def test_the_experimenter_view_follows_the_trial_in_the_terminal(tmp_path):
+    """Not a terminal here, so the view writes plain lines: the trial, the clock, the true
+    segment, what the assistance acts on and whether it is engaged; then the outcome."""
+    cfg = _cfg(tmp_path, "consent=confirmed", *META, "protocol.blocks=[{phase:test,"
+               "condition:assisted_oracle,trials:1,tlx:false}]")
+    out = io.StringIO()
+    run_participant(cfg, ask=_asker([]), out=out)
+    lines = [x for x in out.getvalue().splitlines() if "[experimenter]" in x]
+    assert len(lines) >= 2
+    assert "P01 trial 1 of 1 (test, assisted_oracle): t " in lines[0]
+    assert "segment reach_left" in lines[0] and "assistance acts on reach_left" in lines[0]
+    assert lines[-1].endswith("failed (timeout)")
+
+
+def test_the_live_panel_names_the_state():
+    from study.session.experimenter_view import ExperimenterView
+
+    class Tty(io.StringIO):
+        def isatty(self):
+            return True
+
+    view = ExperimenterView(Tty())
+    view.begin("P01 trial 2 of 12 (test, assisted)")
+    view.on_step(3.0, {"segment": 1, "assist": True, "predicted": 1, "first_motion_t": 0.5})
+    assert view.live is not None
+    text = view.line()
+    assert text == ("P01 trial 2 of 12 (test, assisted): t 3.0 s, completion clock 2.5 s, "
+                    "segment grasp_left, assistance acts on grasp_left, assistance engaged")
+    view.end("success (completed)")
+    assert view.live is None and "experimenter (not shown" in view.out.getvalue()
