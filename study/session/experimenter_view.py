@@ -109,4 +109,4 @@ class ExperimenterView:
         tab.add_row("assistance acts on", "none" if predicted is None or predicted < 0
                     else _segment(predicted))
         tab.add_row("assistance", "[green]engaged[/green]" if i.get("assist") else "off")
-        return Panel(tab, title="experimenter (not shown to the participant)")
+        return Panel(tab, title="experimenter (not shown to the participant)", expand=False)
