@@ -270,22 +270,6 @@ class StudyStore:
                                   entered_by=entered_by, model_info=model_info,
                                   source_file=source_file, actor=actor)
 
-    def add_model_tlx(self, session_id: int, block: int, model=None, *,
-                      actor: str = "harness") -> TlxResult:
-        """The synthetic response model's form for a synthetic participant's block: observations
-        from the block's trials, traits from (study seed, participant index), the form from
-        (study seed, participant index, block); stored as model output with its provenance."""
-        from study.tlx.model import TlxResponseModel, block_rng, participant_rng
-
-        s = self.session(session_id)
-        model = model or TlxResponseModel()
-        seed = s.study_seed or 0
-        obs = self.block_observations(session_id, block)
-        traits = model.traits(participant_rng(seed, s.participant_index))
-        form, provenance = model.respond(obs, traits, block_rng(seed, s.participant_index, block))
-        return self.add_tlx(session_id, block, form, source="model", model_info=provenance,
-                            entered_by="model", actor=actor)
-
     def tlx_mismatches(self, session_id: int, block: int) -> list[str]:
         return _tlx_entry.tlx_mismatches(self.db, session_id, block)
 

@@ -12,9 +12,9 @@ from harness_helpers import enroll_and_start, run_session, study_cli
 
 from study.storage import StorageError, StudyStore
 from study.tlx import (KEYS, PAIRS, SUBSCALES, BlockObservations, Pick, TlxError, TlxForm,
-                       TlxResponseModel, block_rng, compare_forms, paper_form_yaml,
-                       participant_rng, presentation, presentation_rng, read_paper_form,
-                       run_form)
+                       TlxResponseModel, block_rng, compare_forms, model_form,
+                       paper_form_yaml, participant_rng, presentation, presentation_rng,
+                       read_paper_form, run_form)
 
 RANK = ["mental", "effort", "temporal", "performance", "frustration", "physical"]
 RATINGS = {"mental": 70, "physical": 20, "temporal": 50, "performance": 30, "effort": 60,
@@ -288,7 +288,7 @@ def test_model_forms_are_marked_and_only_for_synthetic_participants(tmp_path):
                               model_info=prov)
     _, s3 = enroll_and_start(store, "S03")
     run_session(store, s3.id)
-    res = store.add_model_tlx(s3.id, 4)
+    res = model_form(store, s3.id, 4)
     assert res.status == "confirmed"
     df = store.tlx_table()
     assert list(df["participant"]) == ["S01", "S03"]

@@ -10,6 +10,7 @@ import pytest
 from harness_helpers import enroll_and_start, run_session, study_cli
 from study.storage import StudyStore
 from study.storage.store import StorageError
+from study.tlx import model_form
 
 
 @pytest.fixture(scope="module")
@@ -25,7 +26,7 @@ def exported(tmp_path_factory):
             run_session(store, session.id)
             for b in session.plan["blocks"]:
                 if b["tlx"]:
-                    store.add_model_tlx(session.id, b["block"])
+                    model_form(store, session.id, b["block"])
             store.finish_session(session.id)
     out = tmp_path / "export"
     r = study_cli("export", f"storage.root={root}", "study=ext", f"out={out}")
