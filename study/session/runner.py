@@ -26,6 +26,7 @@ from contracts.outcomes import Outcome
 from study.protocol.schema import ProtocolConfig
 from study.session.conditions import assistance_for, needs_segmenter
 from study.session.experimenter_view import ExperimenterView
+from study.session.lock import SessionLock
 from study.sim.config import ApparatusConfig, AssistanceConfig
 from contracts.errors import require
 from study.storage.config import StorageConfig, check_study_name
@@ -172,8 +173,14 @@ def run_participant(cfg: RunConfig, *, ask=input, out=None,
     if needs_segmenter(conditions):
         segmenter = load_online_segmenter(model_path(cfg))   # fail before anything is recorded
     store = StudyStore.from_config(cfg.storage, cfg.study, create=True)
+    lock = SessionLock(store.folder, cfg.participant)
     try:
+        lock.acquire()   # one owner per participant's session, released when this process ends
         p = store.get_participant(cfg.participant)
+        if p is None and cfg.resume:
+            raise UserError(f"participant {cfg.participant} has no session to resume in study "
+                            f"{cfg.study} (never enrolled); run without resume=true to enrol "
+                            f"them")
         if p is None:
             p = _enrol(store, cfg, index, ask, out, ensure)
         elif p.index != index and cfg.participant_index is not None:
@@ -209,6 +216,7 @@ def run_participant(cfg: RunConfig, *, ask=input, out=None,
         return _run_trials(store, session.id, cfg, p, segmenter, say, ask, out, ensure,
                            write_trial)
     finally:
+        lock.release()
         store.close()
 
 

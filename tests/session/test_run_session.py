@@ -96,6 +96,35 @@ def test_sigkill_mid_trial_then_resume_loses_and_duplicates_nothing(tmp_path):
     assert rerun.attempt.iloc[0] == 2 and rerun.seed.iloc[0] == aborted.seed.iloc[0]
 
 
+def test_a_live_session_cannot_be_taken_over_by_a_resume(tmp_path):
+    """A second process with resume=true while the first runs the session: refused in one line
+    naming the owner; the first finishes every trial, none marked aborted."""
+    db = tmp_path / "studies" / "L" / "study.sqlite"
+    proc = subprocess.Popen(STUDY + ["run", "study=L", "participant=P02", *SMALL], cwd=tmp_path,
+                            env=_env(), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.time() + 240
+    while _n_trials(db) < 1 and time.time() < deadline and proc.poll() is None:
+        time.sleep(0.05)
+    assert proc.poll() is None, proc.stderr.read()
+    r = _run(["run", "study=L", "participant=P02", "resume=true", *SMALL], tmp_path)
+    assert r.returncode == 2
+    (line,) = r.stderr.strip().splitlines()
+    assert f"participant P02's session is in use by pid {proc.pid} on host" in line
+    out, err = proc.communicate(timeout=300)
+    assert proc.returncode == 0, err
+    with StudyStore.open(tmp_path / "studies", "L", create=False) as store:
+        trials = store.trials_table()
+    assert len(trials) == 4 and set(trials.outcome) == {"success"}
+
+
+def test_resume_of_a_participant_never_enrolled_enrols_nobody(tmp_path):
+    r = _run(["run", "study=N", "participant=P05", "resume=true", *SMALL], tmp_path)
+    assert r.returncode == 2
+    assert "participant P05 has no session to resume in study N (never enrolled)" in r.stderr
+    with StudyStore.open(tmp_path / "studies", "N", create=True) as store:
+        assert store.get_participant("P05") is None
+
+
 def test_missing_model_is_one_clear_line_and_records_nothing(tmp_path):
     r = _run(["run", "study=m", "participant=P01"], tmp_path)
     assert r.returncode == 2
