@@ -5,7 +5,10 @@ Counterbalancing: the protocol's blocks are written as participant index 0 does 
 conditions, in order of first appearance, are permuted for participant ``i`` by row ``i`` of a
 balanced Latin square (Williams design): for two conditions AB for even indices and BA for odd
 ones; for ``n`` conditions, ``n`` rows when ``n`` is even and ``2n`` rows (each row and its reverse)
-when it is odd, so each condition precedes each other equally often.
+when it is odd, so each condition precedes each other equally often. The order is applied within
+each phase to that phase's own conditions (:func:`phase_mappings`): a familiarisation written as
+unassisted only stays unassisted for every participant, while the seed's familiarisation, which
+has both conditions, follows the participant's order like its test blocks.
 
 Trials: within a phase every condition gets the same set of (peg_from, peg_to, seed), shuffled
 independently per block, so conditions differ only in the assistance. ``peg_from`` is the index
@@ -72,6 +75,33 @@ def condition_order(conditions: list[str], participant_index: int,
     return [conditions[i] for i in row]
 
 
+def phase_mappings(protocol: ProtocolConfig, order: list[str]) -> dict[str, dict[str, str]]:
+    """For each phase, which written condition each of its blocks gets for this participant.
+
+    Counterbalancing reorders the conditions *within* a phase: a phase's blocks take that phase's
+    own conditions in the participant's order, so a phase keeps the conditions its blocks state
+    (a familiarisation written as unassisted only stays unassisted). A phase holding every
+    condition gets the participant's whole order.
+
+    Parameters
+    ----------
+    protocol : ProtocolConfig
+    order : list of str
+        The participant's order of all the protocol's conditions (:func:`condition_order`).
+
+    Returns
+    -------
+    dict
+        ``{phase: {written condition: condition run}}``.
+    """
+    out: dict[str, dict[str, str]] = {}
+    for phase in PHASES:
+        written = list(dict.fromkeys(b.condition for b in protocol.blocks if b.phase == phase))
+        if written:
+            out[phase] = dict(zip(written, [c for c in order if c in written]))
+    return out
+
+
 def plan_rng(study_seed: int, participant_index: int) -> np.random.Generator:
     """The Generator a participant's plan is drawn from (study seed, participant index)."""
     return np.random.default_rng([int(study_seed), int(participant_index)])
@@ -93,7 +123,7 @@ def make_plan(protocol: ProtocolConfig, participant_index: int, rng: np.random.G
     """Derive the session plan (plain JSON-able data; see the module docstring)."""
     written = protocol.conditions()
     order = condition_order(written, participant_index, protocol.counterbalance)
-    mapping = dict(zip(written, order))
+    mappings = phase_mappings(protocol, order)
 
     # Trial sets: one per phase (shared by its blocks), or one per block.
     block_sets: list[list[dict]] = [[] for _ in protocol.blocks]
@@ -120,7 +150,8 @@ def make_plan(protocol: ProtocolConfig, participant_index: int, rng: np.random.G
             seq += 1
             trials.append({"trial": t, "seq": seq, **spec})
         rest = float(b.rest_after_s) + (float(protocol.rest_between_blocks_s) if i < last else 0.0)
-        blocks.append({"block": i + 1, "phase": b.phase, "condition": mapping[b.condition],
+        blocks.append({"block": i + 1, "phase": b.phase,
+                       "condition": mappings[b.phase][b.condition],
                        "tlx": bool(b.tlx), "rest_after_s": rest, "trials": trials})
     plan = {"plan_version": PLAN_VERSION, "protocol": protocol.name, "participant": participant,
             "participant_index": int(participant_index), "study_seed": study_seed,

@@ -109,3 +109,24 @@ def test_validate_plan_rejects_a_broken_plan(seed):
     bad["n_trials"] = 11
     with pytest.raises(ValueError, match="n_trials"):
         validate_plan(bad)
+
+
+def test_familiarisation_keeps_the_conditions_its_blocks_state():
+    """The validity protocol familiarises unassisted only: every participant does, while its
+    four test conditions follow the Latin square. The seed protocol's familiarisation has both
+    conditions and follows each participant's order, as its test blocks do."""
+    proto = load_protocol("validity")
+    test_orders = []
+    for i in range(4):
+        blocks = make_plan(proto, i, plan_rng(0, i))["blocks"]
+        fam = [b["condition"] for b in blocks if b["phase"] == "familiarisation"]
+        assert fam == ["unassisted"], (i, fam)
+        test_orders.append(tuple(b["condition"] for b in blocks if b["phase"] == "test"))
+    assert len(set(test_orders)) == 4
+    for pos in range(4):
+        assert len({o[pos] for o in test_orders}) == 4
+    seed = load_protocol("seed")
+    for i, first in enumerate(["unassisted", "assisted"] * 2):
+        blocks = make_plan(seed, i, plan_rng(0, i))["blocks"]
+        for phase in ("familiarisation", "test"):
+            assert [b["condition"] for b in blocks if b["phase"] == phase][0] == first
