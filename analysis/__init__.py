@@ -1,6 +1,6 @@
 """Statistics, tables, figures and report rendering for studies of robot assistance.
 
-``analysis`` works only on the tidy pandas tables of DESIGN.md ("Contracts") and never imports
+``analysis`` works only on the tidy pandas tables of docs/design.md ("Contracts") and never imports
 ``study`` or ``segmenter``, so it can be used and tested alone (and on data gathered elsewhere).
 One module, one job:
 

@@ -36,7 +36,7 @@ PRIMARY_MEASURES: tuple[str, ...] = ("completion_time_s", "wwl")
 
 @dataclass
 class Analysis:
-    """What :func:`analyse` found. ``statistics`` has the DESIGN.md columns (+ comparison, note);
+    """What :func:`analyse` found. ``statistics`` has the columns of docs/design.md ("Contracts") (+ comparison, note);
     ``values`` is the long table of participant values (units.VALUE_COLUMNS); ``exclusions`` uses
     units.EXCLUSION_COLUMNS; ``power`` has n, alpha, power, min_d_z; ``design`` summarises counts."""
 

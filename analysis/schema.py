@@ -1,4 +1,4 @@
-"""The tidy tables of DESIGN.md ("Contracts"), as constants, and their validators.
+"""The tidy tables (``docs/design.md``, "Contracts"), as constants, and their validators.
 
 Export, import and analysis share these tables, so their column names live in one place and are
 never renamed silently. The validators back ``study import``: a table is checked completely before
@@ -17,13 +17,11 @@ from dataclasses import dataclass
 import numpy as np
 import pandas as pd
 
-#: Condition names, in the order tables and figures show them. ``unassisted`` is the reference.
-CONDITIONS: tuple[str, ...] = ("unassisted", "assisted", "assisted_oracle", "placebo", "wrong_target")
-REFERENCE = "unassisted"
-#: The comparison condition of the primary family.
-PRIMARY_COMPARISON = "assisted"
-OUTCOMES: tuple[str, ...] = ("success", "failed", "aborted")
-PHASES: tuple[str, ...] = ("familiarisation", "test")
+from contracts.conditions import CONDITIONS, PHASES, PRIMARY_COMPARISON, REFERENCE
+from contracts.outcomes import OUTCOMES
+from contracts.tlx import SCALES as TLX_SCALES
+from contracts.tlx import WEIGHTS as TLX_WEIGHTS
+
 
 TRIAL_COLUMNS: tuple[str, ...] = (
     "study", "participant", "session", "block", "phase", "condition", "trial", "attempt",
@@ -40,8 +38,6 @@ TRIAL_OPTIONAL_COLUMNS: dict[str, str] = {
 #: The key that identifies one attempt at one trial; a repeated key is a duplicate trial.
 TRIAL_KEY: tuple[str, ...] = ("study", "participant", "session", "block", "trial", "attempt")
 
-TLX_SCALES: tuple[str, ...] = ("mental", "physical", "temporal", "performance", "effort", "frustration")
-TLX_WEIGHTS: tuple[str, ...] = tuple(f"w_{s}" for s in TLX_SCALES)
 TLX_COLUMNS: tuple[str, ...] = (
     ("study", "participant", "block", "condition") + TLX_SCALES + TLX_WEIGHTS
     + ("wwl", "raw_tlx", "entry", "synthetic")

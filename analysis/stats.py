@@ -1,6 +1,6 @@
 """Statistical tests for small within-subject studies: each test one function, one tidy row out.
 
-Every function returns a DataFrame with exactly the statistics columns of DESIGN.md
+Every function returns a DataFrame with exactly the statistics columns of docs/design.md
 (``schema.STATISTICS_COLUMNS``) followed by ``comparison`` and ``note``, one row per test, as
 pingouin does. Differences are always ``comparison - reference`` (assisted minus unassisted), so a
 negative ``mean_diff`` on completion time means assistance made trials shorter. ``mean_assisted``

@@ -1,6 +1,6 @@
 """Top-level schemas of each verb and the registration of every component schema.
 
-Groups (DESIGN.md): protocol, apparatus, operator, segmenter, assistance, storage, report. A group
+Groups (docs/design.md): protocol, apparatus, operator, segmenter, assistance, storage, report. A group
 option's YAML lists ``base_<group>`` (or ``base_<option>`` where options differ in shape) first in
 its defaults, which types it.
 """

@@ -21,12 +21,9 @@ from typing import Optional
 
 from omegaconf import MISSING
 
+from contracts.conditions import CONDITIONS, PHASES
 from contracts.errors import ConfigError, require
 
-#: Conditions a block can have.
-CONDITIONS: tuple[str, ...] = ("unassisted", "assisted", "assisted_oracle", "placebo",
-                               "wrong_target")
-PHASES: tuple[str, ...] = ("familiarisation", "test")
 COUNTERBALANCE: tuple[str, ...] = ("latin_square", "none")
 
 #: Field names that would record who a person is; a protocol may not define them.

@@ -21,6 +21,7 @@ from typing import Iterable, Mapping, Optional
 
 import numpy as np
 
+from contracts.tlx import SCALES
 from study.errors import UserError
 
 FORM_VERSION = 1
@@ -63,6 +64,7 @@ SUBSCALES: tuple[Subscale, ...] = (
              "Low", "High"),
 )
 KEYS: tuple[str, ...] = tuple(s.key for s in SUBSCALES)
+assert KEYS == SCALES, "the form's subscales are the contract's (contracts.tlx.SCALES)"
 BY_KEY: dict[str, Subscale] = {s.key: s for s in SUBSCALES}
 
 #: The 15 unordered pairs, in canonical order (as ``(key_a, key_b)`` with a before b in ``KEYS``).
