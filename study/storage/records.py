@@ -176,6 +176,16 @@ def participants(db: StudyDb) -> list[Participant]:
             db.conn.execute("SELECT * FROM participants ORDER BY participant_index")]
 
 
+def participant_fields(db: StudyDb) -> list[dict]:
+    """The protocol's participant fields the study's participants were enrolled with
+    (``name``, ``prompt``, ``allowed``, ``required``), each once, by name."""
+    out: dict[str, dict] = {}
+    for (fields_json,) in db.conn.execute("SELECT fields_json FROM participants ORDER BY id"):
+        for f in json.loads(fields_json):
+            out.setdefault(f["name"], f)
+    return [out[k] for k in sorted(out)]
+
+
 def require_participant(db: StudyDb, code: str) -> Participant:
     p = get_participant(db, code)
     if p is None:

@@ -172,6 +172,10 @@ class StudyStore:
     def participants(self) -> list[Participant]:
         return _records.participants(self.db)
 
+    def participant_fields(self) -> list[dict]:
+        """The participant fields (protocol definitions) the participants were enrolled with."""
+        return _records.participant_fields(self.db)
+
     # -- sessions: .lifecycle, .records ----------------------------------------------------------
     def start_session(self, participant: str, plan: Mapping, *,
                       config: Optional[Mapping] = None, code_version: Optional[str] = None,

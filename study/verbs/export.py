@@ -1,6 +1,8 @@
 """Write the study's tidy tables (docs/design.md) as CSV and Parquet, readable by pandas, R and JASP:
 ``trials`` (one row per trial attempt), ``tlx`` (one row per NASA-TLX form that counts) and
-``participants`` (pseudonymous ID, synthetic flag, consent record, metadata fields).
+``participants`` (pseudonymous ID, synthetic flag, consent record, metadata fields), with their
+codebook beside them (``codebook.csv``, ``codebook.md``: every column's type, unit, meaning and
+allowed values; see ``docs/data-dictionary.md``).
 
     study export study=NAME [out=FOLDER] [overwrite=true] [formats=[csv]]
 
@@ -52,7 +54,13 @@ def export_tables(store, out: Path, *, formats=FORMATS, overwrite: bool = False,
     tables = {"trials": store.trials_table(),
               "tlx": store.tlx_table(include_unconfirmed=include_unconfirmed_tlx),
               "participants": store.participants_table()}
-    targets = [out / f"{name}.{fmt}" for name in TABLES for fmt in formats]
+    from analysis.codebook import codebook, to_markdown
+
+    book = codebook(store.participant_fields(),
+                    columns={name: list(df.columns) for name, df in tables.items()},
+                    unknown="describe" if store.imported else "raise")
+    targets = [out / f"{name}.{fmt}" for name in TABLES for fmt in formats] + \
+        [out / "codebook.csv", out / "codebook.md"]
     existing = [p for p in targets if p.exists()]
     if existing and not overwrite:
         raise UserError(f"refusing to overwrite {', '.join(str(p) for p in existing)} (pass "
@@ -62,17 +70,24 @@ def export_tables(store, out: Path, *, formats=FORMATS, overwrite: bool = False,
     for name in TABLES:
         df = tables[name]
         for fmt in formats:
-            path = out / f"{name}.{fmt}"
-            tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-            if fmt == "csv":
-                df.to_csv(tmp, index=False)
-            else:
-                df.to_parquet(tmp, index=False, engine="pyarrow")
-            with open(tmp, "rb") as fh:
-                os.fsync(fh.fileno())
-            os.replace(tmp, path)
-            written.append(path)
+            written.append(_write_atomically(
+                out / f"{name}.{fmt}",
+                (lambda p, df=df: df.to_csv(p, index=False)) if fmt == "csv" else
+                (lambda p, df=df: df.to_parquet(p, index=False, engine="pyarrow"))))
+    written.append(_write_atomically(out / "codebook.csv", lambda p: book.to_csv(p, index=False)))
+    written.append(_write_atomically(out / "codebook.md", lambda p: p.write_text(
+        f"# Codebook of study {store.name}\n\n" + to_markdown(book))))
     return written
+
+
+def _write_atomically(path: Path, write) -> Path:
+    """``write(tmp)`` into a temporary file beside ``path``, sync it, then rename it into place."""
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    write(tmp)
+    with open(tmp, "rb") as fh:
+        os.fsync(fh.fileno())
+    os.replace(tmp, path)
+    return path
 
 
 def run(cfg: ExportConfig) -> list[Path]:
