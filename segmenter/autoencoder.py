@@ -19,6 +19,7 @@ from torch import nn
 
 from segmenter._torch_utils import batch_orders, seeded_torch
 from segmenter.errors import DataError, NotFittedError
+from segmenter.progress import AUTOENCODER_EPOCHS, AUTOENCODER_TRIALS, ProgressCallback, report
 
 
 def _mlp(sizes: Sequence[int]) -> nn.Sequential:
@@ -61,7 +62,24 @@ class Autoencoder(TransformerMixin, BaseEstimator):
         self.weight_decay = weight_decay
         self.random_state = random_state
 
-    def fit(self, X: np.ndarray, y=None) -> "Autoencoder":
+    def fit(self, X: np.ndarray, y=None, progress: Optional[ProgressCallback] = None
+            ) -> "Autoencoder":
+        """Train on the (N, D) features ``X``.
+
+        Parameters
+        ----------
+        X : (N, D) array
+            Training features, N >= 2.
+        y : ignored
+        progress : callable, optional
+            ``progress("autoencoder epoch", k, epochs)`` after each epoch
+            (:mod:`segmenter.progress`).
+
+        Returns
+        -------
+        Autoencoder
+            ``self``, fitted.
+        """
         X = np.asarray(X, dtype=np.float32)
         if X.ndim != 2 or len(X) < 2:
             raise DataError(f"autoencoder needs a (N >= 2, D) feature array; got {X.shape}")
@@ -75,7 +93,8 @@ class Autoencoder(TransformerMixin, BaseEstimator):
         rng = np.random.default_rng(self.random_state)
         self.loss_curve_ = []
         net.train()
-        for _ in range(int(self.epochs)):
+        report(progress, AUTOENCODER_EPOCHS, 0, int(self.epochs))
+        for epoch in range(int(self.epochs)):
             total = 0.0
             for idx in batch_orders(len(Z), int(self.batch_size), rng):
                 xb = Z[torch.from_numpy(idx)]
@@ -85,6 +104,7 @@ class Autoencoder(TransformerMixin, BaseEstimator):
                 opt.step()
                 total += loss.item() * len(idx)
             self.loss_curve_.append(total / len(Z))
+            report(progress, AUTOENCODER_EPOCHS, epoch + 1, int(self.epochs))
         net.eval()
         self.net_ = net
         return self
@@ -136,12 +156,13 @@ def split_groups(groups: np.ndarray, val_fraction: float,
 
 def tune_autoencoder(X: np.ndarray, groups: np.ndarray, *, n_trials: int, epochs: int,
                      val_fraction: float = 0.2, base: Optional[dict] = None,
-                     random_state: int = 0) -> tuple[dict, list[dict]]:
+                     random_state: int = 0, progress: Optional[ProgressCallback] = None
+                     ) -> tuple[dict, list[dict]]:
     """Optuna TPE search of ``lr``, ``batch_size``, ``weight_decay`` on a validation split by
     demonstration of the TRAINING features ``X`` (``groups``: demonstration index per row).
 
     Returns (best params to pass to :class:`Autoencoder`, one dict per trial with its
-    validation MSE).
+    validation MSE). ``progress("autoencoder tuning trial", k, n_trials)`` after each trial.
     """
     import optuna
 
@@ -164,7 +185,10 @@ def tune_autoencoder(X: np.ndarray, groups: np.ndarray, *, n_trials: int, epochs
 
     sampler = optuna.samplers.TPESampler(seed=random_state)
     study = optuna.create_study(direction="minimize", sampler=sampler)
-    study.optimize(objective, n_trials=int(n_trials))
+    report(progress, AUTOENCODER_TRIALS, 0, int(n_trials))
+    callbacks = None if progress is None else [
+        lambda st, t: report(progress, AUTOENCODER_TRIALS, t.number + 1, int(n_trials))]
+    study.optimize(objective, n_trials=int(n_trials), callbacks=callbacks)
     trials = [dict(number=t.number, val_mse=t.value, **t.params) for t in study.trials]
     best = dict(base)
     best.update(study.best_params)

@@ -27,6 +27,8 @@ per demonstration). Labels are used only to name clusters (or, for the upper bou
 """
 from __future__ import annotations
 
+from typing import Optional
+
 import numpy as np
 from sklearn.base import BaseEstimator, ClassifierMixin
 from sklearn.linear_model import LogisticRegression
@@ -37,6 +39,7 @@ from sklearn.preprocessing import StandardScaler
 from segmenter.data import GRIP_COLUMN
 from segmenter.errors import DataError, NotFittedError
 from segmenter.gmm import component_labels, majority, select_and_fit
+from segmenter.progress import FLAT_K, ProgressCallback
 
 FEATURE_SETS = ("concat", "visual", "kinematic")
 
@@ -77,7 +80,10 @@ class LabelledGMM(ClassifierMixin, BaseEstimator):
         self.name_every_segment = name_every_segment
         self.random_state = random_state
 
-    def fit(self, fs, y: np.ndarray) -> "LabelledGMM":
+    def fit(self, fs, y: np.ndarray, progress: Optional[ProgressCallback] = None
+            ) -> "LabelledGMM":
+        """Fit the mixture on ``fs`` and name its components by ``y`` (``progress``:
+        ``"flat GMM k candidate"``, :mod:`segmenter.progress`)."""
         if self.features not in FEATURE_SETS:
             raise ValueError(f"features={self.features!r}; allowed: {', '.join(FEATURE_SETS)}")
         X = _features(fs, self.features)
@@ -96,7 +102,8 @@ class LabelledGMM(ClassifierMixin, BaseEstimator):
             k1_rule=self.k1_rule, k1_silhouette_threshold=self.k1_silhouette_threshold,
             silhouette_max_samples=self.silhouette_max_samples,
             min_cluster_frames=self.min_cluster_frames, random_state=self.random_state,
-            names=names if self.name_every_segment else None, n_segments=len(self.classes_))
+            names=names if self.name_every_segment else None, n_segments=len(self.classes_),
+            progress=progress, progress_stage=FLAT_K)
         self.labels_ = labelled[id(self.scorer_)] if id(self.scorer_) in labelled else \
             component_labels(self.scorer_, X, y)
         self.k_ = self.scorer_.n_components

@@ -55,7 +55,9 @@ from segmenter.data import Demonstration, check_unique_names, validate_demonstra
 from segmenter.decoding import decode, decoder_from_config
 from segmenter.errors import DataError
 from segmenter.features import FeaturePipeline, FeatureSet, pretrained_label
-from segmenter.methods import METHODS, predict_with_observations, resolve_methods
+from segmenter.methods import METHODS, fit_model, predict_with_observations, resolve_methods
+from segmenter.progress import FOLDS, LATENCY_FRAMES, METHODS as METHOD_FITS, SPLIT
+from segmenter.progress import ProgressCallback, report
 from segmenter.metrics import (edit_score, f1_at, f1_per_sequence, frame_accuracy, nmi,
                                transition_scores)
 from segmenter.splits import (configured_folds, configured_split,  # noqa: F401 (re-exported)
@@ -79,13 +81,15 @@ class FittedSplit:
     #: once per split; labels are never part of them)
     cache: dict = field(default_factory=dict)
 
-    def features(self, demos: Sequence[Demonstration]) -> dict[str, FeatureSet]:
-        """Features of ``demos`` from each pipeline (labels are never read)."""
+    def features(self, demos: Sequence[Demonstration],
+                 progress: Optional[ProgressCallback] = None) -> dict[str, FeatureSet]:
+        """Features of ``demos`` from each pipeline (labels are never read); ``progress``
+        counts the frames not computed before."""
         out = {}
         for key, pipe in self.pipelines.items():
             todo = [d for d in demos if (key, d.name) not in self.cache]
             if todo:
-                fs = pipe.transform(todo)
+                fs = pipe.transform(todo, progress)
                 for i, d in enumerate(todo):
                     self.cache[(key, d.name)] = fs.subset([i])
             out[key] = _concat([self.cache[(key, d.name)] for d in demos])
@@ -109,10 +113,11 @@ class FittedSplit:
         seg.fit_seconds_ = self.fit_seconds["features_main"] + self.fit_seconds[method]
         return seg
 
-    def predict(self, demos: Sequence[Demonstration]) -> dict:
+    def predict(self, demos: Sequence[Demonstration],
+                progress: Optional[ProgressCallback] = None) -> dict:
         """{(method, decoding): list of (F,) arrays}, plus {(method, "leaves"): ...} for the
-        clustering methods."""
-        feats = self.features(demos)
+        clustering methods (``progress``: the feature frames computed)."""
+        feats = self.features(demos, progress)
         out: dict = {}
         for name, model in self.models.items():
             for mode, preds in predict_decoded(name, model, self.decoders[name], feats,
@@ -157,15 +162,17 @@ def _features_for(method: str, feats: dict) -> FeatureSet:
 
 
 def fit_split(train: Sequence[Demonstration], segments: Sequence[str], cfg: SegmenterConfig,
-              methods: Sequence[str]) -> FittedSplit:
+              methods: Sequence[str], progress: Optional[ProgressCallback] = None
+              ) -> FittedSplit:
     """Fit the feature pipelines and every method (and its decoder) on ``train`` only. Methods
-    that need visual features are left out when ``visual.enabled`` is false."""
+    that need visual features are left out when ``visual.enabled`` is false. ``progress``
+    (:mod:`segmenter.progress`): the pipelines' loops, then the methods fit."""
     n = len(segments)
     fitted = FittedSplit(cfg=cfg, segments=list(segments))
     def fit_pipeline(key: str, visual) -> None:
         t0 = time.perf_counter()
         pipe = FeaturePipeline(visual, cfg.autoencoder, cfg.kinematic, cfg.seed)
-        fs = pipe.fit_transform(train, n)
+        fs = pipe.fit_transform(train, n, progress)
         fitted.pipelines[key] = pipe
         for i, d in enumerate(train):
             fitted.cache[(key, d.name)] = fs.subset([i])
@@ -179,21 +186,23 @@ def fit_split(train: Sequence[Demonstration], segments: Sequence[str], cfg: Segm
         fit_pipeline("unsupervised", replace(cfg.visual, backbone_training="random",
                                              weights=None))
     feats = fitted.features(train)
-    for m in methods:
+    report(progress, METHOD_FITS, 0, len(methods))
+    for i, m in enumerate(methods):
         t0 = time.perf_counter()
-        fitted.models[m], fitted.decoders[m] = fit_method(m, cfg, feats, train, n)
+        fitted.models[m], fitted.decoders[m] = fit_method(m, cfg, feats, train, n, progress)
         fitted.fit_seconds[m] = time.perf_counter() - t0
+        report(progress, METHOD_FITS, i + 1, len(methods))
     return fitted
 
 
 def fit_method(method: str, cfg: SegmenterConfig, feats: dict, train: Sequence[Demonstration],
-               n_segments: int):
+               n_segments: int, progress: Optional[ProgressCallback] = None):
     """Fit one method (with ``cfg.seed``) and its decoder on the training demonstrations'
     features ``feats`` (:meth:`FittedSplit.features` of ``train``): (model, decoder). Fitting
     several seeds on one split's features reuses them (``study.bench.segmenter_cv``)."""
     fs = _features_for(method, feats)
     y = np.concatenate([np.asarray(d.labels, np.int64) for d in train])
-    model = METHODS[method].build(cfg).fit(fs, y)
+    model = fit_model(METHODS[method].build(cfg), fs, y, progress)
     return model, fit_decoder(method, model, cfg.decoder, feats, train, n_segments)
 
 
@@ -228,13 +237,14 @@ def _sd(x) -> float:
     return float(np.std(x, ddof=1)) if len(x) > 1 else float("nan")
 
 
-def score_split(fitted: FittedSplit, demos: Sequence[Demonstration], split: str, fold: int
+def score_split(fitted: FittedSplit, demos: Sequence[Demonstration], split: str, fold: int,
+                progress: Optional[ProgressCallback] = None
                 ) -> tuple[list[dict], list[dict], dict]:
     """Predict ``demos`` with every fitted method and score them: (Table I rows, per-demo
-    rows, predictions)."""
+    rows, predictions); ``progress``: the feature frames computed for them."""
     cfg = fitted.cfg
     tol = cfg.evaluation.tolerance_s
-    preds = fitted.predict(demos)
+    preds = fitted.predict(demos, progress)
     pre = pretrained_label(cfg.visual.weights) if cfg.visual.enabled else "none"
     table, per_demo = [], []
     y_all = np.concatenate([d.labels for d in demos])
@@ -297,9 +307,28 @@ def _selection_rows(fitted: FittedSplit, fold: int) -> list[dict]:
 
 
 def evaluate(demos: Sequence[Demonstration], segments: Sequence[str],
-             cfg: Optional[SegmenterConfig] = None, methods: Optional[Sequence[str]] = None
-             ) -> Evaluation:
-    """Run the protocol of ``cfg.evaluation`` (single split, or CV when ``cv_folds`` >= 2)."""
+             cfg: Optional[SegmenterConfig] = None, methods: Optional[Sequence[str]] = None,
+             progress: Optional[ProgressCallback] = None) -> Evaluation:
+    """Run the protocol of ``cfg.evaluation`` (single split, or CV when ``cv_folds`` >= 2).
+
+    Parameters
+    ----------
+    demos : sequence of Demonstration
+        All demonstrations (the protocol splits them).
+    segments : sequence of str
+        The vocabulary's segment names.
+    cfg : SegmenterConfig, optional
+    methods : sequence of str, optional
+        Default ``cfg.evaluation.methods``; ``["all"]`` is every method.
+    progress : callable, optional
+        ``progress(stage, k, n)`` (:mod:`segmenter.progress`): the folds (``fold``, or
+        ``split`` for the single split) and, inside each, the fits' loops, the methods and the
+        feature frames of the scored demonstrations. It only observes.
+
+    Returns
+    -------
+    Evaluation
+    """
     cfg = cfg or SegmenterConfig()
     ev = cfg.evaluation
     methods = resolve_methods(methods if methods is not None else ev.methods)
@@ -314,18 +343,21 @@ def evaluate(demos: Sequence[Demonstration], segments: Sequence[str],
         splits = [configured_split(demos, ev)]
     table, per_demo, sel, preds, names, secs = [], [], [], {}, {}, {}
     first = None
+    stage = FOLDS if ev.cv_folds >= 2 else SPLIT
+    report(progress, stage, 0, len(splits))
     for fold, (train, test) in enumerate(splits):
-        fitted = fit_split(train, segments, cfg, methods)
+        fitted = fit_split(train, segments, cfg, methods, progress)
         if fold == 0:
             first = (fitted, list(train), list(test))
         for split, ds in (("train", train), ("test", test)):
-            t, p, pr = score_split(fitted, ds, split, fold)
+            t, p, pr = score_split(fitted, ds, split, fold, progress)
             table += t
             per_demo += p
         preds[fold] = pr
         names[fold] = [d.name for d in test]
         secs[fold] = dict(fitted.fit_seconds)
         sel += _selection_rows(fitted, fold)
+        report(progress, stage, fold + 1, len(splits))
     return Evaluation(pd.DataFrame(table), pd.DataFrame(per_demo), pd.DataFrame(sel), preds,
                       names, secs, *first)
 
@@ -398,12 +430,14 @@ def latency_from_timings(timings: np.ndarray, preset: str = "", machine: Optiona
 
 
 def latency_table(model, demos: Sequence[Demonstration], n_frames: int = 1000,
-                  warmup: int = 20, delivery=None, per_frame: bool = False):
+                  warmup: int = 20, delivery=None, per_frame: bool = False,
+                  progress: Optional[ProgressCallback] = None):
     """Stream at least ``n_frames`` frames (cycling through ``demos``) through the online
     segmenter of a fitted :class:`segmenter.model.Segmenter` and, interleaved frame by frame,
     time a bare ResNet18 forward (``backbone.features`` on the already preprocessed frame) of the
     same backbone and image size. ``per_frame=True`` also returns the per-frame module times
-    (a DataFrame with one column per module) of the same stream."""
+    (a DataFrame with one column per module) of the same stream. ``progress("latency frame",
+    k, n_frames)`` every 10 timed frames, outside the timed sections."""
     from segmenter.features import preprocess
     from segmenter.online import MODULES
 
@@ -415,6 +449,7 @@ def latency_table(model, demos: Sequence[Demonstration], n_frames: int = 1000,
     sec["total"] = []
     bare = []
     done, i_demo = -warmup, 0
+    report(progress, LATENCY_FRAMES, 0, n_frames)
     while done < n_frames:
         d = demos[i_demo % len(demos)]
         i_demo += 1
@@ -435,6 +470,8 @@ def latency_table(model, demos: Sequence[Demonstration], n_frames: int = 1000,
                 if vis is not None:
                     bare.append(t1 - t0)
             done += 1
+            if done > 0 and (done % 10 == 0 or done >= n_frames):
+                report(progress, LATENCY_FRAMES, done, n_frames)
             if done >= n_frames:
                 break
     image_size = vis.image_size if vis is not None else None

@@ -33,6 +33,8 @@ from segmenter.config import AutoencoderConfig, KinematicConfig, VisualConfig
 from segmenter.data import (KINEMATIC_FIELDS, Demonstration, validate_demonstration,
                             validate_frame)
 from segmenter.errors import DataError, NotFittedError
+from segmenter.progress import (BACKBONE_EPOCHS, BATCHNORM_FRAMES, FEATURE_FRAMES,
+                                ProgressCallback, report, shifted)
 from segmenter.resnet import IMAGENET_MEAN, IMAGENET_STD, resnet18
 
 _MEAN = torch.tensor(IMAGENET_MEAN, dtype=torch.float32).view(1, 3, 1, 1) * 255.0
@@ -95,7 +97,27 @@ class VisualFeatureExtractor(TransformerMixin, BaseEstimator):
 
     # -- fitting -------------------------------------------------------------------------------
     def fit(self, frames_list: Sequence[np.ndarray], labels_list: Optional[Sequence[np.ndarray]],
-            n_classes: int) -> "VisualFeatureExtractor":
+            n_classes: int, progress: Optional[ProgressCallback] = None
+            ) -> "VisualFeatureExtractor":
+        """Fit on the training demonstrations' frames (and labels, for the supervised backbone).
+
+        Parameters
+        ----------
+        frames_list : sequence of (F, H, W, 3) uint8 arrays
+            One per training demonstration.
+        labels_list : sequence of (F,) int arrays or None
+            Their segment labels (needed by the supervised backbone).
+        n_classes : int
+            Number of segments.
+        progress : callable, optional
+            ``progress(stage, k, n)`` (:mod:`segmenter.progress`): backbone epochs, batch-norm
+            frames, feature frames, autoencoder tuning trials and epochs.
+
+        Returns
+        -------
+        VisualFeatureExtractor
+            ``self``, fitted.
+        """
         vc = self.visual or VisualConfig()
         ac = self.autoencoder or AutoencoderConfig()
         if not frames_list:
@@ -118,14 +140,14 @@ class VisualFeatureExtractor(TransformerMixin, BaseEstimator):
             if labels_list is None:
                 raise DataError("supervised backbone training needs segment labels")
             y = np.concatenate([np.asarray(l, dtype=np.int64) for l in labels_list])
-            self._train_supervised(net, frames, y, vc, rng)
+            self._train_supervised(net, frames, y, vc, rng, progress)
             if vc.recalibrate_batchnorm:
-                self._calibrate_batchnorm(net, frames, vc, rng)
+                self._calibrate_batchnorm(net, frames, vc, rng, progress)
         elif vc.backbone_training == "random":
-            self._calibrate_batchnorm(net, frames, vc, rng)
+            self._calibrate_batchnorm(net, frames, vc, rng, progress)
         net.eval()
         self.backbone_ = net
-        feats = self._backbone_features(frames)
+        feats = self._backbone_features(frames, progress=progress)
         self.ae_params_ = dict(code_dim=ac.code_dim, hidden=tuple(ac.hidden), lr=ac.lr,
                                epochs=ac.epochs, batch_size=ac.batch_size,
                                weight_decay=ac.weight_decay)
@@ -134,10 +156,11 @@ class VisualFeatureExtractor(TransformerMixin, BaseEstimator):
             best, self.tuning_trials_ = tune_autoencoder(
                 feats, groups, n_trials=ac.tune_trials, epochs=ac.tune_epochs,
                 val_fraction=ac.val_fraction, base=self.ae_params_,
-                random_state=self.random_state)
+                random_state=self.random_state, progress=progress)
             best["epochs"] = ac.epochs
             self.ae_params_ = best
-        self.ae_ = Autoencoder(**self.ae_params_, random_state=self.random_state).fit(feats)
+        self.ae_ = Autoencoder(**self.ae_params_, random_state=self.random_state).fit(
+            feats, progress=progress)
         codes = self.ae_.transform(feats)
         # Codes are standardized with training statistics, as the kinematic features are: the
         # silhouette score is Euclidean, and without this a few high-variance code dimensions
@@ -147,15 +170,17 @@ class VisualFeatureExtractor(TransformerMixin, BaseEstimator):
         self._fit_codes = (codes - self.code_mean_) / self.code_scale_  # for fit_transform only
         return self
 
-    def fit_transform(self, frames_list, labels_list=None, n_classes: int = 1) -> np.ndarray:
+    def fit_transform(self, frames_list, labels_list=None, n_classes: int = 1,
+                      progress: Optional[ProgressCallback] = None) -> np.ndarray:
         """``fit`` then the training frames' codes, reusing the backbone pass of ``fit``."""
-        self.fit(frames_list, labels_list, n_classes)
+        self.fit(frames_list, labels_list, n_classes, progress)
         codes = self._fit_codes
         del self._fit_codes  # never pickled with the model
         return codes
 
     def _train_supervised(self, net: nn.Module, frames: np.ndarray, y: np.ndarray,
-                          vc: VisualConfig, rng: np.random.Generator) -> None:
+                          vc: VisualConfig, rng: np.random.Generator,
+                          progress: Optional[ProgressCallback] = None) -> None:
         opt = torch.optim.Adam(net.parameters(), lr=vc.lr)
         net.train()
         n = len(frames)
@@ -169,7 +194,8 @@ class VisualFeatureExtractor(TransformerMixin, BaseEstimator):
         # stochastic weight averaging over the last vc.swa_fraction of the steps
         first_averaged = steps - int(round(vc.swa_fraction * steps)) if vc.swa_fraction else None
         average, step = None, 0
-        for _ in range(vc.epochs):
+        report(progress, BACKBONE_EPOCHS, 0, vc.epochs)
+        for epoch in range(vc.epochs):
             idx_epoch = rng.choice(n, size=per_epoch, replace=False)
             total = 0.0
             for b in batch_orders(per_epoch, vc.batch_size, rng):
@@ -190,13 +216,15 @@ class VisualFeatureExtractor(TransformerMixin, BaseEstimator):
                 step += 1
                 total += loss.item() * len(idx)
             self.backbone_loss_.append(total / per_epoch)
+            report(progress, BACKBONE_EPOCHS, epoch + 1, vc.epochs)
         if average is not None:  # the average becomes the backbone; batch norm is recalibrated
             with torch.no_grad():
                 for mine, averaged in zip(net.parameters(), average.module.parameters()):
                     mine.copy_(averaged)
 
     def _calibrate_batchnorm(self, net: nn.Module, frames: np.ndarray, vc: VisualConfig,
-                             rng: np.random.Generator) -> None:
+                             rng: np.random.Generator,
+                             progress: Optional[ProgressCallback] = None) -> None:
         """Batch-norm running statistics from ``frames_per_epoch`` training frames (cumulative
         average), no labels, weights unchanged: the statistics of the random-backbone baseline,
         and the recalibration after supervised training (``visual.recalibrate_batchnorm``)."""
@@ -208,11 +236,13 @@ class VisualFeatureExtractor(TransformerMixin, BaseEstimator):
         per = n if vc.frames_per_epoch == 0 else min(n, vc.frames_per_epoch)
         idx_all = np.sort(rng.choice(n, size=per, replace=False))
         net.train()
+        report(progress, BATCHNORM_FRAMES, 0, per)
         with torch.no_grad():
             for start in range(0, per, max(vc.batch_size, 2)):
                 idx = idx_all[start:start + max(vc.batch_size, 2)]
                 if len(idx) >= 2:
                     net.features(preprocess(frames[idx], vc.image_size))
+                report(progress, BATCHNORM_FRAMES, start + len(idx), per)
 
     # -- transforming --------------------------------------------------------------------------
     def _check(self) -> None:
@@ -223,12 +253,15 @@ class VisualFeatureExtractor(TransformerMixin, BaseEstimator):
     def image_size(self) -> int:
         return (self.visual or VisualConfig()).image_size
 
-    def _backbone_features(self, frames: np.ndarray, batch: int = 64) -> np.ndarray:
+    def _backbone_features(self, frames: np.ndarray, batch: int = 64,
+                           progress: Optional[ProgressCallback] = None) -> np.ndarray:
         out = []
+        report(progress, FEATURE_FRAMES, 0, len(frames))
         with torch.inference_mode():
             for s in range(0, len(frames), batch):
                 out.append(self.backbone_.features(preprocess(frames[s:s + batch],
                                                               self.image_size)).numpy())
+                report(progress, FEATURE_FRAMES, min(s + batch, len(frames)), len(frames))
         return np.concatenate(out) if out else np.zeros((0, 512), np.float32)
 
     def backbone_features(self, frames: np.ndarray) -> np.ndarray:
@@ -236,16 +269,17 @@ class VisualFeatureExtractor(TransformerMixin, BaseEstimator):
         self._check()
         return self._backbone_features(frames)
 
-    def transform(self, frames: np.ndarray) -> np.ndarray:
-        """(F, H, W, 3) uint8 -> (F, code_dim) float64 codes."""
+    def transform(self, frames: np.ndarray, progress: Optional[ProgressCallback] = None
+                  ) -> np.ndarray:
+        """(F, H, W, 3) uint8 -> (F, code_dim) float64 codes (``progress``: feature frames)."""
         self._check()
         if len(frames) == 0:
             return np.zeros((0, self.ae_.code_dim))
         if tuple(frames.shape[1:3]) != self.frame_shape_:
             raise DataError(f"frames are {frames.shape[1]}x{frames.shape[2]}; the model was fit "
                             f"on {self.frame_shape_[0]}x{self.frame_shape_[1]} frames")
-        return (self.ae_.transform(self._backbone_features(frames)) - self.code_mean_) / \
-            self.code_scale_
+        return (self.ae_.transform(self._backbone_features(frames, progress=progress))
+                - self.code_mean_) / self.code_scale_
 
     def transform_frame(self, frame: np.ndarray) -> np.ndarray:
         """Online path: one (H, W, 3) uint8 frame -> (code_dim,) code, without batching."""
@@ -366,12 +400,29 @@ class FeaturePipeline(BaseEstimator):
     def uses_frames(self) -> bool:
         return (self.visual or VisualConfig()).enabled
 
-    def fit(self, demos: Sequence[Demonstration], n_segments: int) -> "FeaturePipeline":
-        self.fit_transform(demos, n_segments)
+    def fit(self, demos: Sequence[Demonstration], n_segments: int,
+            progress: Optional[ProgressCallback] = None) -> "FeaturePipeline":
+        self.fit_transform(demos, n_segments, progress)
         return self
 
-    def fit_transform(self, demos: Sequence[Demonstration], n_segments: int) -> FeatureSet:
-        """Fit on ``demos`` and return their features (one backbone pass over the frames)."""
+    def fit_transform(self, demos: Sequence[Demonstration], n_segments: int,
+                      progress: Optional[ProgressCallback] = None) -> FeatureSet:
+        """Fit on ``demos`` and return their features (one backbone pass over the frames).
+
+        Parameters
+        ----------
+        demos : sequence of Demonstration
+            The training demonstrations (with labels).
+        n_segments : int
+            Number of segments of the vocabulary.
+        progress : callable, optional
+            ``progress(stage, k, n)`` of the visual extractor's loops (:mod:`segmenter.progress`).
+
+        Returns
+        -------
+        FeatureSet
+            The training demonstrations' features.
+        """
         kc = self.kinematic or KinematicConfig()
         for d in demos:
             validate_demonstration(d, n_segments=n_segments, need_frames=self.uses_frames,
@@ -381,7 +432,7 @@ class FeaturePipeline(BaseEstimator):
             self.visual_ = VisualFeatureExtractor(self.visual, self.autoencoder,
                                                   self.random_state)
             vis = self.visual_.fit_transform([d.frames for d in demos],
-                                             [d.labels for d in demos], n_segments)
+                                             [d.labels for d in demos], n_segments, progress)
         else:
             self.visual_ = None
         raw = np.concatenate([np.asarray(d.kinematics, np.float64) for d in demos])
@@ -395,7 +446,10 @@ class FeaturePipeline(BaseEstimator):
     def frame_shape_(self) -> Optional[tuple[int, int]]:
         return None if self.visual_ is None else self.visual_.frame_shape_
 
-    def transform(self, demos: Sequence[Demonstration]) -> FeatureSet:
+    def transform(self, demos: Sequence[Demonstration],
+                  progress: Optional[ProgressCallback] = None) -> FeatureSet:
+        """The features of ``demos`` (labels are never read); ``progress`` counts the frames
+        of all of them through the backbone (``feature frames``)."""
         if not hasattr(self, "kinematic_"):
             raise NotFittedError("FeaturePipeline is not fitted; call fit first")
         for d in demos:
@@ -404,7 +458,12 @@ class FeaturePipeline(BaseEstimator):
         raw = np.concatenate([np.asarray(d.kinematics, np.float64) for d in demos])
         vis = None
         if self.visual_ is not None:
-            vis = np.concatenate([self.visual_.transform(d.frames) for d in demos])
+            total = sum(len(d.frames) for d in demos)
+            done = np.concatenate([[0], np.cumsum([len(d.frames) for d in demos])])
+            vis = np.concatenate([
+                self.visual_.transform(d.frames, shifted(progress, FEATURE_FRAMES, int(done[i]),
+                                                         total))
+                for i, d in enumerate(demos)])
         kin = self.kinematic_.transform(raw) if self.kinematic_enabled_ else None
         return FeatureSet(vis, kin, raw, np.concatenate([d.elapsed for d in demos]),
                           [d.n_frames for d in demos], [d.name for d in demos])

@@ -14,6 +14,8 @@ import numpy as np
 from sklearn.metrics import silhouette_score
 from sklearn.mixture import GaussianMixture
 
+from segmenter.progress import VISUAL_K, ProgressCallback, report
+
 LOG_2PI = np.log(2 * np.pi)
 
 
@@ -114,7 +116,8 @@ def select_and_fit(X: np.ndarray, k_min: int, k_max: int, *, covariance_type: st
                    silhouette_max_samples: int = 2000, min_cluster_frames: int = 10,
                    random_state: int = 0,
                    names: Optional[Callable[["MixtureScorer"], int]] = None,
-                   n_segments: int = 0, names_split_k1: bool = True
+                   n_segments: int = 0, names_split_k1: bool = True,
+                   progress: Optional[ProgressCallback] = None, progress_stage: str = VISUAL_K
                    ) -> tuple[MixtureScorer, Selection]:
     """Fit GMMs for k in [max(2, k_min), k_max'] and keep the best silhouette; decide k = 1.
 
@@ -132,6 +135,9 @@ def select_and_fit(X: np.ndarray, k_min: int, k_max: int, *, covariance_type: st
     is kept (``Selection.named`` records each tried k's count). With ``names_split_k1`` false a
     k = 1 decision stands: the rule then picks among the k's the data supports, and never splits
     a node whose frames form one Gaussian (where leaves would be named by noise).
+
+    ``progress`` (:mod:`segmenter.progress`) is called as ``progress(progress_stage, j, n)``
+    after each of the n candidate k's is fit and scored.
     """
     X = np.asarray(X, dtype=np.float64)
     n = len(X)
@@ -147,6 +153,7 @@ def select_and_fit(X: np.ndarray, k_min: int, k_max: int, *, covariance_type: st
     if cap >= lo:
         rng = np.random.default_rng(random_state)
         sub = rng.choice(n, size=min(n, silhouette_max_samples), replace=False)
+        report(progress, progress_stage, 0, cap - lo + 1)
         for k in range(lo, cap + 1):
             gmm = _fit(X, k, **kw)
             ls = gmm.predict(X)[sub]
@@ -154,6 +161,7 @@ def select_and_fit(X: np.ndarray, k_min: int, k_max: int, *, covariance_type: st
             sel.silhouettes[k] = float(silhouette_score(X[sub], ls)) \
                 if 2 <= n_lab <= len(sub) - 1 else -1.0
             candidates[k] = gmm
+            report(progress, progress_stage, k - lo + 1, cap - lo + 1)
     # by silhouette, best first (ties: the smaller k, as a strict ">" scan would keep)
     ranked = sorted(candidates, key=lambda k: (-sel.silhouettes[k], k))
     best_gmm = candidates[ranked[0]] if ranked else None

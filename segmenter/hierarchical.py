@@ -31,6 +31,7 @@ from sklearn.base import BaseEstimator, ClassifierMixin
 
 from segmenter.errors import DataError, NotFittedError
 from segmenter.gmm import component_labels, select_and_fit
+from segmenter.progress import VISUAL_K, ProgressCallback
 
 
 class HierarchicalTSC(ClassifierMixin, BaseEstimator):
@@ -83,7 +84,25 @@ class HierarchicalTSC(ClassifierMixin, BaseEstimator):
                             "(segmenter.visual.enabled and segmenter.kinematic.enabled)")
         return fs.visual, fs.kinematic
 
-    def fit(self, fs, y: np.ndarray) -> "HierarchicalTSC":
+    def fit(self, fs, y: np.ndarray, progress: Optional[ProgressCallback] = None
+            ) -> "HierarchicalTSC":
+        """Fit the visual and kinematic mixtures and label the leaves.
+
+        Parameters
+        ----------
+        fs : FeatureSet
+            Training features (visual and kinematic).
+        y : (N,) int array
+            Segment ids of the training frames.
+        progress : callable, optional
+            ``progress("visual k candidate", j, n)`` after each visual candidate
+            (:mod:`segmenter.progress`).
+
+        Returns
+        -------
+        HierarchicalTSC
+            ``self``, fitted.
+        """
         V, K = self._inputs(fs)
         y = np.asarray(y, dtype=np.int64)
         if len(y) != len(V):
@@ -97,7 +116,8 @@ class HierarchicalTSC(ClassifierMixin, BaseEstimator):
 
         self.visual_, top = select_and_fit(
             V, self.visual_k_min, self.visual_k_max, **self._kw(),
-            names=names if self.name_every_segment else None, n_segments=len(self.classes_))
+            names=names if self.name_every_segment else None, n_segments=len(self.classes_),
+            progress=progress, progress_stage=VISUAL_K)
         self.kinematic_, self.leaf_labels_, subs = levels.get(id(self.visual_)) or \
             self._kinematic_level(self.visual_, V, K, y)
         self.leaf_offset_ = np.concatenate(

@@ -6,13 +6,15 @@ calibrated backbone + autoencoder, learned without labels).
 """
 from __future__ import annotations
 
+import inspect
 from dataclasses import dataclass
-from typing import Callable
+from typing import Callable, Optional
 
 from segmenter.baselines import (ElapsedTimePrior, GripperRule, LabelledGMM, SupervisedClassifier,
                                  TransitionStateClustering)
 from segmenter.config import SegmenterConfig
 from segmenter.hierarchical import HierarchicalTSC
+from segmenter.progress import ProgressCallback
 
 
 @dataclass(frozen=True)
@@ -74,6 +76,26 @@ def resolve_methods(names) -> list[str]:
         raise SegmenterConfigError(f"segmenter.evaluation.methods={names!r} is invalid: unknown "
                                    f"{bad}; allowed: all, {', '.join(METHODS)}")
     return names
+
+
+def fit_model(model, fs, y, progress: Optional[ProgressCallback] = None):
+    """``model.fit(fs, y)``, passing ``progress`` on to the methods whose ``fit`` reports it
+    (the mixtures' k candidates); the fitted model.
+
+    Parameters
+    ----------
+    model : estimator
+        A method built from :data:`METHODS`.
+    fs : FeatureSet
+        Training features.
+    y : (N,) int array
+        Training labels.
+    progress : callable, optional
+        ``progress(stage, k, n)`` (:mod:`segmenter.progress`).
+    """
+    if progress is not None and "progress" in inspect.signature(model.fit).parameters:
+        return model.fit(fs, y, progress=progress)
+    return model.fit(fs, y)
 
 
 def predict_with_observations(model, fs):

@@ -17,7 +17,8 @@ from segmenter.data import Demonstration, check_unique_names, fingerprint, valid
 from segmenter.decoding import TaskOrderDecoder, decode, decoder_from_config
 from segmenter.errors import DataError, NotFittedError
 from segmenter.features import FeaturePipeline, FeatureSet
-from segmenter.methods import METHODS, predict_with_observations
+from segmenter.methods import METHODS, fit_model, predict_with_observations
+from segmenter.progress import ProgressCallback
 
 
 class Segmenter(BaseEstimator):
@@ -39,7 +40,26 @@ class Segmenter(BaseEstimator):
     def cfg(self) -> SegmenterConfig:
         return self.config or SegmenterConfig()
 
-    def fit(self, demos: Sequence[Demonstration], segments: Sequence[str]) -> "Segmenter":
+    def fit(self, demos: Sequence[Demonstration], segments: Sequence[str],
+            progress: Optional[ProgressCallback] = None) -> "Segmenter":
+        """Fit the features, the method and the decoder on the training demonstrations.
+
+        Parameters
+        ----------
+        demos : sequence of Demonstration
+            Training demonstrations, with labels (and frames when visual features are on).
+        segments : sequence of str
+            The vocabulary's segment names, in id order.
+        progress : callable, optional
+            ``progress(stage, k, n)`` of the long loops (backbone and autoencoder epochs,
+            feature frames, k candidates; :mod:`segmenter.progress`). It only observes: the fit
+            is the same with or without it.
+
+        Returns
+        -------
+        Segmenter
+            ``self``, fitted.
+        """
         cfg = self.cfg
         if self.method not in METHODS:
             raise ValueError(f"method={self.method!r}; allowed: {', '.join(METHODS)}")
@@ -56,9 +76,9 @@ class Segmenter(BaseEstimator):
                                    need_labels=True)
         t0 = time.perf_counter()
         self.features_ = FeaturePipeline(cfg.visual, cfg.autoencoder, cfg.kinematic, cfg.seed)
-        fs = self.features_.fit_transform(demos, n)
+        fs = self.features_.fit_transform(demos, n, progress)
         y = np.concatenate([np.asarray(d.labels, np.int64) for d in demos])
-        self.model_ = spec.build(cfg).fit(fs, y)
+        self.model_ = fit_model(spec.build(cfg), fs, y, progress)
         raw, obs, n_obs = predict_with_observations(self.model_, fs)
         self.decoder_ = decoder_from_config(cfg.decoder, n).fit(
             fs.split(raw), [d.labels for d in demos],
