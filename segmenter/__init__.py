@@ -15,9 +15,9 @@ import os
 
 # Reproducible MKL arithmetic (torch's CPU BLAS): with MKL_DYNAMIC on, MKL may run a GEMM on fewer
 # threads than set when the machine is busy, which changes the summation order; over a training
-# run such rounding differences grow into other features (in session 8 one of four fits of a
-# covering fold, made while another process was busy, gave visual codes up to 10.6 away from
-# three other fits of the same code and data, which agreed exactly). Intel's
+# run such rounding differences grow into other features (one of four fits of a covering fold,
+# made while another process was busy, gave visual codes up to 10.6 away from three other fits
+# of the same code and data, which agreed exactly). Intel's
 # conditions for run-to-run reproducibility are a fixed thread count (the caller's
 # torch.set_num_threads), MKL_DYNAMIC=FALSE and a fixed code path (MKL_CBWR). Set before torch
 # loads MKL; a user's own setting wins.

@@ -44,7 +44,8 @@ class VisualConfig:
     the first 15% of steps and then anneals (default ``constant``: Adam at ``lr`` throughout).
     Together they lifted one cross-validation fold where the backbone generalised badly (its
     own classifier on that fold's held-out demonstrations 0.65 -> 0.83), but across the other
-    splits and datasets they did not beat the default (README, "Backbone training recipe"), so
+    splits and datasets they did not beat the default
+    (docs/experiments/2026-12-13-backbone-recipe.md), so
     they stay options.
 
     ``swa_fraction`` > 0 averages the backbone's weights, equally, over every optimisation step
@@ -60,7 +61,8 @@ class VisualConfig:
     cost at prediction time. In covering cross-validation on four apparatus datasets (fast
     preset, 3 GMM seeds) it raised the supervised classifier on the same features, the bound on
     every method, on all four (0.946, 0.899, 0.911, 0.917 -> 0.952, 0.901, 0.916, 0.920) and
-    the hierarchical model on three (mean 0.899 -> 0.906; README, "Weight averaging").
+    the hierarchical model on three (mean 0.899 -> 0.906;
+    docs/experiments/2026-12-15-weight-averaging.md).
 
     ``recalibrate_batchnorm`` (default on) recomputes every batch-norm layer's running mean and
     variance after supervised training, as a cumulative average over ``frames_per_epoch``
@@ -71,7 +73,8 @@ class VisualConfig:
     that was trained. The mismatch depends on the training run: on one cross-validation fold
     three seeds' backbones classified their own training frames 0.94, 0.85 and 0.77 in eval
     mode and held-out frames 0.83, 0.71 and 0.60; recalibrated, 0.93-0.96 and 0.82-0.86
-    (README, "Batch-norm recalibration"). Off reproduces models fit before the option existed.
+    (docs/experiments/2026-12-13-batchnorm-recalibration-and-naming-rule.md). Off reproduces models
+    fit before the option existed.
     """
 
     enabled: bool = True
@@ -271,7 +274,7 @@ class DecoderConfig:
     tried: the filter had raced from place_right through three segments to transport_left in
     four frames where the two look alike; on the same fitted models of four datasets' covering
     CV it raised the hierarchical model on all four (+0.007 to +0.015) and the flat GMM on all
-    four (+0.003 to +0.010) (README, "Minimum segment durations").
+    four (+0.003 to +0.010) (docs/experiments/2026-12-15-minimum-segment-durations.md).
     """
 
     mode: str = "task_order"

@@ -18,9 +18,6 @@ tolerance_s``, 1 s by default; :func:`segmenter.metrics.activation_scores`):
   after its segment has ended.
 
 Every engagement is therefore on time (in its segment), early or false.
-
-Before session 8 every engagement in an untargeted segment counted as false, one frame early
-included, and an early engagement counted as delay 0.
 """
 from __future__ import annotations
 

@@ -40,7 +40,7 @@ kinematic:
   canonical_quaternion: true
 clustering:
   visual_k_min: 1
-  visual_k_max: 20       # 12 was binding (chosen every time); see the README
+  visual_k_max: 20       # 12 was binding (chosen every time); docs/segmenter.md
   kinematic_k_min: 1
   kinematic_k_max: 4
   flat_k_max: 24
@@ -52,7 +52,7 @@ clustering:
   k1_silhouette_threshold: 0.1
   silhouette_max_samples: 2000
   min_cluster_frames: 10
-  name_every_segment: true  # the chosen k's model must name every segment; see the README
+  name_every_segment: true  # the chosen k's model must name every segment; docs/segmenter.md
 decoder:
   mode: task_order       # task_order (HMM filter) | persistence | argmax
   switch_frames: 3

@@ -1,4 +1,4 @@
-"""Cross-validation benchmark of the segmenter on recorded demonstrations (the README's CV figures).
+"""Cross-validation benchmark of the segmenter on recorded demonstrations (the CV figures of docs/segmenter.md).
 
     python -m study.bench.segmenter_cv DEMOS [--preset fast] [--folds 3] [--gmm-seeds 0 1 2]
                                        [--methods hierarchical flat_gmm supervised]

@@ -1,7 +1,7 @@
 """The MJCF of the apparatus, built from the configuration: arena (board, pegs, lights, endoscope
 camera), the Kinova Gen3 arm from its published DH table, the wristed surgical tool and the tube.
 
-Design choices (documented in the README):
+Design choices (documented in docs/apparatus.md):
 - The arm's bodies follow the standard DH table of the Kinova Gen3 user guide (facts.md), one body
   per joint, capsule links; gravity is compensated (``gravcomp``) as the real arm's controller does,
   and position servos track the IK's joint targets.
