@@ -35,6 +35,9 @@ class DemosConfig:
     skill_spread: float = 0.35
     #: Worker processes recording in parallel.
     workers: int = 1
+    #: No progress: neither the line per demonstration (with elapsed time and time left) nor
+    #: the bar on a terminal.
+    quiet: bool = False
 
     def __post_init__(self) -> None:
         from contracts.errors import require

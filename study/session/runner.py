@@ -324,7 +324,7 @@ def _run_trials(store, session_id, cfg: RunConfig, participant, segmenter, say, 
             say(f"  trial {spec.seq} of {spec.n_trials} ({spec.phase}, {spec.condition}): "
                 f"{outcome.kind}{'' if ct is None else f' in {ct:.1f} s'}"
                 f"{'' if spec.attempt == 1 else f' (attempt {spec.attempt})'}; "
-                f"elapsed {time.perf_counter() - t_session:.0f} s")
+                f"{_elapsed_and_left(time.perf_counter() - t_session, done, spec)}")
             if spec.is_last_of_block and spec.block_tlx and outcome.kind != "aborted":
                 _take_tlx(store, session_id, spec.block, cfg, participant, ask, out, say,
                           ensure_prompt_possible)
@@ -344,6 +344,12 @@ def _run_trials(store, session_id, cfg: RunConfig, participant, segmenter, say, 
         store.finish_session(session_id)
         say(f"{cfg.participant}: session {session.number} finished")
     return {"participant": cfg.participant, "session": session.number, "trials_run": done}
+
+
+def _elapsed_and_left(elapsed: float, done: int, spec) -> str:
+    """``elapsed 120 s, about 240 s left``: the trials still planned at this run's pace."""
+    left = elapsed / max(done, 1) * max(spec.n_trials - spec.seq, 0)
+    return f"elapsed {elapsed:.0f} s" + (f", about {left:.0f} s left" if left > 0 else "")
 
 
 class SessionStopped(Exception):

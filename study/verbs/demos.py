@@ -3,6 +3,9 @@ practice, cycling through the left/right peg pairs, each written as a trial file
 
 Skill, peg pairs, practice level and noise seeds all derive from ``seed``; the same command gives
 the same dataset. An existing trial file is never overwritten: choose another ``out``.
+
+Each finished demonstration is a line, ``[k/n]`` with its outcome, the time elapsed and the time
+left (with a bar on a terminal); ``quiet=true`` leaves them out.
 """
 from __future__ import annotations
 
@@ -19,6 +22,7 @@ import numpy as np
 
 from study.config.schema import DemosConfig
 from study.errors import UserError
+from study.progress import Reporter, Stage
 from study.trialfile import SUFFIX, write_trial
 
 DATASET_INDEX = "dataset.json"
@@ -89,18 +93,20 @@ def run(cfg: DemosConfig) -> list[dict]:
     workers = max(1, min(cfg.workers, len(plans)))
     print(f"recording {len(plans)} demonstrations into {out}/ ({workers} worker(s))", flush=True)
     summaries: list[dict] = []
+    rep = Reporter("demos", quiet=cfg.quiet)
     try:
-        if workers == 1:
-            for plan in plans:
-                s = record_one(cfg, plan, str(out))
-                _report(s, len(summaries) + 1, len(plans))
-                summaries.append(s)
-        else:
-            with ProcessPoolExecutor(max_workers=workers) as pool:
-                for s in pool.map(record_one, [cfg] * len(plans), plans,
-                                  [str(out)] * len(plans)):
-                    _report(s, len(summaries) + 1, len(plans))
+        with rep, rep.stage("demonstrations", len(plans), log=False) as stage:
+            if workers == 1:
+                for plan in plans:
+                    s = record_one(cfg, plan, str(out))
                     summaries.append(s)
+                    _report(rep, stage, s)
+            else:
+                with ProcessPoolExecutor(max_workers=workers) as pool:
+                    for s in pool.map(record_one, [cfg] * len(plans), plans,
+                                      [str(out)] * len(plans)):
+                        summaries.append(s)
+                        _report(rep, stage, s)
     except (KeyboardInterrupt, BrokenProcessPool):
         _write_index(cfg, out, plans, summaries, t0, interrupted=True)
         print(f"interrupted after {len(summaries)} of {len(plans)} demonstrations: "
@@ -130,7 +136,7 @@ def _write_index(cfg: DemosConfig, out: Path, plans: list[dict], summaries: list
 def drop_coverage(summaries: list[dict]) -> str:
     """One line on how many successful demonstrations include a drop. A segmenter fit on a set
     with none has never seen a dropped tube and a re-grasp; in live assisted trials with a drop
-    it then misreads the re-grasp (README, the segmenter section), so the user should know."""
+    it then misreads the re-grasp (docs/segmenter.md), so the user should know."""
     ok = [s for s in summaries if s["outcome"]["kind"] == "success"]
     n = sum(s["drops"] > 0 for s in ok)
     if n == 0:
@@ -139,8 +145,11 @@ def drop_coverage(summaries: list[dict]) -> str:
     return f"{n} of the {len(ok)} successful demonstrations include a drop"
 
 
-def _report(s: dict, k: int, n: int) -> None:
+def _report(rep: Reporter, stage: Stage, s: dict) -> None:
+    """One finished demonstration: ``[k/n] name: outcome in T s (F frames, Rx real time);
+    elapsed E s, about L s left``."""
+    stage.advance()
     ct = s["completion_time_s"]
-    print(f"  [{k}/{n}] {s['name']}: {s['outcome']['kind']}"
-          f"{'' if ct is None else f' in {ct:.1f} s'} ({s['frames']} frames, "
-          f"{s['realtime_factor']:.1f}x real time)", flush=True)
+    rep.say(f"  [{stage.k}/{stage.total}] {s['name']}: {s['outcome']['kind']}"
+            f"{'' if ct is None else f' in {ct:.1f} s'} ({s['frames']} frames, "
+            f"{s['realtime_factor']:.1f}x real time); {stage.status()}")

@@ -15,6 +15,10 @@ evaluation/`` (refusing to replace an earlier evaluation unless ``overwrite=true
   ``online_latency.csv``: the per-frame module times;
 - ``timeline.json``: one held-out demonstration, truth and prediction (the report's Fig. 5);
 - ``summary.json``.
+
+Progress (the split or folds, and inside them the fits' epochs, frames, k candidates and
+methods, then the latency frames: k of n, elapsed, time left) shows as bars on a terminal and
+as a plain line every few seconds otherwise; ``quiet=true`` turns it off.
 """
 from __future__ import annotations
 
@@ -53,6 +57,8 @@ class EvaluateConfig:
     #: trials is exactly the one Table I scored (what ``study main`` does). An existing model is
     #: replaced only with ``overwrite=true``.
     deploy: bool = False
+    #: No progress display (bars on a terminal, a line every few seconds otherwise).
+    quiet: bool = False
 
     def __post_init__(self) -> None:
         require(bool(self.study), "study", self.study, "required: study=NAME")
@@ -70,6 +76,7 @@ def run(cfg: EvaluateConfig) -> Path:
     from segmenter.evaluate import table_one
     from segmenter.splits import configured_split
     from study.demodata import load_demonstrations
+    from study.progress import Reporter
 
     torch.set_num_threads(cfg.threads)
     out = evaluation_dir(cfg.storage.root, cfg.study)
@@ -85,18 +92,22 @@ def run(cfg: EvaluateConfig) -> Path:
     methods = list(cfg.methods if cfg.methods is not None else ev.methods)
     if methods not in (["all"], []) and "hierarchical" not in methods:
         methods.insert(0, "hierarchical")  # Table II times the very model Table I scored
-    try:
-        result = evaluate(demos, segments, cfg.segmenter, methods=methods)
-        if ev.cv_folds >= 2:  # Table II on the seed's split, trained on its training part
-            train, test = configured_split(demos, ev)
-            model = Segmenter(cfg.segmenter, method="hierarchical").fit(train, segments)
-        else:
-            train, test = result.first_train, result.first_test
-            model = result.first_split.segmenter("hierarchical", train)
-    except (SegmenterError, ValueError) as exc:
-        raise UserError(str(exc).splitlines()[0]) from None
-    eval_s = time.perf_counter() - t0
-    latency, per_frame = latency_table(model, test, n_frames=ev.latency_frames, per_frame=True)
+    with Reporter("evaluate", quiet=cfg.quiet) as rep:
+        progress = rep.callback()
+        try:
+            result = evaluate(demos, segments, cfg.segmenter, methods=methods, progress=progress)
+            if ev.cv_folds >= 2:  # Table II on the seed's split, trained on its training part
+                train, test = configured_split(demos, ev)
+                model = Segmenter(cfg.segmenter, method="hierarchical").fit(train, segments,
+                                                                            progress=progress)
+            else:
+                train, test = result.first_train, result.first_test
+                model = result.first_split.segmenter("hierarchical", train)
+        except (SegmenterError, ValueError) as exc:
+            raise UserError(str(exc).splitlines()[0]) from None
+        eval_s = time.perf_counter() - t0
+        latency, per_frame = latency_table(model, test, n_frames=ev.latency_frames,
+                                           per_frame=True, progress=progress)
     stage = out.with_name(f".{out.name}.tmp")
     shutil.rmtree(stage, ignore_errors=True)
     stage.mkdir(parents=True)

@@ -7,6 +7,10 @@ config, a fingerprint of its training data and the library versions, plus a read
 ``segmenter.json`` (chosen k's, training time). An existing model is replaced only with
 ``overwrite=true``. All demonstrations in the folder are training data here; ``study evaluate``
 measures accuracy on held-out demonstrations.
+
+Progress (backbone epochs, feature frames, autoencoder epochs, k candidates: k of n, elapsed,
+time left) shows as bars on a terminal and as a plain line every few seconds otherwise;
+``quiet=true`` turns it off.
 """
 from __future__ import annotations
 
@@ -37,6 +41,8 @@ class FitConfig:
     out: Optional[str] = None
     overwrite: bool = False
     threads: int = 2
+    #: No progress display (bars on a terminal, a line every few seconds otherwise).
+    quiet: bool = False
 
     def __post_init__(self) -> None:
         require(bool(self.study), "study", self.study, "required: study=NAME")
@@ -57,6 +63,7 @@ def run(cfg: FitConfig) -> Path:
 
     from segmenter import Segmenter, SegmenterError
     from study.demodata import load_demonstrations
+    from study.progress import Reporter
 
     torch.set_num_threads(cfg.threads)
     path = model_file(cfg)
@@ -67,7 +74,9 @@ def run(cfg: FitConfig) -> Path:
           f"{f' ({len(skipped)} unsuccessful skipped)' if skipped else ''}", flush=True)
     t0 = time.perf_counter()
     try:
-        model = Segmenter(cfg.segmenter, method=cfg.method).fit(demos, segments)
+        with Reporter("fit", quiet=cfg.quiet) as rep:
+            model = Segmenter(cfg.segmenter, method=cfg.method).fit(demos, segments,
+                                                                    progress=rep.callback())
     except (SegmenterError, ValueError) as exc:
         raise UserError(str(exc).splitlines()[0]) from None
     seconds = time.perf_counter() - t0

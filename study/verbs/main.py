@@ -14,6 +14,10 @@
 
 Each stage's wall time is printed and kept in ``<storage.root>/<study>/main_timings.json``. The
 study folder must not exist yet (recorded data is never overwritten): pass ``study=OTHER``.
+
+Progress: each stage starts with ``== [k/4] NAME (elapsed E s)``; inside, the demonstrations,
+the evaluation's fits and each participant's trials show k of n, elapsed time and the time
+left, and each finished participant is a line; ``quiet=true`` leaves all that out.
 """
 from __future__ import annotations
 
@@ -52,6 +56,9 @@ class MainConfig:
     #: Methods the main job's evaluation compares (``study evaluate`` alone runs every baseline).
     evaluate_methods: list = field(default_factory=lambda: [
         "hierarchical", "flat_gmm", "gripper_rule", "time_prior"])
+    #: No progress (the stages' own progress and the participants' trial lines); the stage
+    #: times are still printed.
+    quiet: bool = False
 
     def __post_init__(self) -> None:
         check_study_name(self.study)
@@ -75,8 +82,18 @@ def _participant(args) -> dict:
     return run_participant(replace(cfg, participant=pid))
 
 
+def _participant_done(rep, done, result: dict) -> dict:
+    """One participant's session is over: ``participant P02 done (2/4); elapsed E s, about L s
+    left``."""
+    done.advance()
+    rep.say(f"participant {result['participant']} done ({done.k}/{done.total}); "
+            f"{done.status()}")
+    return result
+
+
 def run(cfg: MainConfig) -> Path:
     from study.config.schema import DemosConfig
+    from study.progress import Reporter
     from study.session.runner import RunConfig
     from study.verbs import demos as demos_verb
     from study.verbs import evaluate as evaluate_verb
@@ -88,9 +105,14 @@ def run(cfg: MainConfig) -> Path:
                         f"study=OTHER for a new run")
     timings: dict[str, float] = {}
     t_all = time.perf_counter()
+    names = ("demos", "fit_evaluate", "study", "report")
+    rep = Reporter("main", quiet=cfg.quiet)
 
     def stage(name: str, fn):
-        print(f"\n== {name}", flush=True)
+        k = names.index(name) + 1
+        print(f"\n== {name}" if cfg.quiet else
+              f"\n== [{k}/{len(names)}] {name} (elapsed {time.perf_counter() - t_all:.0f} s)",
+              flush=True)
         t0 = time.perf_counter()
         out = fn()
         timings[name] = time.perf_counter() - t0
@@ -100,23 +122,28 @@ def run(cfg: MainConfig) -> Path:
     demo_dir = folder / "demos"
     stage("demos", lambda: demos_verb.run(DemosConfig(
         apparatus=cfg.apparatus, operator=cfg.operator, n=cfg.n_demos, out=str(demo_dir),
-        seed=cfg.seed, workers=cfg.workers)))
+        seed=cfg.seed, workers=cfg.workers, quiet=cfg.quiet)))
     stage("fit_evaluate", lambda: evaluate_verb.run(evaluate_verb.EvaluateConfig(
         study=cfg.study, demos=str(demo_dir), segmenter=cfg.segmenter, storage=cfg.storage,
-        methods=list(cfg.evaluate_methods), threads=cfg.workers, deploy=True)))
+        methods=list(cfg.evaluate_methods), threads=cfg.workers, deploy=True,
+        quiet=cfg.quiet)))
     apparatus = replace(cfg.apparatus, frames=replace(cfg.apparatus.frames,
                                                       enabled=cfg.study_frames))
     run_cfg = RunConfig(study=cfg.study, participant="P01", protocol=cfg.protocol,
                         apparatus=apparatus, operator=cfg.operator, assistance=cfg.assistance,
-                        storage=cfg.storage, seed=cfg.seed)
+                        storage=cfg.storage, seed=cfg.seed, verbose=not cfg.quiet)
     pids = [f"P{k + 1:02d}" for k in range(cfg.participants)]
 
     def run_study():
         workers = min(cfg.workers, len(pids))
-        if workers == 1:
-            return [_participant((run_cfg, p, 1)) for p in pids]
-        with ProcessPoolExecutor(max_workers=workers) as pool:
-            return list(pool.map(_participant, [(run_cfg, p, 1) for p in pids]))
+        # no bar: the participants' processes print their trial lines to the same output
+        with rep, rep.stage("participants", len(pids), log=False, bar=False) as done:
+            if workers == 1:
+                return [_participant_done(rep, done, _participant((run_cfg, p, 1)))
+                        for p in pids]
+            with ProcessPoolExecutor(max_workers=workers) as pool:
+                return [_participant_done(rep, done, r)
+                        for r in pool.map(_participant, [(run_cfg, p, 1) for p in pids])]
 
     stage("study", run_study)
     report = stage("report", lambda: report_verb.run(report_verb.ReportConfig(
