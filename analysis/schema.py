@@ -18,7 +18,7 @@ import numpy as np
 import pandas as pd
 
 from contracts.conditions import CONDITIONS, PHASES, PRIMARY_COMPARISON, REFERENCE
-from contracts.outcomes import OUTCOMES
+from contracts.outcomes import KNOWN_REASONS, OUTCOMES
 from contracts.tlx import SCALES as TLX_SCALES
 from contracts.tlx import WEIGHTS as TLX_WEIGHTS
 
@@ -59,6 +59,13 @@ STATISTICS_EXTRA_COLUMNS: tuple[str, ...] = ("comparison", "note")
 _TRIAL_STR = ("study", "participant", "phase", "condition", "outcome", "reason")
 _TRIAL_INT = ("session", "block", "trial", "attempt")
 _TLX_STR = ("study", "participant", "condition")
+#: Bounds of the counters (session, block, trial, attempt: from 1) and of the peg indices.
+MAX_COUNT = 1_000_000
+MAX_PEG = 63
+#: The longest completion time a table may hold (a day), s.
+MAX_COMPLETION_TIME_S = 86_400.0
+#: Entries of a NASA-TLX form: 1, or 2 for the second typing of a paper form.
+TLX_ENTRIES = ("1", "2")
 
 
 class SchemaError(ValueError):
@@ -155,20 +162,27 @@ def _number(ck: _Checker, df: pd.DataFrame, column: str, *, integer: bool = Fals
     ck.flag((~miss) & (~not_num) & ~ok & ~np.isnan(vals), column,
             lambda i: f"{column} {_show(raw.iloc[i])} is not finite")
     if integer:
-        frac = ok & (np.abs(vals - np.round(vals)) > 1e-9)
+        finite = np.where(ok, vals, 0.0)
+        frac = ok & (np.abs(finite - np.round(finite)) > 1e-9)
         ck.flag(frac, column, lambda i: f"{column} {_show(raw.iloc[i])} is not a whole number")
     if low is not None:
         ck.flag(ok & (vals < low), column,
-                lambda i: f"{column} {_show(raw.iloc[i])} is below {low:g}{_range(low, high)}")
+                lambda i: f"{column} {_show(raw.iloc[i])} is below {_num(low)}"
+                          f"{_range(low, high)}")
     if high is not None:
         ck.flag(ok & (vals > high), column,
-                lambda i: f"{column} {_show(raw.iloc[i])} is above {high:g}{_range(low, high)}")
+                lambda i: f"{column} {_show(raw.iloc[i])} is above {_num(high)}"
+                          f"{_range(low, high)}")
     return num
+
+
+def _num(x: float) -> str:
+    return str(int(x)) if float(x).is_integer() else f"{x:g}"
 
 
 def _range(low, high) -> str:
     if low is not None and high is not None:
-        return f"; allowed: {low:g} to {high:g}"
+        return f"; allowed: {_num(low)} to {_num(high)}"
     return ""
 
 
@@ -253,10 +267,11 @@ def validate_trials(trials: pd.DataFrame, *, table: str = "trials") -> pd.DataFr
     out["outcome"] = _text(ck, df, "outcome", OUTCOMES)
     out["reason"] = _text(ck, df, "reason")
     for c in _TRIAL_INT:
-        out[c] = _number(ck, df, c, integer=True, low=0)
+        out[c] = _number(ck, df, c, integer=True, low=1, high=MAX_COUNT)
     for c in ("peg_from", "peg_to"):
-        ck.flag(_missing(df[c]), c, lambda i, c=c: f"{c} is empty; a peg is required")
-    t = _number(ck, df, "completion_time_s", low=0, required=False)
+        out[c] = _number(ck, df, c, integer=True, low=0, high=MAX_PEG)
+    _reasons(ck, out)
+    t = _number(ck, df, "completion_time_s", low=0, high=MAX_COMPLETION_TIME_S, required=False)
     success = (out["outcome"] == "success").to_numpy()
     ck.flag(success & ~np.isfinite(t.to_numpy()), "completion_time_s",
             lambda i: f"completion_time_s {_show(df['completion_time_s'].iloc[i])} is missing for a "
@@ -271,14 +286,35 @@ def validate_trials(trials: pd.DataFrame, *, table: str = "trials") -> pd.DataFr
         if c in df.columns:
             out[c] = _number(ck, df, c, integer=(unit == "count"), low=0, required=False)
     _duplicates(ck, out, TRIAL_KEY, "trial")
+    named = (out["trial_file"] != "").to_numpy()
+    if named.any():
+        files = out.loc[named, ["trial_file"]]
+        dup = np.zeros(len(out), dtype=bool)
+        dup[np.flatnonzero(named)[files.duplicated(keep="first").to_numpy()]] = True
+        first = {v: i for i, v in reversed(list(enumerate(out["trial_file"])))}
+        ck.flag(dup, "trial_file", lambda i: (
+            f"trial_file {out['trial_file'].iloc[i]!r} is already named in row "
+            f"{first[out['trial_file'].iloc[i]] + 1}; each attempt has its own file"))
     _consistent(ck, out, ["study", "participant", "session", "block"], "condition", "block", CONDITIONS)
     _consistent(ck, out, ["study", "participant", "session", "block"], "phase", "block", PHASES)
     ck.raise_if_any()
-    for c in _TRIAL_INT:
+    for c in _TRIAL_INT + ("peg_from", "peg_to"):
         out[c] = out[c].astype("int64")
     for c in _TRIAL_STR + ("trial_file",):
         out[c] = out[c].astype(str)
     return out
+
+
+def _reasons(ck: _Checker, out: pd.DataFrame) -> None:
+    """A success has reason ``completed``; a failure one of the harness's failure reasons; an
+    abort any reason (an experimenter may type one)."""
+    for kind in ("success", "failed"):
+        allowed = KNOWN_REASONS[kind]
+        bad = ((out["outcome"] == kind) & ~out["reason"].isin(allowed)
+               & (out["reason"] != "")).to_numpy()
+        ck.flag(bad, "reason", lambda i, kind=kind, allowed=allowed: (
+            f"reason {out['reason'].iloc[i]!r} is not a reason for outcome {kind!r}; allowed: "
+            f"{', '.join(allowed)}"))
 
 
 def _tournament_possible(weights: np.ndarray) -> bool:
@@ -310,7 +346,7 @@ def validate_tlx(tlx: pd.DataFrame, *, table: str = "tlx", tolerance: float = TL
     out = df.copy()
     for c in _TLX_STR:
         out[c] = _text(ck, df, c, CONDITIONS if c == "condition" else None)
-    out["block"] = _number(ck, df, "block", integer=True, low=0)
+    out["block"] = _number(ck, df, "block", integer=True, low=1, high=MAX_COUNT)
     ratings = np.column_stack([_number(ck, df, s, low=0, high=100).to_numpy() for s in TLX_SCALES])
     for j, s in enumerate(TLX_SCALES):
         r = ratings[:, j]
@@ -339,7 +375,7 @@ def validate_tlx(tlx: pd.DataFrame, *, table: str = "tlx", tolerance: float = TL
         ck.flag(bad, col, lambda i, col=col, calc=calc, stored=stored, rule=rule: (
             f"{col} {stored[i]:g} does not match {rule} = {calc[i]:.3f}"))
         out[col] = stored
-    out["entry"] = _text(ck, df, "entry")
+    out["entry"] = _entry(ck, df)
     out["synthetic"] = _flag(ck, df, "synthetic")
     _duplicates(ck, out, TLX_KEY, "form")
     ck.raise_if_any()
@@ -349,6 +385,15 @@ def validate_tlx(tlx: pd.DataFrame, *, table: str = "tlx", tolerance: float = TL
     for c in _TLX_STR + ("entry",):
         out[c] = out[c].astype(str)
     return out
+
+
+def _entry(ck: _Checker, df: pd.DataFrame) -> pd.Series:
+    """The form's entry as text, ``1`` or ``2`` (a whole number written 1.0 counts as 1)."""
+    num = pd.to_numeric(df["entry"], errors="coerce")
+    as_text = df["entry"].astype(object).where(
+        num.isna(), num.map(lambda v: str(int(v)) if np.isfinite(v) and v == int(v) else str(v)))
+    fake = pd.DataFrame({"entry": as_text})
+    return _text(ck, fake, "entry", TLX_ENTRIES)
 
 
 def validate_study(trials: pd.DataFrame, tlx: pd.DataFrame | None = None) -> tuple[pd.DataFrame, pd.DataFrame | None]:

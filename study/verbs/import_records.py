@@ -24,12 +24,15 @@ import os
 import shutil
 from dataclasses import dataclass
 from pathlib import Path, PurePosixPath
-from typing import Optional
+from typing import TYPE_CHECKING, Optional
 
-import pandas as pd
 from omegaconf import MISSING
 
+if TYPE_CHECKING:  # pandas is imported where a table is read (start-up stays light)
+    import pandas as pd
+
 from study.errors import UserError
+from study.protocol.schema import ProtocolConfig
 from study.storage.config import StorageConfig
 from study.verbs._records import require_study
 
@@ -48,6 +51,9 @@ class ImportConfig:
     trial_files: Optional[str] = None
     #: Who imports (recorded with the import and in the audit log).
     by: str = "experimenter"
+    #: The study's protocol: its participant ID pattern (pseudonyms only) and the participant
+    #: fields a participants table may carry beyond the harness's own columns.
+    protocol: ProtocolConfig = MISSING
 
     def __post_init__(self) -> None:
         require_study(self.study)
@@ -65,10 +71,14 @@ def register(cs) -> None:
 def read_table(path: str | os.PathLike, what: str) -> pd.DataFrame:
     """A CSV or Parquet table as written by ``study export``. Only an empty CSV cell is missing
     (a participant called "NA" stays "NA"); floats are parsed to round-trip exactly."""
+    import pandas as pd
+
     p = Path(path)
     if not p.is_file():
         raise UserError(f"{what}={path}: no such file")
     suffix = p.suffix.lower()
+    if suffix == ".csv":
+        check_csv_shape(p, what)
     try:
         if suffix == ".csv":
             return pd.read_csv(p, keep_default_na=False, na_values=[""],
@@ -83,6 +93,35 @@ def read_table(path: str | os.PathLike, what: str) -> pd.DataFrame:
                     ".csv, .parquet")
 
 
+def check_csv_shape(path: Path, what: str) -> None:
+    """Refuse, in one line naming the file and line, what pandas would read silently or
+    misread: a file that is empty or not UTF-8 text, a header naming a column twice (pandas would
+    rename it ``reason.1``), and a row with more or fewer fields than the header."""
+    import csv
+    import io
+
+    data = path.read_bytes()
+    try:
+        text = data.decode("utf-8-sig")
+    except UnicodeDecodeError as exc:
+        line = data[:exc.start].count(b"\n") + 1
+        raise UserError(f"{what}={path} line {line}: not UTF-8 text (byte "
+                        f"0x{data[exc.start]:02x}); save the table as UTF-8 CSV") from None
+    rows = csv.reader(io.StringIO(text, newline=""))
+    header = next(rows, None)
+    if not header or not any(h.strip() for h in header):
+        raise UserError(f"{what}={path}: the file is empty (no header line)")
+    seen: set[str] = set()
+    for name in header:
+        if name in seen:
+            raise UserError(f"{what}={path} line 1: column {name!r} appears twice in the header")
+        seen.add(name)
+    for n, row in enumerate(rows, start=2):
+        if row and len(row) != len(header):
+            raise UserError(f"{what}={path} line {n} (row {n - 1}): {len(row)} fields, the "
+                            f"header has {len(header)}")
+
+
 def _same_study(df: pd.DataFrame, table: str, study: str) -> None:
     from analysis.schema import SchemaError
 
@@ -90,9 +129,52 @@ def _same_study(df: pd.DataFrame, table: str, study: str) -> None:
         return  # the validators name the missing column
     bad = [i for i, v in enumerate(df["study"].astype(str)) if v != study]
     if bad:
-        raise SchemaError(table, [(i + 1, "study", f"study {df['study'].iloc[i]!r} is not "
+        raise SchemaError(table, [(i + 1, "study", f"study {str(df['study'].iloc[i])!r} is not "
                                   f"study={study} (import a study's rows under its own name)")
                                   for i in bad])
+
+
+#: The participants table's own columns (as ``study export`` writes them).
+PARTICIPANT_COLUMNS = ("study", "participant", "participant_index", "synthetic", "consent_method",
+                       "consent_confirmed_at", "enrolled_at")
+
+
+def check_pseudonyms(df: pd.DataFrame, table: str, pattern: str) -> None:
+    """Every participant ID is a pseudonym matching the protocol's ``participant_id_pattern``."""
+    import re
+
+    from analysis.schema import SchemaError
+    from study.protocol.participants import ID_CHARSET
+
+    if "participant" not in df.columns:
+        return  # the validators name the missing column
+    bad = [(i + 1, "participant", f"participant {v!r} is not a pseudonymous ID: it must match "
+            f"{pattern} (for example P01); never a name")
+           for i, v in enumerate(df["participant"].astype(str))
+           if not (ID_CHARSET.match(v) and re.fullmatch(pattern, v))]
+    if bad:
+        raise SchemaError(table, bad)
+
+
+def check_participant_columns(participants: pd.DataFrame, protocol: ProtocolConfig) -> None:
+    """Columns beyond the harness's own must be participant fields the protocol declares, with
+    one of their allowed values: no names, e-mail addresses or birth dates come in."""
+    from analysis.schema import SchemaError
+
+    fields = {f.name: f for f in protocol.participant_fields}
+    for c in participants.columns:
+        if c in PARTICIPANT_COLUMNS:
+            continue
+        if c not in fields:
+            raise SchemaError("participants", [(0, c, (
+                f"column {c!r} is not a participant field of protocol {protocol.name!r} "
+                f"(fields: {', '.join(fields) or 'none'}); the harness stores nothing else "
+                f"about a person"))])
+        allowed = set(fields[c].allowed)
+        for i, v in enumerate(participants[c]):
+            if not (pd.isna(v) or str(v) in allowed):
+                raise SchemaError("participants", [(i + 1, c, (
+                    f"{c} {str(v)!r} is not one of {', '.join(fields[c].allowed)}"))])
 
 
 def check_participants(participants: pd.DataFrame, trials: pd.DataFrame, study: str) -> None:
@@ -125,14 +207,23 @@ def _relative_trial_file(value: str, row: int) -> PurePosixPath:
     return rel
 
 
-def plan_trial_files(trials: pd.DataFrame, source: Path, dest: Path) -> list[tuple[Path, Path]]:
-    """(source, destination) of every referenced trial file, each verified against its
-    ``file_sha256`` when the table has one. Raises before anything is copied."""
+def plan_trial_files(trials: pd.DataFrame, source: Path, dest: Path
+                     ) -> tuple[list[tuple[Path, Path]], int]:
+    """(source, destination) of every referenced trial file still to copy, each verified against
+    its ``file_sha256`` when the table has one, and how many are already in place. Raises before
+    anything is copied.
+
+    Called only for a study that holds no records: a destination that already holds the very
+    same bytes was copied by an import that was stopped before its commit, and is used as it is;
+    one with other content is refused (a study's files are never overwritten)."""
+    import pandas as pd
+
     from study.trialfile import file_sha256
 
     if not source.is_dir():
         raise UserError(f"trial_files={source}: no such folder")
     pairs = []
+    reused = 0
     sums = trials["file_sha256"] if "file_sha256" in trials.columns else None
     for i, value in enumerate(trials["trial_file"]):
         if pd.isna(value) or str(value) == "":
@@ -146,10 +237,13 @@ def plan_trial_files(trials: pd.DataFrame, source: Path, dest: Path) -> list[tup
             raise UserError(f"trials row {i + 1}: trial file {src} does not match its "
                             f"file_sha256 {want[:12]}... (corrupt or a different file)")
         if dst.exists():
-            raise UserError(f"trials row {i + 1}: {dst} already exists; a study's files are "
-                            "never overwritten")
+            if file_sha256(dst) == file_sha256(src):
+                reused += 1
+                continue
+            raise UserError(f"trials row {i + 1}: {dst} already exists with other content; a "
+                            "study's files are never overwritten")
         pairs.append((src, dst))
-    return pairs
+    return pairs, reused
 
 
 def _copy_synced(src: Path, dst: Path) -> None:
@@ -176,10 +270,15 @@ def run(cfg: ImportConfig) -> dict:
             if name != "participants":
                 _same_study(df, name, study)
         validate_study(tables["trials"], tables.get("tlx"))
+        pattern = cfg.protocol.participant_id_pattern
+        for name, df in tables.items():
+            check_pseudonyms(df, name, pattern)
         if "participants" in tables:
             check_participants(tables["participants"], tables["trials"], study)
+            check_participant_columns(tables["participants"], cfg.protocol)
     except SchemaError as exc:
-        raise UserError(f"{paths[exc.table]}: {exc}; nothing was imported") from None
+        where = f"{paths[exc.table]} line 1 (header)" if exc.row == 0 else paths[exc.table]
+        raise UserError(f"{where}: {exc}; nothing was imported") from None
     if not len(tables["trials"]):
         raise UserError(f"trials={cfg.trials}: the table has no rows; nothing was imported")
 
@@ -189,19 +288,23 @@ def run(cfg: ImportConfig) -> dict:
             if store.imported or store.participants():
                 raise UserError(f"study {study} already holds records ({store.db_path}); import "
                                 "into a new study=NAME (records are never merged or replaced)")
-    pairs = plan_trial_files(tables["trials"], Path(cfg.trial_files), dest) \
-        if cfg.trial_files else []
+    pairs, reused = plan_trial_files(tables["trials"], Path(cfg.trial_files), dest) \
+        if cfg.trial_files else ([], 0)
+    if reused:
+        print(f"{reused} trial file(s) already in place from an import stopped before its "
+              f"commit (same content): used as they are", flush=True)
     sources = {k: {"path": str(Path(v).resolve()), "sha256": file_sha256(v),
                    "rows": int(len(tables[k]))} for k, v in paths.items() if v}
     if cfg.trial_files:
         sources["trial_files"] = {"path": str(Path(cfg.trial_files).resolve()),
-                                  "files": len(pairs)}
+                                  "files": len(pairs) + reused}
     with StudyStore.from_config(cfg.storage, study, create=True) as store:
         for src, dst in pairs:  # synced and in place before the commit that refers to them
             _copy_synced(src, dst)
         info = store.record_import(tables, sources, actor=str(cfg.by))
     rows = info["rows"]
     print(f"imported into study {study}: {rows['trials']} trial row(s), {rows['tlx']} NASA-TLX "
-          f"form(s), {rows['participants']} participant row(s), {len(pairs)} trial file(s) "
+          f"form(s), {rows['participants']} participant row(s), {len(pairs) + reused} trial "
+          f"file(s) "
           f"({store.db_path})")
     return info

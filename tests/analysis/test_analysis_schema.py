@@ -46,7 +46,7 @@ def _bad_trials(row: int, **change) -> pd.DataFrame:
     ("phase", "training", "phase 'training' is not one of familiarisation, test"),
     ("outcome", "crashed", "outcome 'crashed' is not one of success, failed, aborted"),
     ("reason", "", "reason is empty"),
-    ("block", -1, "block -1 is below 0"),
+    ("block", -1, "block -1 is below 1"),
     ("trial", 1.5, "trial 1.5 is not a whole number"),
     ("session", "one", "session 'one' is not a number"),
     ("completion_time_s", np.nan, "missing for a success"),
@@ -54,6 +54,15 @@ def _bad_trials(row: int, **change) -> pd.DataFrame:
     ("synthetic", "maybe", "synthetic 'maybe' is not true or false"),
     ("participant", None, "participant is empty"),
     ("peg_to", None, "peg_to is empty"),
+    ("peg_from", "abc", "peg_from 'abc' is not a number"),
+    ("peg_to", -7, "peg_to -7 is below 0; allowed: 0 to 63"),
+    ("peg_from", 1e400, "peg_from inf is not finite"),
+    ("attempt", 0, "attempt 0 is below 1"),
+    ("reason", "timeout", "reason 'timeout' is not a reason for outcome 'success'; allowed: "
+                          "completed"),
+    ("session", 1e20, "session 1e+20 is above 1000000"),
+    ("trial", 2 ** 63, "is above 1000000"),
+    ("completion_time_s", 1e308, "completion_time_s 1e+308 is above 86400"),
 ])
 def test_trials_bad_row_named(column, value, words):
     t = _bad_trials(7, **{column: value})
@@ -127,6 +136,8 @@ def _bad_tlx(row: int, **change) -> pd.DataFrame:
     (dict(w_effort=2.5), "w_effort 2.5 is not a whole number"),
     (dict(condition="wrong"), "condition 'wrong' is not one of"),
     (dict(entry=""), "entry is empty"),
+    (dict(entry=3), "entry '3' is not one of 1, 2"),
+    (dict(block=0), "block 0 is below 1"),
     (dict(synthetic="perhaps"), "synthetic 'perhaps' is not true or false"),
 ])
 def test_tlx_bad_row_named(change, words):
@@ -181,3 +192,11 @@ def test_study_cross_check(trials4, tlx4):
     f.loc[0, "condition"] = "assisted"
     with pytest.raises(SchemaError, match=r"tlx row 1: condition 'assisted' differs from the block's trials \(unassisted\)"):
         validate_study(trials4, f)
+
+
+def test_two_rows_naming_the_same_trial_file_are_refused():
+    t = _bad_trials(3)
+    t.loc[4, "trial_file"] = t.loc[2, "trial_file"] = "trials/P01/s01-b01-t01-a1.trial.zip"
+    with pytest.raises(SchemaError, match="trials row 5: trial_file 'trials/P01/s01-b01-t01-a1"
+                                          ".trial.zip' is already named in row 3"):
+        validate_trials(t)

@@ -172,3 +172,84 @@ def test_unreadable_and_missing_files_are_one_line_errors(tmp_path):
         r = _import(tmp_path / "here", arg)
         assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1, r.stderr
         assert words in r.stderr, r.stderr
+
+
+@pytest.mark.parametrize("content, words", [
+    (b"study,participant,reason,reason\n", "line 1: column 'reason' appears twice in the header"),
+    (b"", "the file is empty (no header line)"),
+    (b"study,participant\next,S01\next,S\xe9\n", "line 3: not UTF-8 text (byte 0xe9)"),
+    (b"study,participant\next,S01\next,S02,extra\n", "line 3 (row 2): 3 fields, the header has 2"),
+])
+def test_a_malformed_csv_is_named_by_file_and_line(tmp_path, content, words):
+    f = tmp_path / "t.csv"
+    f.write_bytes(content)
+    r = _import(tmp_path / "here", f"trials={f}")
+    assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1, r.stderr
+    assert f"trials={f}" in r.stderr and words in r.stderr, r.stderr
+    assert not (tmp_path / "here" / "ext").exists()
+
+
+def test_a_missing_column_names_the_header_line(exported, tmp_path):
+    _, out = exported
+    t = pd.read_csv(out / "trials.csv").drop(columns=["outcome"])
+    t.to_csv(tmp_path / "t.csv", index=False)
+    r = _import(tmp_path / "here", f"trials={tmp_path / 't.csv'}")
+    assert r.returncode == 2 and "t.csv line 1 (header): trials: missing column(s) outcome" in \
+        r.stderr, r.stderr
+
+
+def test_names_and_undeclared_personal_columns_are_refused(exported, tmp_path):
+    _, out = exported
+    t = pd.read_csv(out / "trials.csv", keep_default_na=False, na_values=[""])
+    named = t.copy()
+    named.loc[named.participant == "S01", "participant"] = "Jane Doe"
+    named.to_csv(tmp_path / "named.csv", index=False)
+    r = _import(tmp_path / "here", f"trials={tmp_path / 'named.csv'}")
+    assert r.returncode == 2 and "participant 'Jane Doe' is not a pseudonymous ID" in r.stderr
+    p = pd.read_csv(out / "participants.csv", keep_default_na=False, na_values=[""])
+    p["email"] = "jane@example.org"
+    p.to_csv(tmp_path / "p.csv", index=False)
+    r = _import(tmp_path / "here", f"trials={out / 'trials.csv'}", f"participants={tmp_path / 'p.csv'}")
+    assert r.returncode == 2, r.stderr
+    assert "column 'email' is not a participant field of protocol 'seed'" in r.stderr
+    assert not (tmp_path / "here" / "ext").exists()
+
+
+def test_an_import_killed_after_copying_files_can_be_retried(exported, tmp_path):
+    """SIGKILL while the rows are being recorded (the files already copied): nothing is
+    recorded, and the retry uses the files in place (same bytes) instead of refusing them."""
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    from harness_helpers import REPO, env
+
+    lab, out = exported
+    t = pd.read_csv(out / "trials.csv", keep_default_na=False, na_values=[""])
+    n_files = int((t.trial_file.fillna("") != "").sum())
+    filler = pd.DataFrame({c: [t[c].iloc[0]] * 40_000 for c in t.columns})
+    filler["participant"], filler["trial"] = "X01", range(1, 40_001)
+    filler["outcome"], filler["reason"], filler["completion_time_s"] = "aborted", "crash", None
+    filler["trial_file"], filler["file_sha256"] = "", ""
+    pd.concat([t, filler], ignore_index=True).to_csv(tmp_path / "big.csv", index=False)
+    here = tmp_path / "here"
+    args = [sys.executable, "-m", "study.cli", "import", f"storage.root={here}", "study=ext",
+            f"trials={tmp_path / 'big.csv'}", f"trial_files={lab / 'ext'}"]
+    proc = subprocess.Popen(args, cwd=REPO, env=env(), stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE)
+    deadline = time.time() + 120
+    while time.time() < deadline and proc.poll() is None and \
+            len(list((here / "ext").rglob("*.trial.zip"))) < n_files:
+        time.sleep(0.005)
+    assert proc.poll() is None, proc.communicate()
+    os.kill(proc.pid, signal.SIGKILL)
+    proc.wait(timeout=30)
+    with sqlite3.connect(here / "ext" / "study.sqlite") as c:
+        assert c.execute("SELECT COUNT(*) FROM imports").fetchone()[0] == 0
+    r = _import(here, f"trials={tmp_path / 'big.csv'}", f"trial_files={lab / 'ext'}")
+    assert r.returncode == 0, r.stderr
+    assert f"{n_files} trial file(s) already in place" in r.stdout
+    with StudyStore.open(here, "ext", create=False) as store:
+        assert len(store.trials_table()) == len(t) + 40_000
