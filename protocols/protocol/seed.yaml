@@ -21,8 +21,9 @@ blocks:
   - {phase: familiarisation, condition: assisted, trials: 3, tlx: false}
   - {phase: test, condition: unassisted, trials: 3, tlx: true}
   - {phase: test, condition: assisted, trials: 3, tlx: true}
-# Letters then digits (P01, S12): a pseudonym, never a name.
-participant_id_pattern: "^[A-Za-z]{1,8}[-_]?[0-9]{1,6}$"
+# One to three letters, then digits (P01, S12, SUB-7): a pseudonym, never a name (JaneDoe1 is
+# refused).
+participant_id_pattern: "^[A-Za-z]{1,3}[-_]?[0-9]{1,6}$"
 participant_fields:
   - name: age_band
     prompt: "Age band"

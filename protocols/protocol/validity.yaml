@@ -19,5 +19,5 @@ blocks:
   - {phase: test, condition: placebo, trials: 3, tlx: true}
   - {phase: test, condition: assisted_oracle, trials: 3, tlx: true}
   - {phase: test, condition: wrong_target, trials: 3, tlx: true}
-participant_id_pattern: "^[A-Za-z]{1,8}[-_]?[0-9]{1,6}$"
+participant_id_pattern: "^[A-Za-z]{1,3}[-_]?[0-9]{1,6}$"
 participant_fields: []

@@ -24,6 +24,20 @@ def check_participant_id(pid: Any, pattern: str = DEFAULT_ID_PATTERN) -> str:
     return pid
 
 
+#: Who entered a form, made a correction or imported: initials or a short name, never a
+#: formula (a leading =, +, - or @ would run in a spreadsheet).
+WHO_PATTERN = re.compile(r"^[A-Za-z0-9][A-Za-z0-9 ._'-]{0,63}$")
+
+
+def is_who(value: Any) -> bool:
+    """Whether ``value`` is an acceptable name of who did something (:data:`WHO_PATTERN`)."""
+    return isinstance(value, str) and bool(WHO_PATTERN.match(value))
+
+
+WHO_ALLOWED = ("initials or a short name: letters, digits, spaces and . _ ' -, starting with a "
+               "letter or digit, at most 64 characters")
+
+
 def check_metadata(fields: Iterable[ParticipantField], metadata: Mapping[str, Any], *,
                    synthetic: bool = False) -> dict[str, str]:
     """Return the metadata as ``{field: value}``; raise :class:`UserError` naming the field."""

@@ -31,7 +31,9 @@ FORBIDDEN_FIELDS = frozenset({"name", "first_name", "last_name", "surname", "ful
                               "given_name", "family_name", "email", "e_mail", "phone",
                               "address", "date_of_birth", "birth_date", "dob"})
 
-DEFAULT_ID_PATTERN = r"^[A-Za-z]{1,8}[-_]?[0-9]{1,6}$"
+#: A pseudonym: one to three letters, then digits (P01, S12, SUB-7); a name with a number
+#: (JaneDoe1) does not match.
+DEFAULT_ID_PATTERN = r"^[A-Za-z]{1,3}[-_]?[0-9]{1,6}$"
 
 
 @dataclass

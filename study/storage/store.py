@@ -102,7 +102,11 @@ class StudyStore:
             if not create:
                 raise StorageError(f"no study {study!r} under {Path(root)} (no {path}); a study "
                                    "is created by its first `study run`")
-            folder.mkdir(parents=True, exist_ok=True)
+            # a study's records are about people: readable by their owner only
+            folder.parent.mkdir(parents=True, exist_ok=True)
+            folder.mkdir(mode=0o700, exist_ok=True)
+            os.chmod(folder, 0o700)
+            os.close(os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600))
         conn = _database.connect(path, busy_timeout_s)
         try:
             version = migrate(conn, path)

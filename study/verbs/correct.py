@@ -19,6 +19,7 @@ from typing import Optional
 from omegaconf import MISSING
 
 from contracts.errors import require
+from study.protocol.participants import WHO_ALLOWED, is_who
 from study.storage.config import StorageConfig
 from study.verbs._records import open_store, require_study
 
@@ -61,6 +62,7 @@ class CorrectConfig:
                  "required: why the value is corrected")
         require(bool(self.by and str(self.by).strip()), "by", self.by,
                  "required: who makes the correction")
+        require(is_who(self.by), "by", self.by, WHO_ALLOWED)
 
 
 def register(cs) -> None:

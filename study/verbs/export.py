@@ -2,7 +2,9 @@
 ``trials`` (one row per trial attempt), ``tlx`` (one row per NASA-TLX form that counts) and
 ``participants`` (pseudonymous ID, synthetic flag, consent record, metadata fields), with their
 codebook beside them (``codebook.csv``, ``codebook.md``: every column's type, unit, meaning and
-allowed values; see ``docs/data-dictionary.md``).
+allowed values; see ``docs/data-dictionary.md``). In the CSV files a text cell that a
+spreadsheet would run as a formula starts with a single quote (:func:`neutralise_formulas`);
+Parquet keeps the exact value.
 
     study export study=NAME [out=FOLDER] [overwrite=true] [formats=[csv]]
 
@@ -72,12 +74,30 @@ def export_tables(store, out: Path, *, formats=FORMATS, overwrite: bool = False,
         for fmt in formats:
             written.append(_write_atomically(
                 out / f"{name}.{fmt}",
-                (lambda p, df=df: df.to_csv(p, index=False)) if fmt == "csv" else
+                (lambda p, df=df: neutralise_formulas(df).to_csv(p, index=False))
+                if fmt == "csv" else
                 (lambda p, df=df: df.to_parquet(p, index=False, engine="pyarrow"))))
     written.append(_write_atomically(out / "codebook.csv", lambda p: book.to_csv(p, index=False)))
     written.append(_write_atomically(out / "codebook.md", lambda p: p.write_text(
         f"# Codebook of study {store.name}\n\n" + to_markdown(book))))
     return written
+
+
+#: A text cell starting with one of these is read as a formula by spreadsheet programs.
+FORMULA_START = ("=", "+", "-", "@", "\t", "\r")
+
+
+def neutralise_formulas(df):
+    """A copy of ``df`` whose text cells that a spreadsheet would run as a formula (starting with
+    ``=``, ``+``, ``-``, ``@``, tab or carriage return) start with a single quote, as OWASP's
+    CSV-injection guidance advises. For the CSV files only: numbers are untouched, and Parquet
+    keeps every value exactly."""
+    out = df.copy()
+    for c in out.columns:
+        if out[c].dtype == object or str(out[c].dtype).startswith("str"):
+            out[c] = out[c].map(lambda v: "'" + v if isinstance(v, str) and
+                                v.startswith(FORMULA_START) else v)
+    return out
 
 
 def _write_atomically(path: Path, write) -> Path:

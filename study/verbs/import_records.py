@@ -62,6 +62,9 @@ class ImportConfig:
         require(bool(self.trials), "trials", self.trials,
                  "required: trials=FILE (a .csv or .parquet table as study export writes)")
         require(bool(str(self.by).strip()), "by", self.by, "must name who imports")
+        from study.protocol.participants import WHO_ALLOWED, is_who
+
+        require(is_who(self.by), "by", self.by, WHO_ALLOWED)
 
 
 def register(cs) -> None:

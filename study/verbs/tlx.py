@@ -23,6 +23,7 @@ from omegaconf import MISSING
 
 from study.errors import UserError
 from contracts.errors import require
+from study.protocol.participants import WHO_ALLOWED, is_who
 from study.storage.config import StorageConfig
 from study.verbs._records import open_store, require_prompt_possible, require_study
 
@@ -58,6 +59,8 @@ class TlxVerbConfig:
         require(self.entry in (1, 2), "entry", self.entry, "1 or 2 (double data entry)")
         require(self.file is not None or self.entry == 1, "entry", self.entry,
                  "a second entry is for paper forms: give file=PATH")
+        require(self.entered_by is None or is_who(self.entered_by), "entered_by",
+                self.entered_by, WHO_ALLOWED)
 
 
 def register(cs) -> None:
