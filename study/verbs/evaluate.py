@@ -30,8 +30,6 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Optional
 
-import numpy as np
-import pandas as pd
 from omegaconf import MISSING
 
 from study.errors import UserError
@@ -70,6 +68,8 @@ def register(cs) -> None:
 
 
 def run(cfg: EvaluateConfig) -> Path:
+    import numpy as np
+    import pandas as pd
     import torch
 
     from segmenter import Segmenter, SegmenterError, evaluate, latency_table

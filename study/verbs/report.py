@@ -11,10 +11,12 @@ from __future__ import annotations
 import json
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Optional
+from typing import TYPE_CHECKING, Optional
 
-import pandas as pd
 from omegaconf import MISSING
+
+if TYPE_CHECKING:  # pandas is imported where a table is read (start-up stays light)
+    import pandas as pd
 
 from study.errors import UserError
 from study.storage.config import StorageConfig
@@ -44,6 +46,8 @@ def register(cs) -> None:
 
 def segmentation_inputs(folder: Path, trials: pd.DataFrame) -> Optional[dict]:
     """The segmentation part of the report: offline evaluation + closed loop."""
+    import pandas as pd
+
     from study.closed_loop import DEFAULT_TOLERANCE_S, study_closed_loop
 
     seg: dict = {}

@@ -3,17 +3,34 @@ into. :func:`make_operator` builds one for a trial from its config; a device ope
 is injected (the station lives above the simulation)."""
 from __future__ import annotations
 
-from typing import Callable, Optional
+from typing import TYPE_CHECKING, Callable, Optional
 
 from contracts.interfaces import Operator
 
-from study.sim.apparatus import Apparatus
 from study.sim.operators.config import DeviceOperatorConfig, SyntheticOperatorConfig
-from study.sim.operators.synthetic import SyntheticOperator, TaskKnowledge
+
+if TYPE_CHECKING:  # the simulator (MuJoCo) is imported when an operator is built, not before:
+    # the verbs' schemas import study.sim.operators.config, which imports this package
+    from study.sim.apparatus import Apparatus
+    from study.sim.operators.synthetic import SyntheticOperator, TaskKnowledge
+
+
+def __getattr__(name: str):
+    if name in ("SyntheticOperator", "TaskKnowledge"):
+        from study.sim.operators import synthetic
+
+        return getattr(synthetic, name)
+    if name == "Apparatus":
+        from study.sim.apparatus import Apparatus
+
+        return Apparatus
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 def task_knowledge(apparatus: Apparatus, origin: int, target: int) -> TaskKnowledge:
     """What the participant is told: the trial's pegs, the view centre and the part sizes."""
+    from study.sim.operators.synthetic import TaskKnowledge
+
     b = apparatus.cfg.board
     return TaskKnowledge(
         origin=apparatus.pegs["left"][origin].position.copy(),
@@ -47,6 +64,8 @@ def make_operator(cfg, apparatus: Apparatus, origin: int, target: int, *,
     Operator
     """
     if isinstance(cfg, SyntheticOperatorConfig):
+        from study.sim.operators.synthetic import SyntheticOperator
+
         return SyntheticOperator(cfg, task_knowledge(apparatus, origin, target))
     if isinstance(cfg, DeviceOperatorConfig):
         if device_operator is None:
