@@ -325,6 +325,8 @@ def _run_trials(store, session_id, cfg: RunConfig, participant, segmenter, say, 
                 f"{outcome.kind}{'' if ct is None else f' in {ct:.1f} s'}"
                 f"{'' if spec.attempt == 1 else f' (attempt {spec.attempt})'}; "
                 f"{_elapsed_and_left(time.perf_counter() - t_session, done, spec)}")
+            if spec.is_last_of_block and outcome.kind != "aborted":
+                store.checkpoint()   # the block's records in the database file itself
             if spec.is_last_of_block and spec.block_tlx and outcome.kind != "aborted":
                 _take_tlx(store, session_id, spec.block, cfg, participant, ask, out, say,
                           ensure_prompt_possible)
@@ -342,6 +344,7 @@ def _run_trials(store, session_id, cfg: RunConfig, participant, segmenter, say, 
         _take_missing_tlx(store, session_id, cfg, participant, ask, out, say,
                           ensure_prompt_possible)
         store.finish_session(session_id)
+        store.checkpoint()
         say(f"{cfg.participant}: session {session.number} finished")
     return {"participant": cfg.participant, "session": session.number, "trials_run": done}
 

@@ -147,6 +147,13 @@ def integrity_check(conn: sqlite3.Connection) -> str:
     return str(conn.execute("PRAGMA integrity_check").fetchone()[0])
 
 
+def checkpoint(conn: sqlite3.Connection) -> None:
+    """Move every committed transaction from the ``-wal`` file into the database file (WAL mode
+    keeps them in the ``-wal`` file until a checkpoint, so a copy of the folder without that
+    file would lose them). A busy reader makes it partial; the next one completes it."""
+    conn.execute("PRAGMA wal_checkpoint(TRUNCATE)").fetchone()
+
+
 # ------------------------------------------------------------------------------------------------
 # Writing
 # ------------------------------------------------------------------------------------------------

@@ -138,6 +138,10 @@ class StudyStore:
     def integrity_check(self) -> str:
         return _database.integrity_check(self.conn)
 
+    def checkpoint(self) -> None:
+        """Write the committed transactions of the ``-wal`` file into the database file."""
+        _database.checkpoint(self.conn)
+
     # -- imported records (study import): .imports -----------------------------------------------
     @property
     def imported(self) -> bool:

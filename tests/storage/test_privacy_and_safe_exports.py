@@ -74,3 +74,35 @@ def test_an_imported_formula_is_exported_safely_to_csv_and_exactly_to_parquet(tm
     csv = pd.read_csv(out2 / "trials.csv", keep_default_na=False, na_values=[""])
     assert csv.reason.iloc[0] == "'" + FORMULAS[0]
     assert pd.read_parquet(out2 / "trials.parquet").reason.iloc[0] == FORMULAS[0]
+
+
+def test_a_checkpoint_puts_committed_records_into_the_database_file(tmp_path):
+    """WAL mode keeps commits in study.sqlite-wal until a checkpoint (the runner makes one after
+    every block and at the end of the session): a copy of the database file alone then holds
+    them."""
+    import shutil
+    import sqlite3
+
+    from harness_helpers import enroll_and_start, run_trial
+
+    folder = tmp_path / "studies" / "wal"
+    store = StudyStore.open(tmp_path / "studies", "wal")
+    try:
+        _, session = enroll_and_start(store, "P01")
+        for _ in range(3):
+            run_trial(store, store.begin_trial(session.id))
+
+        def trials_in_file_alone():
+            copy = tmp_path / "copy.sqlite"
+            shutil.copyfile(folder / "study.sqlite", copy)
+            with sqlite3.connect(copy) as c:
+                try:
+                    return c.execute("SELECT COUNT(*) FROM trials").fetchone()[0]
+                except sqlite3.DatabaseError:
+                    return 0
+
+        assert trials_in_file_alone() == 0        # everything still in the -wal file
+        store.checkpoint()
+        assert trials_in_file_alone() == 3
+    finally:
+        store.close()
