@@ -54,12 +54,15 @@ class TrialVerbConfig:
     apparatus: ApparatusConfig = MISSING
     operator: Any = MISSING
     assistance: AssistanceConfig = MISSING
-    #: Left peg the tube starts on and right peg it goes to (indices into apparatus.board).
+    #: Left peg the tube starts on (an index into apparatus.board's left pegs).
     origin: int = 0
+    #: Right peg it goes to (an index into apparatus.board's right pegs).
     target: int = 0
-    #: The operator's noise seed and how many trials it has done before (learning).
+    #: The operator's noise seed.
     seed: int = 0
+    #: How many trials the operator has done before (learning).
     trial_index: int = 0
+    #: Output folder of the trial file.
     out: str = "trials"
 
     def __post_init__(self) -> None:

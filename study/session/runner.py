@@ -39,7 +39,9 @@ from contracts.files import model_file
 class RunConfig:
     """``study run study=NAME participant=ID``."""
 
+    #: The study's name: its records are under ``<storage.root>/<study>/``.
     study: str = MISSING
+    #: The participant's pseudonymous ID (e.g. P01).
     participant: str = MISSING
     protocol: ProtocolConfig = MISSING
     apparatus: ApparatusConfig = MISSING
@@ -52,7 +54,10 @@ class RunConfig:
     seed: int = 0
     #: Segmenter model file; default ``<storage.root>/<study>/segmenter.pt`` (``study fit``).
     model: str = ""
+    #: Continue an interrupted session: the attempt in progress is recorded as aborted and run
+    #: again with the same seed.
     resume: bool = False
+    #: Start another session for a participant who has finished one.
     new_session: bool = False
     #: ``confirmed`` records that the experimenter confirmed informed consent on the command line.
     consent: str = ""

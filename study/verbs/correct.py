@@ -28,20 +28,31 @@ TARGETS = ("tlx", "trial", "participant", "audit")
 
 @dataclass
 class CorrectConfig:
+    #: The study's name: its records are under ``<storage.root>/<study>/``.
     study: Optional[str] = None
     #: What to correct: tlx (a NASA-TLX entry), trial, participant (a metadata field); or audit
     #: to list the audit log.
     target: Optional[str] = None
+    #: The participant whose record is corrected (or whose audit log is listed).
     participant: Optional[str] = None
     #: Session number (default: the participant's latest).
     session: Optional[int] = None
+    #: Block number (target=tlx or trial).
     block: Optional[int] = None
+    #: Trial number within the block (target=trial).
     trial: Optional[int] = None
+    #: Attempt of that trial (target=trial).
     attempt: int = 1
+    #: Entry of a double-entered paper form: 1 or 2 (target=tlx).
     entry: int = 1
+    #: The field to correct: a TLX scale (mental, ...) or pair (pick7), a trial column
+    #: (outcome, ...), or a participant metadata field.
     field: Optional[str] = None
+    #: The new value.
     value: Optional[str] = None
+    #: Why (required; kept in the audit log).
     reason: Optional[str] = None
+    #: Who corrects: initials or a short name (kept in the audit log).
     by: Optional[str] = None
     storage: StorageConfig = MISSING
 

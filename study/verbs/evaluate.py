@@ -42,13 +42,17 @@ from contracts.files import evaluation_dir, model_file
 
 @dataclass
 class EvaluateConfig:
+    #: The study's name: its records are under ``<storage.root>/<study>/``.
     study: Optional[str] = None
+    #: Folder of demonstrations (trial files from ``study demos``).
     demos: str = "demos"
     segmenter: Any = MISSING
     storage: StorageConfig = MISSING
     #: Methods to compare (``all``: the seed's method and every baseline).
     methods: Optional[list[str]] = None
+    #: Replace an earlier evaluation (and, with ``deploy=true``, the study's model).
     overwrite: bool = False
+    #: Torch threads.
     threads: int = 2
     #: Also save the evaluated seed's-method model (trained on the split's training
     #: demonstrations only) as the study's ``segmenter.pt``, so the model that drives assisted

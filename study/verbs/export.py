@@ -31,11 +31,14 @@ TABLES = ("trials", "tlx", "participants")
 
 @dataclass
 class ExportConfig:
+    #: The study's name: its records are under ``<storage.root>/<study>/``.
     study: Optional[str] = None
     storage: StorageConfig = MISSING
     #: Output folder (default <storage.root>/<study>/export).
     out: Optional[str] = None
+    #: Replace the files of an earlier export.
     overwrite: bool = False
+    #: Table formats to write: csv, parquet.
     formats: list[str] = field(default_factory=lambda: list(FORMATS))
     #: Also export NASA-TLX entries that do not count yet (pending or mismatched double entries).
     include_unconfirmed_tlx: bool = False

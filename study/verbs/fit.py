@@ -32,14 +32,19 @@ from contracts.files import model_file as _model_file
 
 @dataclass
 class FitConfig:
+    #: The study's name: its records are under ``<storage.root>/<study>/``.
     study: Optional[str] = None
+    #: Folder of demonstrations (trial files from ``study demos``).
     demos: str = "demos"
     segmenter: Any = MISSING
     storage: StorageConfig = MISSING
+    #: Segmentation method (the seed's hierarchical transition state clustering).
     method: str = "hierarchical"
     #: Model file (default ``<storage.root>/<study>/segmenter.pt``).
     out: Optional[str] = None
+    #: Replace the study's existing model.
     overwrite: bool = False
+    #: Torch threads.
     threads: int = 2
     #: No progress display (bars on a terminal, a line every few seconds otherwise).
     quiet: bool = False

@@ -39,6 +39,7 @@ from study.verbs._records import require_study
 
 @dataclass
 class ImportConfig:
+    #: The study the records are imported into (a new one: records are never merged).
     study: Optional[str] = None
     storage: StorageConfig = MISSING
     #: The trials table (required): one row per trial attempt.

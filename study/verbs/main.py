@@ -40,6 +40,7 @@ from study.storage.config import StorageConfig, check_study_name
 
 @dataclass
 class MainConfig:
+    #: The study's name (its folder under ``storage.root`` must not exist yet).
     study: str = "main"
     apparatus: ApparatusConfig = MISSING
     operator: Any = MISSING
@@ -47,9 +48,14 @@ class MainConfig:
     protocol: Any = MISSING
     segmenter: Any = MISSING
     storage: StorageConfig = MISSING
+    #: Demonstrations to record.
     n_demos: int = 14
+    #: Synthetic participants of the simulated study.
     participants: int = 4
+    #: Seed of the whole pipeline: demonstrations, plans and participants derive from it.
     seed: int = 0
+    #: Worker processes (demonstrations and participants in parallel; the evaluation's torch
+    #: threads).
     workers: int = 2
     #: Record the study trials' frames too (14 MB per simulated minute each).
     study_frames: bool = False

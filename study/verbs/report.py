@@ -28,10 +28,12 @@ from contracts.files import EvaluationFiles as EF
 
 @dataclass
 class ReportConfig:
+    #: The study's name: its records are under ``<storage.root>/<study>/``.
     study: Optional[str] = None
     storage: StorageConfig = MISSING
     #: Output folder (default ``reports/<study>``).
     out: Optional[str] = None
+    #: Replace an existing report.
     overwrite: bool = False
     #: Include familiarisation trials in the statistics (default: test trials only).
     include_familiarisation: bool = False

@@ -18,6 +18,7 @@ from study.verbs._records import open_store, require_study
 
 @dataclass
 class StatusConfig:
+    #: The study's name: its records are under ``<storage.root>/<study>/``.
     study: Optional[str] = None
     storage: StorageConfig = MISSING
 

@@ -30,7 +30,9 @@ from study.verbs._records import open_store, require_prompt_possible, require_st
 
 @dataclass
 class TlxVerbConfig:
+    #: The study's name: its records are under ``<storage.root>/<study>/``.
     study: Optional[str] = None
+    #: The participant's ID (e.g. P01).
     participant: Optional[str] = None
     #: Block number (from 1, in the order the participant did them).
     block: Optional[int] = None
