@@ -30,9 +30,10 @@ seg_timings        (F, 4) float64  per-module segmenter seconds (features, stand
 frame_predicted    (F,) int16      the online segmenter's prediction at each frame (-1: none)
 =================  ==============  =====================================================
 
-A file is written to a temporary name in the same folder, flushed and ``fsync``-ed, renamed into
-place and the folder synced, so a reader sees either no file or a complete one. An existing file
-is never overwritten.
+A file is written to a temporary name in the same folder, flushed and ``fsync``-ed, read back,
+linked into place and the folder synced, so a reader sees either no file or a complete one; the
+SHA-256 of the whole file is taken over the bytes written (:func:`write_and_verify`). An existing
+file is never overwritten.
 """
 from __future__ import annotations
 
@@ -120,10 +121,46 @@ def link_into_place(tmp: Path, path: Path) -> None:
     fsync_dir(path.parent)
 
 
-def write_trial(path: str | os.PathLike, record: TrialRecord, *, compresslevel: int = 1) -> str:
-    """Write ``record`` to ``path`` atomically and durably; return the arrays' checksum.
+@dataclass(frozen=True)
+class WrittenTrial:
+    """A trial file as written: where, the SHA-256 of the whole file (what the study database
+    stores), the arrays' checksum (the manifest's) and the manifest as written."""
 
-    Refuses to overwrite an existing file (data written by the harness is never replaced).
+    path: Path
+    file_sha256: str
+    arrays_sha256: str
+    manifest: dict[str, Any]
+
+
+def write_and_verify(path: str | os.PathLike, record, *, compresslevel: int = 1
+                     ) -> WrittenTrial:
+    """Write a trial file atomically and durably, hash it and verify it before it appears.
+
+    The archive is built in memory and its SHA-256 taken over exactly those bytes; they go to a
+    temporary name in the same folder, are flushed and ``fsync``-ed, re-opened as a trial file
+    (schema and checksum checked), then linked into place and the folder synced. A reader sees
+    either no file or a complete, verified one; an existing file is never overwritten.
+
+    Parameters
+    ----------
+    path : path-like
+        The file to create; its name ends with :data:`SUFFIX`.
+    record : TrialRecord or study.sim.result.TrialResult
+        Anything with ``manifest`` (plain JSON data) and ``arrays`` (at least
+        :data:`REQUIRED_ARRAYS`).
+    compresslevel : int
+        Deflate level of the archive's entries.
+
+    Returns
+    -------
+    WrittenTrial
+
+    Raises
+    ------
+    TrialFileError
+        A wrong file name, missing arrays, or a written file that does not read back.
+    FileExistsError
+        ``path`` exists (data written by the harness is never replaced).
     """
     path = Path(path)
     if not path.name.endswith(SUFFIX):
@@ -137,21 +174,60 @@ def write_trial(path: str | os.PathLike, record: TrialRecord, *, compresslevel: 
     manifest = dict(record.manifest)
     manifest.update(schema=SCHEMA, schema_version=SCHEMA_VERSION, checksum_sha256=checksum,
                     arrays=sorted(record.arrays))
+    data = _archive(manifest, record.arrays, compresslevel)
+    sha = hashlib.sha256(data).hexdigest()
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
     with open(tmp, "wb") as fh:
-        with zipfile.ZipFile(fh, "w", compression=zipfile.ZIP_DEFLATED,
-                             compresslevel=compresslevel) as zf:
-            zf.writestr("manifest.json", json.dumps(manifest, indent=1, sort_keys=True))
-            for name, arr in record.arrays.items():
-                buf = io.BytesIO()
-                np.save(buf, np.ascontiguousarray(arr), allow_pickle=False)
-                zf.writestr(f"{name}.npy", buf.getvalue())
+        fh.write(data)
         fh.flush()
         os.fsync(fh.fileno())
+    try:
+        if read_manifest(tmp).get("checksum_sha256") != checksum:
+            raise TrialFileError(f"{path}: the manifest written does not read back")
+    except TrialFileError:
+        tmp.unlink()
+        raise
     link_into_place(tmp, path)
-    record.manifest = manifest
-    return checksum
+    return WrittenTrial(path=path, file_sha256=sha, arrays_sha256=checksum, manifest=manifest)
+
+
+def _archive(manifest: dict, arrays: dict[str, np.ndarray], compresslevel: int) -> memoryview:
+    """The trial file's bytes: ``manifest.json`` and one ``.npy`` entry per array."""
+    out = io.BytesIO()
+    with zipfile.ZipFile(out, "w", compression=zipfile.ZIP_DEFLATED,
+                         compresslevel=compresslevel) as zf:
+        zf.writestr("manifest.json", json.dumps(manifest, indent=1, sort_keys=True))
+        for name, arr in arrays.items():
+            buf = io.BytesIO()
+            np.save(buf, np.ascontiguousarray(arr), allow_pickle=False)
+            zf.writestr(f"{name}.npy", buf.getvalue())
+    return out.getbuffer()
+
+
+def write_trial(path: str | os.PathLike, record, *, compresslevel: int = 1) -> str:
+    """Write ``record`` to ``path`` atomically and durably (:func:`write_and_verify`); return
+    the arrays' checksum.
+
+    Parameters
+    ----------
+    path : path-like
+        The file to create (never overwritten).
+    record : TrialRecord or study.sim.result.TrialResult
+        The manifest and arrays; a :class:`TrialRecord`'s manifest becomes the one written
+        (schema, version, checksum and array names added).
+    compresslevel : int
+        Deflate level of the archive's entries.
+
+    Returns
+    -------
+    str
+        The SHA-256 of the arrays (:func:`arrays_checksum`), as the manifest holds it.
+    """
+    written = write_and_verify(path, record, compresslevel=compresslevel)
+    if isinstance(record, TrialRecord):
+        record.manifest = written.manifest
+    return written.arrays_sha256
 
 
 def remove_stale_partial_writes(folder: str | os.PathLike) -> list[Path]:

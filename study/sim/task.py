@@ -26,6 +26,11 @@ peg for ``drop_time_s`` [0.5 s]: the label returns to the reach segment of that 
 ``tube_lost``. Labels only move forward otherwise.
 
 Completion time runs from the first operator motion to the 8 -> done predicate.
+
+Termination (:meth:`PickAndPlaceTask.termination`, after each control step, in this order):
+success at the done predicate; the task's own failures (``tube_lost``, ``dropped``);
+``rcm_violation`` when the shaft is farther than ``rcm_fail_m`` from the trocar point;
+``timeout`` at ``timeout_s``. Physics that diverge end the trial as ``unstable_physics``.
 """
 from __future__ import annotations
 
@@ -35,6 +40,7 @@ from typing import Optional
 import numpy as np
 
 from contracts.labels import CARRY_SEGMENTS, REACH_FOR
+from contracts.outcomes import SUCCESS, Outcome
 from study.sim.apparatus import Apparatus, PegRef
 
 
@@ -152,3 +158,34 @@ class PickAndPlaceTask:
     def _goto(self, t: float, seg: int) -> None:
         self.state.transitions.append((t, self.state.segment, seg))
         self.state.segment = seg
+
+    # --- termination --------------------------------------------------------------------------
+    def termination(self, t: float, rcm_error: float) -> Optional[Outcome]:
+        """How the trial ends after a control step, or None while it goes on.
+
+        Parameters
+        ----------
+        t : float
+            Simulated time after the step, s.
+        rcm_error : float
+            The shaft's distance from the trocar point after the step, m.
+
+        Returns
+        -------
+        Outcome or None
+        """
+        s = self.state
+        if s.done:
+            return SUCCESS
+        if s.failed:
+            return Outcome("failed", s.failed)
+        if rcm_error > self.cfg.rcm_fail_m:
+            return Outcome("failed", "rcm_violation")
+        if t >= self.cfg.timeout_s:
+            return Outcome("failed", "timeout")
+        return None
+
+    @staticmethod
+    def unstable_physics() -> Outcome:
+        """The outcome of a trial whose physics diverged."""
+        return Outcome("failed", "unstable_physics")
