@@ -91,3 +91,18 @@ def test_every_verb_has_help():
         lines = _help(verb)
         assert lines[0].startswith(f"study {verb}: ")
         assert any(ln.startswith("Keys (") for ln in lines), verb
+
+
+def test_every_key_of_every_verb_is_described():
+    """Each top-level key of each verb's config has a description in its schema (a ``#:``
+    comment above the field) or, for a config group, in its option's YAML header."""
+    from study.cli import VERBS
+    from study.cli_help import key_rows
+    from study.cli_overrides import compose_verb
+
+    for verb in VERBS:
+        cfg = compose_verb(verb, [], hydra_config=True)
+        choices = {str(k): str(v) for k, v in cfg.hydra.runtime.choices.items()
+                   if not str(k).startswith("hydra/") and v is not None}
+        undescribed = [r["key"] for r in key_rows(cfg, choices) if not r["doc"]]
+        assert undescribed == [], (verb, undescribed)
