@@ -105,4 +105,6 @@ def test_every_key_of_every_verb_is_described():
         choices = {str(k): str(v) for k, v in cfg.hydra.runtime.choices.items()
                    if not str(k).startswith("hydra/") and v is not None}
         undescribed = [r["key"] for r in key_rows(cfg, choices) if not r["doc"]]
-        assert undescribed == [], (verb, undescribed)
+        assert undescribed == [], (f"study {verb} --help: no description of "
+                                   f"{', '.join(undescribed)}; add a '#: ...' comment above "
+                                   f"the field in the verb's config dataclass")
