@@ -56,6 +56,8 @@ VERBS: dict[str, Verb] = {
     "import": Verb("study.verbs.import_records",
                    "bring in tidy tables of a study run elsewhere (validated, all or nothing)"),
     "correct": Verb("study.verbs.correct", "correct a recorded value, kept in the audit log"),
+    "verify": Verb("study.verbs.verify",
+                   "check a study's database, audit log and trial files; repair=true recovers"),
 }
 
 

@@ -98,7 +98,8 @@ def register_schemas() -> None:
 #: segmenter, storage, report, verbs). Add a component's module here.
 SCHEMA_MODULES: tuple[str, ...] = (
     "study.protocol.schema", "study.storage.config", "study.verbs.plan", "study.verbs.tlx",
-    "study.verbs.status", "study.verbs.export", "study.verbs.import_records", "study.verbs.correct", "study.verbs.run",
+    "study.verbs.status", "study.verbs.export", "study.verbs.import_records", "study.verbs.correct",
+    "study.verbs.verify", "study.verbs.run",
     "study.verbs.report", "study.verbs.fit", "study.verbs.evaluate", "segmenter.config",
     "study.verbs.main",
 )
