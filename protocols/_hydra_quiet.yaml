@@ -8,3 +8,8 @@ hydra:
     dir: .hydra-multirun/${now:%Y-%m-%d_%H-%M-%S}
   job:
     chdir: false
+  # PyOpenGL announces at INFO that its optional accelerator is missing; nothing to act on.
+  job_logging:
+    loggers:
+      OpenGL:
+        level: WARNING
