@@ -188,7 +188,9 @@ class _Sink:
 
 
 def _rich_progress(console, clock):
-    """rich bars: description, bar, k/n, elapsed, time left (counting down between steps)."""
+    """rich bars: description, bar, k/n, elapsed, time left (counting down between steps).
+    Redrawn at each step and once a second between steps: the drawing thread stays out of the
+    way of what is measured (Table II's latencies) on a machine with few cores."""
     from rich.progress import (BarColumn, MofNCompleteColumn, Progress, ProgressColumn,
                                TextColumn, TimeElapsedColumn)
     from rich.text import Text
@@ -204,7 +206,7 @@ def _rich_progress(console, clock):
 
     return Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
                     TextColumn("elapsed"), TimeElapsedColumn(), TimeLeft(), console=console,
-                    transient=True, get_time=clock)
+                    transient=True, get_time=clock, refresh_per_second=1)
 
 
 class Reporter:
