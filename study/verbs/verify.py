@@ -29,6 +29,7 @@ EXIT_PROBLEMS = 1
 
 @dataclass
 class VerifyConfig:
+    #: The study's name: its records are under ``<storage.root>/<study>/``.
     study: Optional[str] = None
     storage: StorageConfig = MISSING
     #: Record the trials whose intact file was written but never committed (a recovery).
