@@ -270,7 +270,7 @@ def _run_hydra(name: str, module, args) -> None:
     import hydra
 
     from study.config import register_schemas, to_object
-    from study.errors import USER_ERRORS
+    from study.errors import EXIT_ENVIRONMENT, USER_ERRORS, environment_error
 
     register_schemas()
 
@@ -281,6 +281,12 @@ def _run_hydra(name: str, module, args) -> None:
             _fail(name, str(exc))
         except BrokenPipeError:
             raise _PipeClosed() from None
+        except Exception as exc:  # the machine's errors are one line; a bug keeps its trace
+            line = environment_error(exc)
+            if line is None:
+                raise
+            print(f"study {name}: error: {line}", file=sys.stderr)
+            raise SystemExit(EXIT_ENVIRONMENT) from None
 
     sys.argv = args.hydra_argv(f"study {name}")
     app = hydra.main(config_path="pkg://protocols", config_name=name, version_base="1.3")(task)

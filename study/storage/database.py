@@ -9,6 +9,7 @@ consistent state. The schema itself and its migrations are in :mod:`.schema`.
 from __future__ import annotations
 
 import json
+import os
 import sqlite3
 import uuid
 from contextlib import contextmanager
@@ -62,6 +63,7 @@ def connect(path: Path, busy_timeout_s: float) -> sqlite3.Connection:
     -------
     sqlite3.Connection
     """
+    _refuse_read_only(path)
     conn = sqlite3.connect(str(path), timeout=busy_timeout_s, isolation_level=None)
     conn.row_factory = sqlite3.Row
     conn.execute(f"PRAGMA busy_timeout = {int(busy_timeout_s * 1000)}")
@@ -72,6 +74,20 @@ def connect(path: Path, busy_timeout_s: float) -> sqlite3.Connection:
         raise StorageError(f"{path}: cannot switch the database to WAL mode (got {mode!r})")
     conn.execute("PRAGMA synchronous = FULL")
     return conn
+
+
+def _refuse_read_only(path: Path) -> None:
+    """A study on a read-only file system cannot even be read in WAL mode (SQLite needs to
+    write its ``-shm`` file): say so, naming the folder, instead of "unable to open"."""
+    folder = path.parent
+    try:
+        read_only = bool(os.statvfs(folder).f_flag & os.ST_RDONLY)
+    except OSError:
+        return
+    if read_only:
+        raise StorageError(f"{folder} is on a read-only file system: a study is opened for "
+                           "writing (its WAL journal); copy the study folder whole to a "
+                           "writable place and use storage.root=THERE")
 
 
 def schema_version(conn: sqlite3.Connection) -> int:
