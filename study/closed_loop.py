@@ -18,30 +18,62 @@ tolerance_s``, 1 s by default; :func:`segmenter.metrics.activation_scores`):
   after its segment has ended.
 
 Every engagement is therefore on time (in its segment), early or false.
+
+A trial's measures (:class:`ClosedLoopMeasures`) are computed once, when it ends, with the
+study's tolerance (:func:`study_tolerance`), and stored with its metrics (``closed_loop``) together
+with that tolerance. The report (:func:`study_closed_loop`) reads the stored measures; for a trial
+stored without them, or with another tolerance, it computes them from the trial file.
 """
 from __future__ import annotations
 
+import json
+import math
+from dataclasses import asdict, dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING, Mapping, Optional
 
 import numpy as np
-import pandas as pd
 
-from segmenter.metrics import activation_scores
+from contracts.files import EVALUATION_DIR
+from contracts.files import EvaluationFiles as EF
 from contracts.labels import GRASP_SEGMENTS, PLACE_SEGMENTS
-from study.trialfile import read_trial
+from study.trialfile import read_manifest, read_trial
+
+if TYPE_CHECKING:  # pandas is imported where a table is built
+    import pandas as pd
 
 TARGETED = sorted(GRASP_SEGMENTS | PLACE_SEGMENTS)
 #: Entering these segments engages the assistance anew (1 and 6 continue 0 and 5).
 ENGAGING = (0, 3, 5, 8)
 MODULES = ("features", "standardization", "prediction", "delivery")
-#: segmenter.evaluation.tolerance_s's default; the report passes the evaluation's own.
+#: segmenter.evaluation.tolerance_s's default; a study evaluated with another uses its own.
 DEFAULT_TOLERANCE_S = 1.0
+#: The arrays the measures and the per-frame latencies are computed from.
+ARRAYS = ("labels", "predicted", "t", "frame_labels", "frame_predicted", "seg_timings")
 
 
 def activation_measures(labels: np.ndarray, predicted: np.ndarray, t: np.ndarray,
                         tolerance_s: float = DEFAULT_TOLERANCE_S) -> dict:
     """Delay, missed, early and false activations of one trial (see the module docstring) from
-    its true and controller-given segments at the simulation rate."""
+    its true and controller-given segments at the simulation rate.
+
+    Parameters
+    ----------
+    labels, predicted : ndarray of int
+        True and controller-given segment per control step (-1: none given).
+    t : ndarray of float
+        Time of each step, s.
+    tolerance_s : float
+        The transition tolerance, s.
+
+    Returns
+    -------
+    dict
+        ``activation_delay_s`` (NaN without a delay), ``missed_activations``, ``activations``,
+        ``early_activations``, ``false_activations``.
+    """
+    from segmenter.metrics import activation_scores
+
     labels, predicted, t = np.asarray(labels), np.asarray(predicted), np.asarray(t, float)
     timing = activation_scores(labels, predicted, t, ENGAGING, tolerance_s)
     on = np.isin(predicted, TARGETED)
@@ -63,28 +95,170 @@ def activation_measures(labels: np.ndarray, predicted: np.ndarray, t: np.ndarray
             "early_activations": early, "false_activations": false}
 
 
-def trial_closed_loop(path: Path, tolerance_s: float = DEFAULT_TOLERANCE_S
-                      ) -> tuple[dict, pd.DataFrame]:
-    """(one row of closed-loop measures, per-frame latency rows) for one assisted trial file."""
-    rec = read_trial(path, skip=("frames",))
-    a, m = rec.arrays, rec.manifest
-    fl, fp = a["frame_labels"], a["frame_predicted"]
-    read = fp >= 0
-    row = {
-        "trial_file": str(path), "trial_id": m["trial_id"],
-        "frames_read": int(read.sum()),
-        "accuracy": float(np.mean(fp[read] == fl[read])) if read.any() else np.nan,
-        **activation_measures(a["labels"], a["predicted"], a["t"], tolerance_s),
-    }
+@dataclass(frozen=True)
+class ClosedLoopMeasures:
+    """One trial's closed-loop measures (the module docstring), with the tolerance they used.
+
+    ``accuracy`` (over the frames the online segmenter read) and ``activation_delay_s`` are NaN
+    where undefined.
+    """
+
+    tolerance_s: float
+    frames_read: int
+    accuracy: float
+    activation_delay_s: float
+    missed_activations: int
+    activations: int
+    early_activations: int
+    false_activations: int
+
+    @classmethod
+    def of(cls, arrays: Mapping[str, np.ndarray],
+           tolerance_s: float = DEFAULT_TOLERANCE_S) -> "ClosedLoopMeasures":
+        """The measures of a trial from its arrays.
+
+        Parameters
+        ----------
+        arrays : mapping of str to ndarray
+            The trial's arrays (at least :data:`ARRAYS` but ``seg_timings``).
+        tolerance_s : float
+            The transition tolerance, s.
+
+        Returns
+        -------
+        ClosedLoopMeasures
+        """
+        fl, fp = arrays["frame_labels"], arrays["frame_predicted"]
+        read = fp >= 0
+        return cls(tolerance_s=float(tolerance_s), frames_read=int(read.sum()),
+                   accuracy=float(np.mean(fp[read] == fl[read])) if read.any() else np.nan,
+                   **activation_measures(arrays["labels"], arrays["predicted"], arrays["t"],
+                                         tolerance_s))
+
+    def row(self) -> dict:
+        """The report's columns (the tolerance aside), in its order."""
+        d = asdict(self)
+        del d["tolerance_s"]
+        return d
+
+    def to_json(self) -> dict:
+        """As stored with the trial's metrics: plain JSON, NaN as null."""
+        return {k: (None if isinstance(v, float) and math.isnan(v) else v)
+                for k, v in asdict(self).items()}
+
+    @classmethod
+    def from_json(cls, d: Mapping) -> "ClosedLoopMeasures":
+        """Back from :meth:`to_json`."""
+        return cls(**{k: (np.nan if d[k] is None else d[k]) for k in cls.__dataclass_fields__})
+
+
+def study_tolerance(study_folder: str | Path) -> float:
+    """The study's transition tolerance: its ``study evaluate`` summary's ``tolerance_s``, else
+    :data:`DEFAULT_TOLERANCE_S`.
+
+    Parameters
+    ----------
+    study_folder : path-like
+        ``<storage.root>/<study>``.
+
+    Returns
+    -------
+    float
+    """
+    summary = Path(study_folder) / EVALUATION_DIR / EF.SUMMARY
+    if not summary.exists():
+        return DEFAULT_TOLERANCE_S
+    return tolerance_of(json.loads(summary.read_text()))
+
+
+def tolerance_of(evaluation_summary: Optional[Mapping]) -> float:
+    """The tolerance an evaluation summary names (:data:`DEFAULT_TOLERANCE_S` when none)."""
+    return float((evaluation_summary or {}).get("tolerance_s", DEFAULT_TOLERANCE_S))
+
+
+def stored_measures(store) -> dict[str, dict]:
+    """The closed-loop measures stored with each trial of a study, by trial file.
+
+    Parameters
+    ----------
+    store : study.storage.StudyStore
+
+    Returns
+    -------
+    dict
+        ``trial_file -> ClosedLoopMeasures.to_json()`` for the trials stored with them.
+    """
+    out = {}
+    for s in store.sessions():
+        for r in store.trials(s.id):
+            cl = json.loads(r["metrics_json"] or "{}").get("closed_loop")
+            if r["trial_file"] and cl is not None:
+                out[r["trial_file"]] = cl
+    return out
+
+
+def trial_closed_loop(path: Path, tolerance_s: float = DEFAULT_TOLERANCE_S,
+                      stored: Optional[Mapping] = None) -> tuple[dict, pd.DataFrame]:
+    """(one row of closed-loop measures, per-frame latency rows) for one assisted trial file.
+
+    Parameters
+    ----------
+    path : Path
+        The trial file.
+    tolerance_s : float
+        The transition tolerance, s.
+    stored : mapping, optional
+        The measures stored when the trial ended (:meth:`ClosedLoopMeasures.to_json`); used when
+        they were computed with ``tolerance_s``, else the measures come from the file.
+
+    Returns
+    -------
+    tuple
+        The row (``trial_file``, ``trial_id`` and :meth:`ClosedLoopMeasures.row`) and the
+        per-frame latencies (:data:`MODULES`, ``trial_id``) of the frames the segmenter read.
+    """
+    import pandas as pd
+
+    measures = None
+    if stored is not None and stored.get("tolerance_s") == float(tolerance_s):
+        measures = ClosedLoopMeasures.from_json(stored)
+    names = ("frame_predicted", "seg_timings") if measures is not None else ARRAYS
+    manifest = read_manifest(path)
+    a = read_trial(path, skip=tuple(n for n in manifest["arrays"] if n not in names)).arrays
+    if measures is None:
+        measures = ClosedLoopMeasures.of(a, tolerance_s)
+    row = {"trial_file": str(path), "trial_id": manifest["trial_id"], **measures.row()}
+    read = a["frame_predicted"] >= 0
     timings = pd.DataFrame(a["seg_timings"][read], columns=list(MODULES))
-    timings["trial_id"] = m["trial_id"]
+    timings["trial_id"] = manifest["trial_id"]
     return row, timings
 
 
 def study_closed_loop(study_folder: Path, trials: pd.DataFrame,
-                      tolerance_s: float = DEFAULT_TOLERANCE_S
+                      tolerance_s: float = DEFAULT_TOLERANCE_S,
+                      stored: Optional[Mapping[str, Mapping]] = None
                       ) -> tuple[pd.DataFrame, pd.DataFrame]:
-    """Closed-loop rows and per-frame latencies over a study's segmenter-driven trials."""
+    """Closed-loop rows and per-frame latencies over a study's segmenter-driven trials.
+
+    Parameters
+    ----------
+    study_folder : Path
+        The study's folder (trial files are relative to it).
+    trials : DataFrame
+        The study's trials table.
+    tolerance_s : float
+        The transition tolerance, s.
+    stored : mapping, optional
+        :func:`stored_measures` of the study.
+
+    Returns
+    -------
+    tuple of DataFrame
+        One row per assisted trial with a file, and the per-frame latencies.
+    """
+    import pandas as pd
+
+    stored = stored or {}
     rows, lat = [], []
     files = trials.trial_file.astype(object).where(trials.trial_file.notna(), "").astype(str)
     sel = files[(trials.condition == "assisted").to_numpy() & (files != "").to_numpy()]
@@ -92,7 +266,7 @@ def study_closed_loop(study_folder: Path, trials: pd.DataFrame,
         path = Path(study_folder) / f
         if not path.is_file():  # an imported study without its trial files
             continue
-        r, t = trial_closed_loop(path, tolerance_s)
+        r, t = trial_closed_loop(path, tolerance_s, stored.get(f))
         rows.append(r)
         lat.append(t)
     cl = pd.DataFrame(rows)

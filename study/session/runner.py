@@ -118,27 +118,6 @@ def synthetic_skill(study_seed: int, index: int, sd: float) -> float:
     return float(np.clip(np.exp(rng.normal(0.0, sd)), 0.3, 3.0))
 
 
-def trial_metrics(record) -> dict:
-    """Per-trial quantities for the report and the TLX model (from the trial record)."""
-    m, a = record.manifest, record.arrays
-    stats = m.get("operator_stats", {})
-    pos = a["kinematics"][:, :3]
-    path = float(np.sum(np.linalg.norm(np.diff(pos, axis=0), axis=1))) if len(pos) > 1 else 0.0
-    grasps = [g for g in m.get("grasp_log", []) if g["valid"]]
-    grasp_err = float(np.mean([g["approach_error_rad"] for g in grasps])) if grasps else None
-    return {
-        "orientation_corrections": int(stats.get("orientation_corrections", 0)),
-        "regrasps": int(stats.get("regrasps", 0)) + int(stats.get("replacements", 0)),
-        "drops": int(m.get("drops", 0)),
-        "grasp_failures": int(m.get("grasp_failures", 0)),
-        "grasp_orientation_error_rad": grasp_err,
-        "path_length_m": path,
-        "rcm_error_max_mm": 1000.0 * float(m["rcm_error_max_m"] or 0.0),
-        "assist_fraction": float(np.mean(a["assist_active"])) if len(a["assist_active"]) else 0.0,
-        "duration_s": float(m["duration_s"]),
-    }
-
-
 def run_participant(cfg: RunConfig, *, ask=input, out=None,
                     ensure_prompt_possible: Optional[Callable[[], None]] = None) -> dict:
     """Run (or resume) one participant's session.
@@ -162,7 +141,6 @@ def run_participant(cfg: RunConfig, *, ask=input, out=None,
     ensure = ensure_prompt_possible or (lambda: None)
     from study.protocol import make_plan, plan_lines, plan_rng
     from study.storage import StudyStore
-    from study.trialfile import write_trial
 
     out = out or sys.stdout
     say = (lambda s: print(s, file=out, flush=True)) if cfg.verbose else (lambda s: None)
@@ -173,6 +151,7 @@ def run_participant(cfg: RunConfig, *, ask=input, out=None,
         from study.station import require_display
 
         require_display(cfg.operator.kind)
+    _require_study_protocol(cfg)
     conditions = sorted({b.condition for b in cfg.protocol.blocks})
     segmenter = None
     if needs_segmenter(conditions):
@@ -218,11 +197,31 @@ def run_participant(cfg: RunConfig, *, ask=input, out=None,
                 f"{plan['n_trials']} trials")
             for line in plan_lines(plan):
                 say("  " + line)
-        return _run_trials(store, session.id, cfg, p, segmenter, say, ask, out, ensure,
-                           write_trial)
+        return _run_trials(store, session.id, cfg, p, segmenter, say, ask, out, ensure)
     finally:
         lock.release()
         store.close()
+
+
+def _require_study_protocol(cfg: RunConfig) -> None:
+    """Every session of a study follows the protocol its first session stored."""
+    import json
+
+    from study.storage import DB_NAME, StudyStore
+
+    if not (Path(cfg.storage.root) / cfg.study / DB_NAME).is_file():
+        return
+    with StudyStore.from_config(cfg.storage, cfg.study, create=False) as store:
+        sessions = store.sessions()
+        stored = store.session_config(sessions[0].id).get("protocol") if sessions else None
+    given = json.loads(json.dumps(asdict(cfg.protocol), default=str))
+    if stored is not None and stored != given:
+        name = stored.get("name", "?")
+        raise UserError(f"study {cfg.study} follows protocol {name!r} as its first session "
+                        f"stored it, and this call composes a different one ({given.get('name')!r}"
+                        f"{'' if name != given.get('name') else ' with other settings'}); run "
+                        f"it with protocol={name} and the same protocol.* keys, or use another "
+                        f"study=")
 
 
 def _enrol(store, cfg: RunConfig, index: int, ask, out, ensure_prompt_possible):
@@ -263,7 +262,8 @@ def _snapshot(cfg: RunConfig) -> dict:
 
 
 def _run_trials(store, session_id, cfg: RunConfig, participant, segmenter, say, ask, out,
-                ensure_prompt_possible, write_trial) -> dict:
+                ensure_prompt_possible) -> dict:
+    from study.closed_loop import study_tolerance
     from study.sim.apparatus import Apparatus
     from study.sim.episode import TrialSpec as EpisodeSpec
     from study.sim.episode import run_episode
@@ -274,6 +274,7 @@ def _run_trials(store, session_id, cfg: RunConfig, participant, segmenter, say, 
     if cfg.synthetic:
         op_cfg = replace(op_cfg, skill=op_cfg.skill * synthetic_skill(cfg.seed, participant.index,
                                                                       cfg.skill_sd))
+    tolerance_s = study_tolerance(store.folder)   # of the closed-loop measures
     t_session = time.perf_counter()
     done = 0
     try:
@@ -313,19 +314,19 @@ def _run_trials(store, session_id, cfg: RunConfig, participant, segmenter, say, 
                         on_step=None if view is None else view.on_step)
                 finally:
                     if view is not None:
-                        o = None if record is None else record.manifest["outcome"]
-                        view.end("stopped" if o is None else f"{o['kind']} ({o['reason']})")
-            outcome = Outcome.from_dict(record.manifest["outcome"])
+                        o = None if record is None else record.outcome
+                        view.end("stopped" if o is None else f"{o.kind} ({o.reason})")
+            outcome = record.outcome
             if outcome.kind == "aborted" and (outcome.reason == "interrupted" or not go_on):
-                _commit(store, spec, outcome, record, write_trial)
+                _commit(store, spec, outcome, record, tolerance_s)
                 say(f"  trial {spec.seq} of {spec.n_trials}: aborted ({outcome.reason}); the "
                     f"session stops here; continue it with resume=true")
                 if outcome.reason == "interrupted":
                     raise KeyboardInterrupt
                 raise SessionStopped(outcome.reason)
-            _commit(store, spec, outcome, record, write_trial)
+            _commit(store, spec, outcome, record, tolerance_s)
             done += 1
-            ct = record.manifest["completion_time_s"]
+            ct = record.completion_time_s
             say(f"  trial {spec.seq} of {spec.n_trials} ({spec.phase}, {spec.condition}): "
                 f"{outcome.kind}{'' if ct is None else f' in {ct:.1f} s'}"
                 f"{'' if spec.attempt == 1 else f' (attempt {spec.attempt})'}; "
@@ -364,15 +365,20 @@ class SessionStopped(Exception):
     """The session stops early (Ctrl-C, the experimenter); it is continued with resume=true."""
 
 
-def _commit(store, spec, outcome: Outcome, record, write_trial) -> None:
-    """Write the trial file (synced, renamed into place), then commit the row that refers to it.
-    An aborted attempt with no steps has no file."""
-    if outcome.kind == "aborted" and not len(record.arrays["t"]):
+def _commit(store, spec, outcome: Outcome, record, tolerance_s: float) -> None:
+    """Write the trial file (synced, hashed, verified, linked into place), then commit the row
+    that refers to it with its checksum and the trial's measures. An aborted attempt with no
+    steps has no file."""
+    from study.sim.measures import trial_measures
+    from study.trialfile import write_and_verify
+
+    if outcome.kind == "aborted" and not record.n_steps:
         store.commit_trial(spec, outcome)
         return
-    write_trial(spec.file_path, record)
-    store.commit_trial(spec, outcome, completion_time_s=record.manifest["completion_time_s"],
-                       trial_file=spec.file_rel, metrics=trial_metrics(record))
+    written = write_and_verify(spec.file_path, record)
+    store.commit_trial(spec, outcome, completion_time_s=record.completion_time_s,
+                       trial_file=spec.file_rel, file_sha256=written.file_sha256,
+                       metrics=trial_measures(record, tolerance_s).to_dict())
 
 
 def _take_tlx(store, session_id, block: int, cfg: RunConfig, participant, ask, out, say,
@@ -382,7 +388,11 @@ def _take_tlx(store, session_id, block: int, cfg: RunConfig, participant, ask, o
     stops with KeyboardInterrupt and the form is asked first on ``resume=true`` (or entered with
     ``study tlx``)."""
     if cfg.synthetic:
-        res = model_form(store, session_id, block)
+        try:
+            res = model_form(store, session_id, block)
+        except UserError as exc:  # the model needs a finished trial of the block
+            say(f"  NASA-TLX after block {block}: no model form ({exc})")
+            return
         say(f"  NASA-TLX after block {block}: model form stored ({res.status})")
         return
     from study.tlx import presentation_rng, run_form

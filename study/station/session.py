@@ -5,10 +5,9 @@ from __future__ import annotations
 from typing import Callable, Optional
 
 from study.sim.config import AssistanceConfig
-from study.sim.episode import TrialSpec, run_episode
+from study.sim.episode import TrialResult, TrialSpec, run_episode
 from study.station.async_segmenter import AsyncSegmenter
 from study.station.operator import DeviceOperator
-from study.trialfile import TrialRecord
 
 
 def run_station_trial(apparatus, spec: TrialSpec, operator: DeviceOperator,
@@ -16,10 +15,10 @@ def run_station_trial(apparatus, spec: TrialSpec, operator: DeviceOperator,
                       k: Optional[int] = None, n: Optional[int] = None,
                       threaded_segmenter: bool = True,
                       on_step: Optional[Callable[[float, dict], None]] = None,
-                      ) -> tuple[TrialRecord, bool]:
+                      ) -> tuple[TrialResult, bool]:
     """Run trial ``k`` of ``n`` with a person at the station. A segmenter runs in its own thread
     (:class:`AsyncSegmenter`) unless ``threaded_segmenter`` is False, so the view never waits for
-    it. Returns the record (aborted trials included: outcome ``aborted`` with its reason) and
+    it. Returns the result (aborted trials included: outcome ``aborted`` with its reason) and
     whether the session goes on (False when the experimenter stops it on the complete screen or the
     window was closed)."""
     st = operator.station

@@ -2,9 +2,10 @@
 session, record each trial's start and then its outcome, recover attempts a crash left
 unrecorded, and finish or abandon the session.
 
-A trial row is inserted only after its trial file has been written, synced and renamed into place
-(``study.trialfile.write_trial``) and its SHA-256 computed (:func:`commit_trial`); a trial
-already recorded for the same (session, block, trial, attempt) is refused, never overwritten.
+A trial row is inserted only after its trial file has been written, synced, hashed, verified
+and linked into place (``study.trialfile.write_and_verify``, whose SHA-256 :func:`commit_trial`
+stores); a trial already recorded for the same (session, block, trial, attempt) is refused, never
+overwritten.
 """
 from __future__ import annotations
 
@@ -245,14 +246,18 @@ def mark_aborted_in_progress(db: StudyDb, session_id: int, reason: str = "crash"
 def commit_trial(db: StudyDb, spec: TrialSpec, outcome: Outcome, *,
                  completion_time_s: Optional[float] = None,
                  trial_file: Optional[str | os.PathLike] = None,
+                 file_sha256: Optional[str] = None,
                  metrics: Optional[Mapping[str, Any]] = None,
                  actor: str = "harness") -> int:
     """Record a finished (or aborted) attempt begun with :func:`begin_trial`.
 
     ``trial_file`` (required unless aborted) must already be written and synced inside the
-    study folder (``write_trial(spec.file_path, record)``); its SHA-256 is computed here and
-    stored with its path relative to the study folder. ``metrics`` is what the block's TLX
-    model and the report may use (``orientation_corrections``, ``drops``, ``regrasps``, ...).
+    study folder; ``file_sha256`` is its SHA-256 as its writer computed it
+    (``study.trialfile.write_and_verify(spec.file_path, result).file_sha256``, which also
+    verified the file), stored with its path relative to the study folder. Without
+    ``file_sha256`` the file is opened, checked as a trial file and hashed here. ``metrics``
+    is what the block's TLX model and the report may use (``orientation_corrections``,
+    ``drops``, ``regrasps``, ``closed_loop``, ...).
     A record for the same attempt already present is refused, never replaced.
 
     Returns
@@ -260,7 +265,8 @@ def commit_trial(db: StudyDb, spec: TrialSpec, outcome: Outcome, *,
     int
         The new trial row's id.
     """
-    from study.trialfile import TrialFileError, file_sha256, read_manifest
+    from study.trialfile import TrialFileError, read_manifest
+    from study.trialfile import file_sha256 as hash_file
 
     if not isinstance(outcome, Outcome):
         raise TypeError("outcome must be a contracts.outcomes.Outcome")
@@ -288,11 +294,14 @@ def commit_trial(db: StudyDb, spec: TrialSpec, outcome: Outcome, *,
         if not path.is_file():
             raise StorageError(f"{spec.label()}: trial file {path} does not exist; write it "
                                "(study.trialfile.write_trial) before committing")
-        try:
-            read_manifest(path)
-        except TrialFileError as exc:
-            raise StorageError(f"{spec.label()}: {exc}") from None
-        sha = file_sha256(path)
+        if file_sha256 is not None:
+            sha = file_sha256
+        else:
+            try:
+                read_manifest(path)
+            except TrialFileError as exc:
+                raise StorageError(f"{spec.label()}: {exc}") from None
+            sha = hash_file(path)
     with write(db.conn, actor, f"commit trial ({outcome.kind})"):
         st = db.conn.execute(
             "SELECT st.id, st.started_at FROM trial_starts st JOIN blocks b "

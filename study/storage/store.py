@@ -16,9 +16,9 @@ Durability and concurrency: WAL journal, ``synchronous=FULL`` (a commit is on di
 returns), foreign keys on, CHECK constraints and triggers guarding every record, and a busy
 timeout. Every write is one ``BEGIN IMMEDIATE`` transaction, so two processes writing the same
 study are serialised by SQLite and each sees a consistent state. A trial row is inserted only after
-its trial file has been written, synced and renamed into place (``study.trialfile.write_trial``)
-and its SHA-256 computed; a trial already recorded for the same (session, block, trial, attempt)
-is refused, never overwritten.
+its trial file has been written, synced, hashed, verified and linked into place
+(``study.trialfile.write_and_verify``); a trial already recorded for the same (session, block,
+trial, attempt) is refused, never overwritten.
 
 Lifecycle of a session (what ``study run`` does with this API)::
 
@@ -27,9 +27,9 @@ Lifecycle of a session (what ``study run`` does with this API)::
     session = store.start_session("P01", plan, config=snapshot)      # plan stored first
     store.mark_aborted_in_progress(session.id)                       # on resume: crash -> aborted
     while (spec := store.begin_trial(session.id)) is not None:       # records the start
-        ...run the trial, write_trial(spec.file_path, record)...
+        ...run the trial, written = write_and_verify(spec.file_path, result)...
         store.commit_trial(spec, outcome, completion_time_s=..., trial_file=spec.file_path,
-                           metrics={...})
+                           file_sha256=written.file_sha256, metrics={...})
         if spec.is_last_of_block and spec.block_tlx: store.add_tlx(session.id, spec.block, ...)
     store.finish_session(session.id)
 """
@@ -245,14 +245,16 @@ class StudyStore:
     def commit_trial(self, spec: TrialSpec, outcome: Outcome, *,
                      completion_time_s: Optional[float] = None,
                      trial_file: Optional[str | os.PathLike] = None,
+                     file_sha256: Optional[str] = None,
                      metrics: Optional[Mapping[str, Any]] = None,
                      actor: str = "harness") -> int:
         """Record a finished (or aborted) attempt begun with :meth:`begin_trial`
         (:func:`.lifecycle.commit_trial`: the trial file must already be written and synced;
-        its SHA-256 is computed here)."""
+        ``file_sha256`` is the checksum its writer computed, else it is hashed here)."""
         return _lifecycle.commit_trial(self.db, spec, outcome,
                                        completion_time_s=completion_time_s,
-                                       trial_file=trial_file, metrics=metrics, actor=actor)
+                                       trial_file=trial_file, file_sha256=file_sha256,
+                                       metrics=metrics, actor=actor)
 
     def trials(self, session_id: int) -> list[dict]:
         return _records.trials(self.db, session_id)

@@ -46,11 +46,13 @@ def register(cs) -> None:
     cs.store(name="base_report", node=ReportConfig)
 
 
-def segmentation_inputs(folder: Path, trials: pd.DataFrame) -> Optional[dict]:
-    """The segmentation part of the report: offline evaluation + closed loop."""
+def segmentation_inputs(folder: Path, trials: pd.DataFrame,
+                        stored: Optional[dict] = None) -> Optional[dict]:
+    """The segmentation part of the report: offline evaluation + closed loop (``stored``: the
+    closed-loop measures recorded with the trials, ``study.closed_loop.stored_measures``)."""
     import pandas as pd
 
-    from study.closed_loop import DEFAULT_TOLERANCE_S, study_closed_loop
+    from study.closed_loop import study_closed_loop, tolerance_of
 
     seg: dict = {}
     ev = folder / EVALUATION_DIR
@@ -64,8 +66,8 @@ def segmentation_inputs(folder: Path, trials: pd.DataFrame) -> Optional[dict]:
         seg["latency"] = pd.read_csv(ev / EF.ONLINE_LATENCY)
     if (ev / EF.TIMELINE).exists():
         seg["timeline"] = json.loads((ev / EF.TIMELINE).read_text())
-    tolerance = seg.get("evaluation", {}).get("tolerance_s", DEFAULT_TOLERANCE_S)
-    cl, live_latency = study_closed_loop(folder, trials, tolerance_s=float(tolerance))
+    cl, live_latency = study_closed_loop(folder, trials, tolerance_s=tolerance_of(
+        seg.get("evaluation")), stored=stored)
     if len(cl):
         seg["closed_loop"] = cl
         if "latency" in seg:  # offline (evaluation) and live (this study's trials) side by side
@@ -78,6 +80,7 @@ def segmentation_inputs(folder: Path, trials: pd.DataFrame) -> Optional[dict]:
 def run(cfg: ReportConfig) -> Path:
     from analysis.report import write_report
     from analysis.schema import parse_flags
+    from study.closed_loop import stored_measures
 
     study = require_study(cfg.study)
     out = Path(cfg.out) if cfg.out else Path("reports") / study
@@ -87,6 +90,7 @@ def run(cfg: ReportConfig) -> Path:
         sessions = store.sessions()
         imported = store.import_info()
         folder = store.folder
+        stored = stored_measures(store)
         # imported tables may spell the flag true/false, 1/0 or yes/no (analysis.schema accepts all)
         synthetic = parse_flags(trials.synthetic).eq(True)
         n_people = int((~synthetic.groupby(trials.participant).first()).sum()) if len(trials) \
@@ -115,7 +119,7 @@ def run(cfg: ReportConfig) -> Path:
                                  f"{imported['actor']} from " + ", ".join(
                                      f"{v['path']} (sha256 {v['sha256'][:12]})"
                                      for k, v in imported["sources"].items() if "sha256" in v))
-    seg = segmentation_inputs(folder, trials)
+    seg = segmentation_inputs(folder, trials, stored)
     try:
         path = write_report(out, trials, tlx, provenance, segmentation=seg,
                             overwrite=cfg.overwrite,

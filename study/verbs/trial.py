@@ -39,11 +39,9 @@ def run(cfg: TrialVerbConfig) -> dict:
     record = run_episode(ap, spec, operator, cfg.assistance)
     ap.close()
     write_trial(path, record)
-    m = record.manifest
-    ct = m["completion_time_s"]
-    print(f"{path}: {m['outcome']['kind']} ({m['outcome']['reason']})"
+    ct, rcm = record.completion_time_s, record.rcm_error_max_m
+    print(f"{path}: {record.outcome.kind} ({record.outcome.reason})"
           f"{'' if ct is None else f', completion time {ct:.2f} s'}"
-          + (f", max RCM error {1000 * m['rcm_error_max_m']:.2f} mm, "
-             f"{m['realtime_factor']:.1f}x real time" if m["rcm_error_max_m"] is not None
-             else ""))
-    return m
+          + (f", max RCM error {1000 * rcm:.2f} mm, "
+             f"{record.realtime_factor:.1f}x real time" if rcm is not None else ""))
+    return record.manifest

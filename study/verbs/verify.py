@@ -111,13 +111,13 @@ def record_recovered(store, spec, path, *, by: str) -> int:
     int
         The new trial row's id.
     """
-    from contracts.outcomes import Outcome
-    from study.session.runner import trial_metrics
-    from study.trialfile import read_trial
+    from study.closed_loop import study_tolerance
+    from study.sim.measures import trial_measures
+    from study.sim.result import read_result
 
-    record = read_trial(path, verify=True)
-    m = record.manifest
-    return store.commit_trial(spec, Outcome.from_dict(m["outcome"]),
-                              completion_time_s=m["completion_time_s"], trial_file=path,
-                              metrics=trial_metrics(record),
+    result = read_result(path, verify=True)
+    return store.commit_trial(spec, result.outcome,
+                              completion_time_s=result.completion_time_s, trial_file=path,
+                              metrics=trial_measures(result, study_tolerance(store.folder))
+                              .to_dict(),
                               actor=f"{by} (recovery: study verify repair=true)")
