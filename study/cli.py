@@ -212,7 +212,7 @@ def dispatch(argv: list[str]) -> None:
                     "--config-path do not apply; --config-dir DIR adds configs (DIR/GROUP/"
                     "OPTION.yaml)")
     module = importlib.import_module(VERBS[name].module)
-    args.overrides = co.rewrite_overrides(name, args.overrides)
+    args.overrides = co.remember_protocol(name, co.rewrite_overrides(name, args.overrides))
 
     if flags.help:
         print(_verb_help(name, module, args.overrides, flags.config_dir))

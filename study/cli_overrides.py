@@ -10,6 +10,7 @@ import argparse
 import itertools
 import re
 from contextlib import contextmanager
+from pathlib import Path
 from dataclasses import dataclass, field
 from typing import Any, Callable, Iterator, Optional
 
@@ -124,6 +125,43 @@ def rewrite_overrides(verb: str, overrides: list[str], schema=None) -> list[str]
                 o = "++" + o
         out.append(o)
     return out
+
+
+def remember_protocol(verb: str, overrides: list[str]) -> list[str]:
+    """A study remembers its protocol: for ``study run`` with no ``protocol`` override, the
+    protocol of the study's first session (``protocol=NAME``) is added when it is not the
+    default, with a note on stderr. Protocol keys given on the command line
+    (``protocol.blocks=...``) are not remembered; the session runner refuses a protocol that
+    differs from the study's."""
+    import sqlite3
+    import sys
+    from importlib import resources
+
+    if verb != "run" or any(_key(o).startswith("protocol") for o in overrides):
+        return overrides
+    values = {_key(o): o.partition("=")[2] for o in overrides if "=" in o}
+    study = values.get("study")
+    if not study or "," in study:
+        return overrides
+    db = Path(values.get("storage.root", "studies")) / study / "study.sqlite"
+    if not db.is_file():
+        return overrides
+    try:
+        with sqlite3.connect(f"file:{db}?mode=ro", uri=True, timeout=5) as c:
+            row = c.execute("SELECT protocol FROM sessions ORDER BY id LIMIT 1").fetchone()
+    except sqlite3.Error:
+        return overrides  # the runner reports a damaged database
+    if row is None or row[0] == "seed":
+        return overrides
+    if not resources.files("protocols").joinpath("protocol", f"{row[0]}.yaml").is_file():
+        return overrides
+    print(f"study run: protocol={row[0]} (the study's protocol, from its first session)",
+          file=sys.stderr)
+    return [*overrides, f"protocol={row[0]}"]
+
+
+def _key(override: str) -> str:
+    return override.partition("=")[0].lstrip("+~")
 
 
 # --- composition -------------------------------------------------------------------------------
