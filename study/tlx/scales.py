@@ -254,13 +254,15 @@ def compare_forms(a: TlxForm, b: TlxForm) -> list[str]:
     out = []
     for k in KEYS:
         if a.ratings[k] != b.ratings[k]:
-            out.append(f"{k}: entry 1 = {a.ratings[k]}, entry 2 = {b.ratings[k]}")
+            out.append(f"{k}: entry 1 = {a.ratings[k]}, entry 2 = {b.ratings[k]} (correct "
+                       f"the wrong one with field={k})")
     bpicks = {p.pair: p for p in b.picks}
     for pa in a.picks:
         pb = bpicks[pa.pair]
         if pa.chosen != pb.chosen:
             out.append(f"pair {pa.left} / {pa.right}: entry 1 picked {pa.chosen}, entry 2 picked "
-                       f"{pb.chosen}")
+                       f"{pb.chosen} (correct the wrong one with field=pick{pa.order} for entry "
+                       f"1, field=pick{pb.order} for entry 2)")
         elif (pa.order, pa.left) != (pb.order, pb.left):
             out.append(f"pair {pa.left} / {pa.right}: entry 1 has it as pick {pa.order} "
                        f"({pa.left} left), entry 2 as pick {pb.order} ({pb.left} left)")

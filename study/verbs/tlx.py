@@ -76,6 +76,9 @@ def run(cfg: TlxVerbConfig):
         print(template(), end="")
         return None
     with open_store(cfg.storage, cfg.study) as store:
+        if store.imported:
+            raise UserError(f"study {cfg.study} was imported (study import): its records are "
+                            f"read-only, and its NASA-TLX forms are those of its tlx table")
         session = store.find_session(cfg.participant, cfg.session)
         if cfg.file is not None:
             if not cfg.entered_by:

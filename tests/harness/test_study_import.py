@@ -253,3 +253,13 @@ def test_an_import_killed_after_copying_files_can_be_retried(exported, tmp_path)
     assert f"{n_files} trial file(s) already in place" in r.stdout
     with StudyStore.open(here, "ext", create=False) as store:
         assert len(store.trials_table()) == len(t) + 40_000
+
+
+def test_an_imported_study_is_read_only_for_study_tlx(exported, tmp_path):
+    _, out = exported
+    here = tmp_path / "here"
+    assert _import(here, f"trials={out / 'trials.csv'}").returncode == 0
+    r = study_cli("tlx", f"storage.root={here}", "study=ext", "participant=S01", "block=3",
+                  "allow_piped_input=true", input="")
+    assert r.returncode == 2 and "study ext was imported (study import): its records are " \
+        "read-only" in r.stderr, r.stderr

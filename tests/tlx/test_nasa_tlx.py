@@ -315,3 +315,16 @@ def test_paper_template_is_a_valid_form(tmp_path):
     p.write_text(template())
     form = read_paper_form(p, participant="P01", block=3)
     assert sum(form.weights.values()) == 15
+
+
+def test_a_double_entry_mismatch_names_the_field_to_correct():
+    from study.tlx.scales import compare_forms
+
+    a = TlxForm(RATINGS, ranked_picks())
+    p4 = next(p for p in a.picks if p.order == 4)
+    other = p4.right if p4.chosen == p4.left else p4.left
+    b = a.with_pick(4, other).with_rating("mental", 75)
+    lines = compare_forms(a, b)
+    assert "mental: entry 1 = 70, entry 2 = 75 (correct the wrong one with field=mental)" in lines
+    assert any(x.startswith(f"pair {p4.left} / {p4.right}: entry 1 picked {p4.chosen}")
+               and "field=pick4 for entry 1, field=pick4 for entry 2" in x for x in lines), lines
