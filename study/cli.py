@@ -48,6 +48,8 @@ VERBS: dict[str, Verb] = {
                      "the segmenter's accuracy (Table I) and latency (Table II) vs baselines"),
     "run": Verb("study.verbs.run", "run a participant's session (resume=true continues one)"),
     "report": Verb("study.verbs.report", "write the study's report (tables, statistics, figures)"),
+    "power": Verb("study.verbs.power",
+                  "sample size from a pilot: simulated power of the report's primary tests"),
     "main": Verb("study.verbs.main", "the whole pipeline on the embedded defaults"),
     "plan": Verb("study.verbs.plan", "show a participant's counterbalanced session plan"),
     "tlx": Verb("study.verbs.tlx", "take a NASA-TLX form (at the prompt, or from a paper form)"),

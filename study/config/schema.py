@@ -100,6 +100,6 @@ SCHEMA_MODULES: tuple[str, ...] = (
     "study.protocol.schema", "study.storage.config", "study.verbs.plan", "study.verbs.tlx",
     "study.verbs.status", "study.verbs.export", "study.verbs.import_records", "study.verbs.correct",
     "study.verbs.verify", "study.verbs.run",
-    "study.verbs.report", "study.verbs.fit", "study.verbs.evaluate", "segmenter.config",
+    "study.verbs.report", "study.verbs.power", "study.verbs.fit", "study.verbs.evaluate", "segmenter.config",
     "study.verbs.main",
 )
