@@ -29,6 +29,8 @@ from .render import Bullets, Heading, Image, Paragraph, Table, to_html_doc, to_m
 from .schema import PRIMARY_COMPARISON, REFERENCE, TLX_SCALES, validate_tlx, validate_trials
 
 MANIFEST = "manifest.json"
+#: ``study power``'s folder inside a report folder: not the report's, never replaced by it.
+POWER_DIR = "power"
 MANIFEST_SCHEMA = "assistance-study/report"
 MANIFEST_VERSION = 1
 #: Above this many participants, per-participant tables show only their "All" row in the report
@@ -247,7 +249,7 @@ def _segmentation_blocks(w: _Writer, seg: Mapping) -> None:
 def write_report(out_dir: str | Path, trials: pd.DataFrame, tlx: pd.DataFrame | None,
                  provenance: Mapping, segmentation: Mapping | None = None,
                  exclusions: pd.DataFrame | Iterable[Mapping] | None = None, *, overwrite: bool = False,
-                 phase: str | None = "test", mixed: bool = True) -> Path:
+                 phase: str | None = "test", mixed: bool = True, power_section: list | None = None) -> Path:
     """Write the report of a study into ``out_dir`` and return the path of ``report.md``.
 
     ``trials``/``tlx``: tidy tables (schema.TRIAL_COLUMNS / TLX_COLUMNS; validated here, a bad row
@@ -259,12 +261,14 @@ def write_report(out_dir: str | Path, trials: pd.DataFrame, tlx: pd.DataFrame | 
     ``activation_delay_s``), ``timeline`` (dict of ``truth``, ``predicted``, ``times``, ``segments``
     [, ``title``]). ``exclusions``: declared exclusions (``participant``, ``reason`` [, ``condition``,
     ``block``, ``trial``]) removed before analysis and listed. ``overwrite``: replace the files of an
-    existing report; without it a non-empty ``out_dir`` raises ``FileExistsError``.
+    existing report; without it a non-empty ``out_dir`` raises ``FileExistsError`` (its ``power/``
+    folder, ``study power``'s, does not count and is kept). ``power_section``: blocks of that
+    analysis (``analysis.power_report.load_section``), shown after the sensitivity power.
     """
     out_dir = Path(out_dir)
     if out_dir.exists() and not out_dir.is_dir():
         raise FileExistsError(f"{out_dir} exists and is not a folder")
-    if out_dir.is_dir() and any(out_dir.iterdir()) and not overwrite:
+    if out_dir.is_dir() and any(p.name != POWER_DIR for p in out_dir.iterdir()) and not overwrite:
         first = out_dir / "report.md" if (out_dir / "report.md").exists() else out_dir
         raise FileExistsError(f"{first} already exists; pass overwrite=True to replace the report in {out_dir}")
     trials = validate_trials(trials)
@@ -280,7 +284,7 @@ def write_report(out_dir: str | Path, trials: pd.DataFrame, tlx: pd.DataFrame | 
     stage = Path(tempfile.mkdtemp(prefix=f".{out_dir.name}.", dir=out_dir.parent))
     try:
         w = _Writer(stage)
-        _build(w, a, trials, tlx, provenance, segmentation, declared_rows, people)
+        _build(w, a, trials, tlx, provenance, segmentation, declared_rows, people, power_section)
         study = str(provenance.get("study") or (trials["study"].iloc[0] if len(trials) else "study"))
         (stage / "report.md").write_text(to_markdown_doc(w.blocks))
         (stage / "report.html").write_text(to_html_doc(w.blocks, f"Study report: {study}"))
@@ -313,7 +317,8 @@ def _install(stage: Path, out_dir: Path, files: list[str]) -> None:
         os.replace(stage / f, dest)
 
 
-def _build(w: _Writer, a: Analysis, trials, tlx, provenance: Mapping, segmentation, declared_rows, people: str) -> None:
+def _build(w: _Writer, a: Analysis, trials, tlx, provenance: Mapping, segmentation, declared_rows, people: str,
+           power_section: list | None = None) -> None:
     d = a.design
     study = provenance.get("study") or (trials["study"].iloc[0] if len(trials) else "")
     w.add(Heading(f"Study report: {study}", 1), Heading("Provenance"))
@@ -390,6 +395,8 @@ def _build(w: _Writer, a: Analysis, trials, tlx, provenance: Mapping, segmentati
         w.add(Paragraph("No tests could be run."))
     w.add(Heading("Sensitivity power"))
     w.table(a.power, "power", csv=False, caption="Smallest d_z detectable with the stated power (two-sided paired t-test)", digits=3)
+    if power_section:
+        w.add(*power_section)
 
     if segmentation:
         _segmentation_blocks(w, segmentation)

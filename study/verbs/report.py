@@ -4,7 +4,8 @@ number came from).
 
 Reads the study's records (trials, NASA-TLX forms), the segmenter's latest ``study evaluate``
 results (``<study>/evaluation/``) and the closed-loop segmentation of the study's own assisted
-trials. An existing report is replaced only with ``overwrite=true``.
+trials. An existing report is replaced only with ``overwrite=true``. When ``study power`` has
+written ``power/`` into the report folder, its section (sample size by simulation) is included.
 """
 from __future__ import annotations
 
@@ -24,6 +25,9 @@ from study.verbs._records import open_store, require_study
 
 from contracts.files import EVALUATION_DIR, MODEL_FILE
 from contracts.files import EvaluationFiles as EF
+
+#: The folder of ``study power``'s analysis inside the report folder (kept by the report).
+POWER_DIR = "power"
 
 
 @dataclass
@@ -123,11 +127,19 @@ def run(cfg: ReportConfig) -> Path:
     try:
         path = write_report(out, trials, tlx, provenance, segmentation=seg,
                             overwrite=cfg.overwrite,
-                            phase=None if cfg.include_familiarisation else "test")
+                            phase=None if cfg.include_familiarisation else "test",
+                            power_section=_power_section(out))
     except FileExistsError as exc:
         raise UserError(f"{exc} (study report ... overwrite=true)") from None
     print(f"report written: {path} (and {path.with_suffix('.html').name}, figures, tables)")
     return path
+
+
+def _power_section(out: Path):
+    """The blocks of ``study power``'s section when ``out/power`` holds one (else None)."""
+    from analysis.power_report import load_section
+
+    return load_section(out / POWER_DIR, prefix=f"{POWER_DIR}/")
 
 
 def _model_line(path: Path) -> str:

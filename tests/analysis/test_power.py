@@ -227,6 +227,17 @@ def test_study_power_end_to_end(pilot_root, tmp_path):
     again = study_cli("power", f"storage.root={pilot_root}", "study=pilot", cwd=tmp_path)
     assert again.returncode == 2 and "overwrite=true" in again.stderr
 
+    # the report includes the section, and keeps power/ when it is replaced
+    for extra in ([], ["overwrite=true"]):
+        r = study_cli("report", f"storage.root={pilot_root}", "study=pilot", *extra, cwd=tmp_path,
+                      timeout=180)
+        assert r.returncode == 0, r.stderr
+    md = (tmp_path / "reports" / "pilot" / "report.md").read_text()
+    assert "Sample size (simulated from this study as a pilot)" in md
+    assert "](power/power_curve.png)" in md
+    assert "Sample size (simulated" in (tmp_path / "reports" / "pilot" / "report.html").read_text()
+    assert (out / "power.csv").is_file()
+
 
 @pytest.mark.parametrize("arg, says", [("n=[1]", "n=[1] is invalid"),
                                        ("replicates=0", "replicates=0 is invalid"),
