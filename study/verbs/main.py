@@ -10,12 +10,15 @@
 3. ``study run``: a simulated study of 4 synthetic participants through the seed protocol
    (3 familiarisation + 3 test trials per condition, NASA-TLX after each test condition),
    assisted trials driven by the online segmenter, two participants at a time;
-4. ``study report``: the report in ``reports/<study>/``.
+4. ``study power``: sample size from this study as a pilot, by simulation of the report's
+   primary tests (``reports/<study>/power/``; ``power=false`` leaves it out; a pilot it cannot
+   use is one line, and the report follows without it);
+5. ``study report``: the report in ``reports/<study>/``, with the power section.
 
 Each stage's wall time is printed and kept in ``<storage.root>/<study>/main_timings.json``. The
 study folder must not exist yet (recorded data is never overwritten): pass ``study=OTHER``.
 
-Progress: each stage starts with ``== [k/4] NAME (elapsed E s)``; inside, the demonstrations,
+Progress: each stage starts with ``== [k/5] NAME (elapsed E s)``; inside, the demonstrations,
 the evaluation's fits and each participant's trials show k of n, elapsed time and the time
 left, and each finished participant is a line; ``quiet=true`` leaves all that out.
 """
@@ -65,6 +68,8 @@ class MainConfig:
     #: No progress (the stages' own progress and the participants' trial lines); the stage
     #: times are still printed.
     quiet: bool = False
+    #: Run ``study power`` on the simulated study (sample size by simulation, in the report).
+    power: bool = True
 
     def __post_init__(self) -> None:
         check_study_name(self.study)
@@ -97,6 +102,19 @@ def _participant_done(rep, done, result: dict) -> dict:
     return result
 
 
+def _power(cfg: MainConfig):
+    """``study power`` with its defaults on the simulated study; a pilot it cannot use is one
+    line, not the end of the pipeline."""
+    from study.verbs import power as power_verb
+
+    try:
+        return power_verb.run(power_verb.PowerConfig(study=cfg.study, storage=cfg.storage,
+                                                     seed=cfg.seed, quiet=cfg.quiet))
+    except UserError as exc:
+        print(f"power: skipped: {exc}", flush=True)
+        return None
+
+
 def run(cfg: MainConfig) -> Path:
     from study.config.schema import DemosConfig
     from study.progress import Reporter
@@ -111,7 +129,8 @@ def run(cfg: MainConfig) -> Path:
                         f"study=OTHER for a new run")
     timings: dict[str, float] = {}
     t_all = time.perf_counter()
-    names = ("demos", "fit_evaluate", "study", "report")
+    names = ("demos", "fit_evaluate", "study", "power", "report") if cfg.power else \
+        ("demos", "fit_evaluate", "study", "report")
     rep = Reporter("main", quiet=cfg.quiet)
 
     def stage(name: str, fn):
@@ -152,6 +171,8 @@ def run(cfg: MainConfig) -> Path:
                         for r in pool.map(_participant, [(run_cfg, p, 1) for p in pids])]
 
     stage("study", run_study)
+    if cfg.power:
+        stage("power", lambda: _power(cfg))
     report = stage("report", lambda: report_verb.run(report_verb.ReportConfig(
         study=cfg.study, storage=cfg.storage)))
     timings["total"] = time.perf_counter() - t_all
