@@ -2,7 +2,8 @@
 of a few recorded cases match digests kept in ``data/golden_trials.json``. The digests hold on the
 platform they were recorded on (MuJoCo, NumPy, Python, machine); elsewhere the test is skipped.
 
-Regenerate (only when a change of the trials is intended): ``python tests/sim/test_reproducible.py``.
+Regenerate (only when a change of the trials is intended):
+``python tests/sim/test_reproducible.py``.
 """
 from __future__ import annotations
 
