@@ -227,6 +227,11 @@ def _segmentation_blocks(w: _Writer, seg: Mapping) -> None:
         summ = pd.DataFrame([dict(metric=c, n=int(cl[c].notna().sum()), mean=float(cl[c].mean()),
                                   sd=float(cl[c].std(ddof=1))) for c in num])
         w.table(summ, "closed_loop", "Closed loop, over the study's assisted trials (times in s, accuracy 0-1)", digits=3)
+    left = seg.get("closed_loop_left_out")
+    if left is not None and len(left):
+        w.csv(left, "closed_loop_left_out")
+        w.table(left, "closed_loop_left_out", "Trial files left out of the closed-loop measures, "
+                "and why (they failed the check against the SHA-256 their rows recorded)")
     if seg.get("latency") is not None and len(seg["latency"]):
         lat = seg["latency"]
         w.csv(tables.latency_long(lat), "latency_per_frame")

@@ -237,8 +237,12 @@ def trial_closed_loop(path: Path, tolerance_s: float = DEFAULT_TOLERANCE_S,
 def study_closed_loop(study_folder: Path, trials: pd.DataFrame,
                       tolerance_s: float = DEFAULT_TOLERANCE_S,
                       stored: Optional[Mapping[str, Mapping]] = None
-                      ) -> tuple[pd.DataFrame, pd.DataFrame]:
+                      ) -> tuple[pd.DataFrame, pd.DataFrame, pd.DataFrame]:
     """Closed-loop rows and per-frame latencies over a study's segmenter-driven trials.
+
+    Every trial file read is first checked against the SHA-256 its row recorded: a file that is
+    missing, changed since its commit or unreadable is left out, and named in the third table.
+    (An imported study without any of its trial files has nothing to read and nothing left out.)
 
     Parameters
     ----------
@@ -254,21 +258,36 @@ def study_closed_loop(study_folder: Path, trials: pd.DataFrame,
     Returns
     -------
     tuple of DataFrame
-        One row per assisted trial with a file, and the per-frame latencies.
+        One row per assisted trial with a file; the per-frame latencies; the trials left out
+        (``trial_file``, ``reason``).
     """
     import pandas as pd
 
+    from study.storage.verification import check_trial_file
+
     stored = stored or {}
-    rows, lat = [], []
+    rows, lat, left_out = [], [], []
     files = trials.trial_file.astype(object).where(trials.trial_file.notna(), "").astype(str)
-    sel = files[(trials.condition == "assisted").to_numpy() & (files != "").to_numpy()]
-    for f in sel:
+    sums = trials["file_sha256"] if "file_sha256" in trials.columns else \
+        pd.Series([None] * len(trials), index=trials.index)
+    assisted = (trials.condition == "assisted").to_numpy() & (files != "").to_numpy()
+    chosen = [(f, s) for f, s, a in zip(files, sums, assisted) if a]
+    if chosen and not any((Path(study_folder) / f).is_file() for f, _ in chosen):
+        chosen = []  # an imported study without its trial files
+    for f, sha in chosen:
         path = Path(study_folder) / f
-        if not path.is_file():  # an imported study without its trial files
+        problem = check_trial_file(path, None if pd.isna(sha) or sha == "" else str(sha),
+                                   arrays=False)
+        if problem is None:
+            try:
+                r, t = trial_closed_loop(path, tolerance_s, stored.get(f))
+            except Exception as exc:  # noqa: BLE001 - an unreadable file is the file's
+                problem = f"unreadable ({str(exc).splitlines()[0] if str(exc) else type(exc).__name__})"
+        if problem is not None:
+            left_out.append({"trial_file": f, "reason": problem})
             continue
-        r, t = trial_closed_loop(path, tolerance_s, stored.get(f))
         rows.append(r)
         lat.append(t)
     cl = pd.DataFrame(rows)
     latency = pd.concat(lat, ignore_index=True) if lat else pd.DataFrame(columns=MODULES)
-    return cl, latency
+    return cl, latency, pd.DataFrame(left_out, columns=["trial_file", "reason"])

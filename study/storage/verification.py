@@ -92,15 +92,20 @@ def trial_file_problems(db: StudyDb, folder: Path) -> tuple[list[Problem], int]:
     return out, n
 
 
-def check_trial_file(path: Path, sha256: Optional[str]) -> Optional[str]:
+def check_trial_file(path: Path, sha256: Optional[str], *, arrays: bool = True
+                     ) -> Optional[str]:
     """What is wrong with a recorded trial file, or None: missing, not the bytes recorded
-    (``sha256``), or arrays that do not match its manifest's checksum."""
+    (``sha256``), or (with ``arrays``) arrays that do not match its manifest's checksum. With
+    the recorded SHA-256 matching, the bytes are those verified when the file was written, so a
+    reader may skip the arrays' check (``arrays=False``)."""
     from study.trialfile import file_sha256, read_trial
 
     if not path.is_file():
         return "missing"
     if sha256 is not None and file_sha256(path) != sha256:
         return "its SHA-256 differs from the one recorded when it was committed (changed)"
+    if not arrays and sha256 is not None:
+        return None
     try:
         read_trial(path, verify=True)
     except Exception as exc:  # noqa: BLE001 - any failure to read is the file's

@@ -10,6 +10,7 @@ written ``power/`` into the report folder, its section (sample size by simulatio
 from __future__ import annotations
 
 import json
+import sys
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Optional
@@ -70,8 +71,13 @@ def segmentation_inputs(folder: Path, trials: pd.DataFrame,
         seg["latency"] = pd.read_csv(ev / EF.ONLINE_LATENCY)
     if (ev / EF.TIMELINE).exists():
         seg["timeline"] = json.loads((ev / EF.TIMELINE).read_text())
-    cl, live_latency = study_closed_loop(folder, trials, tolerance_s=tolerance_of(
+    cl, live_latency, left_out = study_closed_loop(folder, trials, tolerance_s=tolerance_of(
         seg.get("evaluation")), stored=stored)
+    for r in left_out.itertuples():
+        print(f"study report: trial file {r.trial_file} left out of the closed-loop measures: "
+              f"{r.reason}; run 'study verify'", file=sys.stderr)
+    if len(left_out):
+        seg["closed_loop_left_out"] = left_out
     if len(cl):
         seg["closed_loop"] = cl
         if "latency" in seg:  # offline (evaluation) and live (this study's trials) side by side

@@ -59,8 +59,8 @@ def test_stored_measures_give_the_report_the_rows_of_the_files(study):
     stored = stored_measures(study)
     assert 0 < len(stored) < len(trials)
     for tol in (1.0, 0.5):
-        want, want_lat = study_closed_loop(study.folder, trials, tolerance_s=tol)
-        got, got_lat = study_closed_loop(study.folder, trials, tolerance_s=tol, stored=stored)
+        want, want_lat, _ = study_closed_loop(study.folder, trials, tolerance_s=tol)
+        got, got_lat, _ = study_closed_loop(study.folder, trials, tolerance_s=tol, stored=stored)
         assert len(want) == (trials.condition == "assisted").sum()
         assert want.accuracy.isna().any() and want.activation_delay_s.notna().any()
         pd.testing.assert_frame_equal(got, want)
@@ -68,9 +68,9 @@ def test_stored_measures_give_the_report_the_rows_of_the_files(study):
     # the stored values are what is read at their own tolerance
     f = next(x for x in stored if x in set(trials.trial_file[trials.condition == "assisted"]))
     marked = {**stored, f: {**stored[f], "activations": 12345}}
-    got, _ = study_closed_loop(study.folder, trials, tolerance_s=1.0, stored=marked)
+    got, _, _ = study_closed_loop(study.folder, trials, tolerance_s=1.0, stored=marked)
     assert (got.activations == 12345).sum() == 1
-    got, _ = study_closed_loop(study.folder, trials, tolerance_s=0.5, stored=marked)
+    got, _, _ = study_closed_loop(study.folder, trials, tolerance_s=0.5, stored=marked)
     assert not (got.activations == 12345).any()
 
 
@@ -84,3 +84,19 @@ def test_stored_measures_round_trip_through_json():
     assert back.row().keys() == m.row().keys() and back.tolerance_s == 0.5
     assert all(x == y or (np.isnan(x) and np.isnan(y))
                for x, y in zip(back.row().values(), m.row().values()))
+
+
+def test_a_changed_or_missing_trial_file_is_left_out_and_named(study):
+    trials = study.trials_table()
+    stored = stored_measures(study)
+    assisted = trials[trials.condition == "assisted"].trial_file.tolist()
+    flipped, gone = study.folder / assisted[0], study.folder / assisted[1]
+    b = bytearray(flipped.read_bytes())
+    b[len(b) // 2] ^= 0xFF
+    flipped.write_bytes(bytes(b))
+    gone.unlink()
+    cl, _, left_out = study_closed_loop(study.folder, trials, tolerance_s=1.0, stored=stored)
+    assert len(cl) == len(assisted) - 2
+    reasons = dict(zip(left_out.trial_file, left_out.reason))
+    assert reasons == {assisted[0]: "its SHA-256 differs from the one recorded when it was "
+                                    "committed (changed)", assisted[1]: "missing"}
