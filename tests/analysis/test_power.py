@@ -20,7 +20,7 @@ from analysis import stats
 from analysis.schema import validate_tlx, validate_trials
 from analysis_testdata import seed_tlx, seed_trials, trial_row
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "harness"))
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "helpers"))
 
 
 def _binomial_se(p: float, n: int) -> float:

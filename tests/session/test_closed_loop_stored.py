@@ -8,7 +8,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "harness"))
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "helpers"))
 from harness_helpers import enroll_and_start, make_record  # noqa: E402
 
 from contracts.outcomes import SUCCESS  # noqa: E402
