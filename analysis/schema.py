@@ -18,6 +18,7 @@ import numpy as np
 import pandas as pd
 
 from contracts.conditions import CONDITIONS, PHASES, PRIMARY_COMPARISON, REFERENCE
+from contracts.metrics import SECONDARY_OUTCOMES, TRIAL_METRICS
 from contracts.outcomes import KNOWN_REASONS, OUTCOMES
 from contracts.tlx import SCALES as TLX_SCALES
 from contracts.tlx import WEIGHTS as TLX_WEIGHTS
@@ -29,12 +30,7 @@ TRIAL_COLUMNS: tuple[str, ...] = (
 )
 #: Optional per-trial secondary outcomes: a trials table may carry any of these extra columns
 #: (name -> unit). Counts are non-negative integers; the others are non-negative floats (SI units).
-TRIAL_OPTIONAL_COLUMNS: dict[str, str] = {
-    "drops": "count",
-    "regrasps": "count",
-    "grasp_orientation_error_rad": "rad",
-    "path_length_m": "m",
-}
+TRIAL_OPTIONAL_COLUMNS: dict[str, str] = {c: TRIAL_METRICS[c] for c in SECONDARY_OUTCOMES}
 #: The key that identifies one attempt at one trial; a repeated key is a duplicate trial.
 TRIAL_KEY: tuple[str, ...] = ("study", "participant", "session", "block", "trial", "attempt")
 

@@ -1,6 +1,7 @@
 """The contracts that ``study``, ``segmenter`` and ``analysis`` share, with no dependency on any of
 them: the task's label vocabulary (:mod:`contracts.labels`), trial outcomes
-(:mod:`contracts.outcomes`), conditions and phases (:mod:`contracts.conditions`), the NASA-TLX
+(:mod:`contracts.outcomes`), conditions and phases (:mod:`contracts.conditions`), the per-trial
+metrics (:mod:`contracts.metrics`), the NASA-TLX
 field names (:mod:`contracts.tlx`), the operator and online-segmenter interfaces with the timings
 record (:mod:`contracts.interfaces`), the file names inside a study folder
 (:mod:`contracts.files`) and the configuration error with its one-line check

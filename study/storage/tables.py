@@ -7,19 +7,19 @@ import json
 
 import numpy as np
 
+from contracts.metrics import TRIAL_METRICS
 from study.storage import imports as _imports
 from study.storage import records as R
 from study.storage.database import StudyDb
 from study.tlx.scales import KEYS
 
 #: Per-trial metrics (``commit_trial(metrics=...)``) exported as columns of the trials table.
-TRIAL_METRIC_COLUMNS: tuple[str, ...] = (
-    "drops", "regrasps", "orientation_corrections", "grasp_failures",
-    "grasp_orientation_error_rad", "path_length_m", "rcm_error_max_mm", "assist_fraction")
+#: The per-trial metric columns of the trials table (the contract's list).
+TRIAL_METRIC_COLUMNS: tuple[str, ...] = tuple(TRIAL_METRICS)
 
 
 def trials_table(db: StudyDb):
-    """One row per recorded trial attempt (DESIGN.md tidy trials table, extended); for an
+    """One row per recorded trial attempt (the tidy trials table of docs/design.md, extended); for an
     imported study, the imported table as it was read."""
     import pandas as pd
 
@@ -46,7 +46,7 @@ def trials_table(db: StudyDb):
 
 
 def tlx_table(db: StudyDb, *, include_unconfirmed: bool = False):
-    """One row per NASA-TLX form that counts (DESIGN.md tidy TLX table, extended): forms from
+    """One row per NASA-TLX form that counts (the tidy TLX table of docs/design.md, extended): forms from
     the prompt or the model, and paper forms whose two entries agree (entry 1 is exported).
     ``include_unconfirmed`` lists every entry, with its status."""
     import pandas as pd

@@ -124,3 +124,21 @@ def test_the_segmenter_reads_the_kinematic_columns_the_trial_file_writes():
     from study.trialfile import KINEMATIC_FIELDS
 
     assert SEGMENTER_FIELDS == KINEMATIC_FIELDS
+
+
+def test_the_per_trial_metrics_are_one_list():
+    """The measures computed at trial end, the trials table's metric columns, the import's
+    optional columns and the codebook all follow contracts.metrics."""
+    import dataclasses
+
+    from analysis.codebook import TRIALS
+    from analysis.schema import TRIAL_OPTIONAL_COLUMNS
+    from contracts.metrics import SECONDARY_OUTCOMES, TRIAL_METRICS
+    from study.sim.measures import TrialMeasures
+    from study.storage.tables import TRIAL_METRIC_COLUMNS
+
+    assert set(TRIAL_METRICS) <= {f.name for f in dataclasses.fields(TrialMeasures)}
+    assert TRIAL_METRIC_COLUMNS == tuple(TRIAL_METRICS)
+    assert tuple(TRIAL_OPTIONAL_COLUMNS) == SECONDARY_OUTCOMES
+    units = {c.name: c.unit for c in TRIALS}
+    assert {m: units[m] for m in TRIAL_METRICS} == TRIAL_METRICS
