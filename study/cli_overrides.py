@@ -143,7 +143,10 @@ def remember_protocol(verb: str, overrides: list[str]) -> list[str]:
     study = values.get("study")
     if not study or "," in study:
         return overrides
-    db = Path(values.get("storage.root", "studies")) / study / "study.sqlite"
+    from contracts.files import DB_NAME
+    from study.storage.config import StorageConfig
+
+    db = Path(values.get("storage.root", StorageConfig.root)) / study / DB_NAME
     if not db.is_file():
         return overrides
     try:

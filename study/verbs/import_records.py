@@ -31,6 +31,7 @@ from omegaconf import MISSING
 if TYPE_CHECKING:  # pandas is imported where a table is read (start-up stays light)
     import pandas as pd
 
+from contracts.files import DB_NAME
 from study.errors import UserError
 from study.protocol.schema import ProtocolConfig
 from study.storage.config import StorageConfig
@@ -287,7 +288,7 @@ def run(cfg: ImportConfig) -> dict:
         raise UserError(f"trials={cfg.trials}: the table has no rows; nothing was imported")
 
     dest = Path(cfg.storage.root) / study
-    if (dest / "study.sqlite").exists():
+    if (dest / DB_NAME).exists():
         with StudyStore.from_config(cfg.storage, study, create=False) as store:
             if store.imported or store.participants():
                 raise UserError(f"study {study} already holds records ({store.db_path}); import "
