@@ -176,9 +176,10 @@ def write_and_verify(path: str | os.PathLike, record, *, compresslevel: int = 1
                     arrays=sorted(record.arrays))
     data = _archive(manifest, record.arrays, compresslevel)
     sha = hashlib.sha256(data).hexdigest()
-    path.parent.mkdir(parents=True, exist_ok=True)
+    path.parent.mkdir(mode=0o700, parents=True, exist_ok=True)
     tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    with open(tmp, "wb") as fh:
+    # a trial is a record about a person: readable by its owner only
+    with os.fdopen(os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o600), "wb") as fh:
         fh.write(data)
         fh.flush()
         os.fsync(fh.fileno())

@@ -30,6 +30,17 @@ def test_a_new_study_is_readable_by_its_owner_only(tmp_path):
         store.close()
 
 
+def test_trial_files_are_readable_by_their_owner_only(tmp_path):
+    from harness_helpers import enroll_and_start, run_trial
+
+    with StudyStore.open(tmp_path / "studies", "priv") as store:
+        _, session = enroll_and_start(store, "P01")
+        spec = store.begin_trial(session.id)
+        run_trial(store, spec)
+    assert _mode(spec.file_path) == 0o600
+    assert _mode(spec.file_path.parent) == 0o700
+
+
 def test_a_name_with_a_number_is_not_a_pseudonym(tmp_path):
     store = StudyStore.open(tmp_path / "studies", "priv")
     try:
