@@ -15,9 +15,9 @@ from typing import Iterable, Mapping, Optional
 
 import pandas as pd
 
+from contracts.outcomes import KNOWN_REASONS
 from analysis.schema import (CONDITIONS, OUTCOMES, PHASES, TLX_COLUMNS, TLX_SCALES,
                              TLX_WEIGHTS, TRIAL_COLUMNS, TRIAL_OPTIONAL_COLUMNS)
-from contracts.outcomes import KNOWN_REASONS
 
 TABLES = ("trials", "tlx", "participants")
 CODEBOOK_COLUMNS = ("table", "column", "type", "unit", "required_by_import", "meaning",

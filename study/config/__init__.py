@@ -12,8 +12,8 @@ from hydra.core.config_store import ConfigStore
 from omegaconf import DictConfig, OmegaConf
 from omegaconf.errors import OmegaConfBaseException
 
-from study.config.schema import register_schemas
 from contracts.errors import ConfigError, require
+from study.config.schema import register_schemas
 
 __all__ = ["ConfigError", "require", "register_schemas", "to_object", "compose", "CONFIG_MODULE"]
 

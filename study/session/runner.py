@@ -21,18 +21,17 @@ from typing import Any, Callable, Optional
 import numpy as np
 from omegaconf import MISSING
 
-from study.errors import UserError
+from contracts.errors import require
+from contracts.files import model_file
 from contracts.outcomes import Outcome
+from study.errors import UserError
 from study.protocol.schema import ProtocolConfig
 from study.session.conditions import assistance_for, needs_segmenter
 from study.session.experimenter_view import ExperimenterView
 from study.session.lock import SessionLock
 from study.sim.config import ApparatusConfig, AssistanceConfig
-from contracts.errors import require
 from study.storage.config import StorageConfig, check_study_name
 from study.tlx.model import model_form
-
-from contracts.files import model_file
 
 
 @dataclass

@@ -12,8 +12,8 @@ from typing import Callable, Optional, Sequence
 
 import numpy as np
 
-from study.errors import UserError
 from contracts.interfaces import Command
+from study.errors import UserError
 from study.sim.operators.config import NetworkConfig
 from study.station.netmsg import (
     MAX_DATAGRAM, MalformedMessage, NetCommand, decode, encode_binary, encode_json,

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import sys
 
-from study.errors import UserError
 from contracts.errors import require
+from study.errors import UserError
 
 
 def require_study(study) -> str:

@@ -20,8 +20,8 @@ from typing import Optional
 
 from omegaconf import MISSING
 
-from study.errors import UserError
 from contracts.errors import require
+from study.errors import UserError
 from study.storage.config import StorageConfig
 from study.verbs._records import open_store, require_study
 

@@ -23,8 +23,8 @@ from typing import Any, Optional
 
 from omegaconf import MISSING
 
-from study.errors import UserError
 from contracts.errors import require
+from study.errors import UserError
 from study.storage.config import StorageConfig, check_study_name
 
 from contracts.files import model_file as _model_file

@@ -34,10 +34,10 @@ from typing import Any
 
 from omegaconf import MISSING
 
+from contracts.errors import require
 from contracts.files import MAIN_TIMINGS
 from study.errors import UserError
 from study.sim.config import ApparatusConfig, AssistanceConfig
-from contracts.errors import require
 from study.storage.config import StorageConfig, check_study_name
 
 

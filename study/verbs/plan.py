@@ -9,8 +9,8 @@ from dataclasses import dataclass
 
 from omegaconf import MISSING
 
-from study.protocol.schema import ProtocolConfig
 from contracts.errors import require
+from study.protocol.schema import ProtocolConfig
 
 
 @dataclass

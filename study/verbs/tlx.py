@@ -21,8 +21,8 @@ from typing import Optional
 
 from omegaconf import MISSING
 
-from study.errors import UserError
 from contracts.errors import require
+from study.errors import UserError
 from study.protocol.participants import WHO_ALLOWED, is_who
 from study.storage.config import StorageConfig
 from study.verbs._records import open_store, require_prompt_possible, require_study

@@ -8,12 +8,12 @@ from pathlib import Path
 import pytest
 import yaml
 
-from study.config import compose, to_object
+from contracts.errors import ConfigError
 from contracts.interfaces import Operator
+from study.config import compose, to_object
+from study.operators import make_operator
 from study.sim.apparatus import Apparatus
 from study.sim.config import ApparatusConfig
-from contracts.errors import ConfigError
-from study.operators import make_operator
 from study.sim.operators import make_operator as sim_make_operator
 from study.sim.operators.config import (
     DEFAULT_KEY_MAP, DeviceOperatorConfig, GamepadConfig, StationWindowConfig,

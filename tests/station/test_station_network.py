@@ -9,9 +9,9 @@ import numpy as np
 import pytest
 
 from station_helpers import small_cfg, start
+from contracts.errors import ConfigError
 from study.errors import UserError
 from study.sim.config import AssistanceConfig
-from contracts.errors import ConfigError
 from study.sim.episode import TrialSpec, run_episode
 from study.sim.operators.config import NetworkConfig
 from study.station import NetworkInput, NetworkSender

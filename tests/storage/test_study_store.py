@@ -10,8 +10,8 @@ import pytest
 from harness_helpers import (PERSON_META, check_consistent, enroll_and_start, make_record,
                              run_session, run_trial, seed_protocol, study_cli)
 
-from study.errors import UserError
 from contracts.outcomes import SUCCESS, Outcome
+from study.errors import UserError
 from study.storage import LATEST_VERSION, StorageError, StudyStore, TrialInProgressError
 from study.storage import schema as S
 from study.storage.store import migrate
