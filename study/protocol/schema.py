@@ -23,6 +23,7 @@ from omegaconf import MISSING
 
 from contracts.conditions import CONDITIONS, PHASES
 from contracts.errors import ConfigError, require
+from contracts.tlx_form import RECORDS, RESOLUTIONS, WEIGHTINGS, TlxFormSpec
 
 COUNTERBALANCE: tuple[str, ...] = ("latin_square", "none")
 
@@ -60,6 +61,29 @@ class BlockConfig:
 
 
 @dataclass
+class TlxFormConfig:
+    """The NASA-TLX form the study uses (:mod:`contracts.tlx_form`); the defaults are the
+    paper-and-pencil manual's."""
+
+    #: ``step5`` (0-100 in steps of 5, the 21-mark paper scale), ``step1`` or ``continuous``.
+    resolution: str = "step5"
+    #: ``weighted`` (the 15 pairwise comparisons, WWL) or ``raw`` (raw TLX, no comparisons).
+    weighting: str = "weighted"
+    #: ``scales`` (the six ratings) or ``score`` (only each block's WWL or raw TLX).
+    record: str = "scales"
+
+    def __post_init__(self) -> None:
+        for key, allowed in (("resolution", RESOLUTIONS), ("weighting", WEIGHTINGS),
+                             ("record", RECORDS)):
+            require(getattr(self, key) in allowed, f"protocol.tlx.{key}", getattr(self, key),
+                    f"allowed: {', '.join(allowed)}")
+
+    def spec(self) -> TlxFormSpec:
+        """The declared form."""
+        return TlxFormSpec(self.resolution, self.weighting, self.record)
+
+
+@dataclass
 class ProtocolConfig:
     """A protocol (``protocols/protocol/<name>.yaml``)."""
 
@@ -80,6 +104,8 @@ class ProtocolConfig:
     #: Participant IDs must match this (letters then digits: a pseudonym, never a name).
     participant_id_pattern: str = DEFAULT_ID_PATTERN
     participant_fields: list[ParticipantField] = field(default_factory=list)
+    #: The NASA-TLX form: rating resolution, weighted or raw, the six ratings or only a score.
+    tlx: TlxFormConfig = field(default_factory=TlxFormConfig)
 
     def __post_init__(self) -> None:
         require(bool(self.name) and re.fullmatch(r"[A-Za-z0-9_.-]+", self.name) is not None,
