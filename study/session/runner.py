@@ -26,9 +26,10 @@ from contracts.files import model_file
 from contracts.outcomes import Outcome
 from study.errors import UserError
 from study.protocol.schema import ProtocolConfig
-from study.session.conditions import assistance_for, needs_segmenter
-from study.session.experimenter_view import ExperimenterView
+from study.session.conditions import needs_segmenter
 from study.session.lock import SessionLock
+from study.session.trials import (SimulatedTrials, StationTrials, TrialPlayer,
+                                  trial_to_play)
 from study.sim.config import ApparatusConfig, AssistanceConfig
 from study.storage.config import StorageConfig, check_study_name
 from study.tlx.model import model_form
@@ -118,7 +119,8 @@ def synthetic_skill(study_seed: int, index: int, sd: float) -> float:
 
 
 def run_participant(cfg: RunConfig, *, ask=input, out=None,
-                    ensure_prompt_possible: Optional[Callable[[], None]] = None) -> dict:
+                    ensure_prompt_possible: Optional[Callable[[], None]] = None,
+                    player: Optional[Callable[..., TrialPlayer]] = None) -> dict:
     """Run (or resume) one participant's session.
 
     Parameters
@@ -131,6 +133,11 @@ def run_participant(cfg: RunConfig, *, ask=input, out=None,
     ensure_prompt_possible : callable, optional
         Called before the first prompt; raises when nobody can answer (the CLI refuses inside a
         multirun job or without a terminal). Default: no check.
+    player : callable, optional
+        ``player(cfg, participant, out) -> TrialPlayer``, who plays the trials (default
+        :func:`default_player`: the simulator for a synthetic participant, the station for a
+        person). The runner records every trial a player returns exactly as it records the
+        simulator's.
 
     Returns
     -------
@@ -145,7 +152,8 @@ def run_participant(cfg: RunConfig, *, ask=input, out=None,
     say = (lambda s: print(s, file=out, flush=True)) if cfg.verbose else (lambda s: None)
     index = cfg.participant_index if cfg.participant_index is not None else \
         default_index(cfg.participant)
-    if not cfg.synthetic:
+    make_player = player or default_player
+    if not cfg.synthetic and player is None:
         # a person's session: fail before anything is asked or recorded when no screen opens
         from study.station import require_display
 
@@ -196,7 +204,8 @@ def run_participant(cfg: RunConfig, *, ask=input, out=None,
                 f"{plan['n_trials']} trials")
             for line in plan_lines(plan):
                 say("  " + line)
-        return _run_trials(store, session.id, cfg, p, segmenter, say, ask, out, ensure)
+        return _run_trials(store, session.id, cfg, p, segmenter, say, ask, out, ensure,
+                           make_player)
     finally:
         lock.release()
         store.close()
@@ -260,20 +269,35 @@ def _snapshot(cfg: RunConfig) -> dict:
     return d
 
 
-def _run_trials(store, session_id, cfg: RunConfig, participant, segmenter, say, ask, out,
-                ensure_prompt_possible) -> dict:
-    from study.closed_loop import study_tolerance
-    from study.sim.apparatus import Apparatus
-    from study.sim.episode import TrialSpec as EpisodeSpec
-    from study.sim.episode import run_episode
-    from study.operators import make_operator
+def default_player(cfg: RunConfig, participant, out) -> TrialPlayer:
+    """The player of a participant's trials: the simulator for a synthetic participant (with the
+    participant's skill), the station for a person.
 
-    ap = Apparatus(cfg.apparatus)
-    op_cfg = cfg.operator
+    Parameters
+    ----------
+    cfg : RunConfig
+    participant : study.storage.records.Participant
+        The enrolled participant (its index sets a synthetic participant's skill).
+    out : file
+        Where a person's experimenter view goes.
+
+    Returns
+    -------
+    TrialPlayer
+    """
     if cfg.synthetic:
-        op_cfg = replace(op_cfg, skill=op_cfg.skill * synthetic_skill(cfg.seed, participant.index,
-                                                                      cfg.skill_sd))
+        skill = cfg.operator.skill * synthetic_skill(cfg.seed, participant.index, cfg.skill_sd)
+        return SimulatedTrials(cfg.apparatus, replace(cfg.operator, skill=skill))
+    return StationTrials(cfg.apparatus, cfg.operator, out=out,
+                         experimenter_view=cfg.experimenter_view)
+
+
+def _run_trials(store, session_id, cfg: RunConfig, participant, segmenter, say, ask, out,
+                ensure_prompt_possible, make_player) -> dict:
+    from study.closed_loop import study_tolerance
+
     tolerance_s = study_tolerance(store.folder)   # of the closed-loop measures
+    player = make_player(cfg, participant, out)
     t_session = time.perf_counter()
     done = 0
     try:
@@ -283,38 +307,8 @@ def _run_trials(store, session_id, cfg: RunConfig, participant, segmenter, say, 
             spec = store.begin_trial(session_id)
             if spec is None:
                 break
-            operator = make_operator(op_cfg, ap, spec.peg_from, spec.peg_to)
-            assist = assistance_for(spec.condition, cfg.assistance)
-            ep = EpisodeSpec(trial_id=f"{cfg.participant}-s{spec.session_number}-b{spec.block}"
-                                      f"-t{spec.trial}-a{spec.attempt}",
-                             origin=spec.peg_from, target=spec.peg_to, seed=spec.seed,
-                             condition=spec.condition, trial_index=spec.seq - 1,
-                             extra={"participant": cfg.participant, "block": spec.block,
-                                    "phase": spec.phase, "attempt": spec.attempt})
-            seg = segmenter if assist.source == "segmenter" else None
-            go_on = True
-            if cfg.synthetic:
-                record = run_episode(ap, ep, operator, assist, segmenter=seg)
-            else:
-                # a person at the station: ready and complete screens, "trial k of n", the
-                # segmenter in its own thread (its real latency is the delay, so none is added)
-                from study.station.session import run_station_trial
-
-                if seg is not None:
-                    assist = replace(assist, prediction_delay_s=0.0)
-                view = ExperimenterView(out) if cfg.experimenter_view else None
-                if view is not None:
-                    view.begin(f"{cfg.participant} trial {spec.seq} of {spec.n_trials} "
-                               f"({spec.phase}, {spec.condition})")
-                record = None
-                try:
-                    record, go_on = run_station_trial(
-                        ap, ep, operator, assist, seg, k=spec.seq, n=spec.n_trials,
-                        on_step=None if view is None else view.on_step)
-                finally:
-                    if view is not None:
-                        o = None if record is None else record.outcome
-                        view.end("stopped" if o is None else f"{o.kind} ({o.reason})")
+            record, go_on = player.play(trial_to_play(spec, cfg.participant, cfg.assistance,
+                                                      segmenter))
             outcome = record.outcome
             if outcome.kind == "aborted" and (outcome.reason == "interrupted" or not go_on):
                 _commit(store, spec, outcome, record, tolerance_s)
@@ -342,7 +336,7 @@ def _run_trials(store, session_id, cfg: RunConfig, participant, segmenter, say, 
         return {"participant": cfg.participant, "session": store.session(session_id).number,
                 "trials_run": done, "stopped": True}
     finally:
-        ap.close()
+        player.close()
     session = store.session(session_id)
     remaining = store.next_unfinished_trial(session_id)
     if remaining is None and session.status == "running":

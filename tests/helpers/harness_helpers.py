@@ -112,3 +112,38 @@ def check_consistent(store) -> None:
                 path = store.folder / r["trial_file"]
                 assert path.is_file(), path
                 assert file_sha256(path) == r["file_sha256"]
+
+
+def fake_result(episode, outcome=None, *, completion_time_s: float | None = 40.0, n: int = 40,
+                corrections: int = 2):
+    """A trial's result as the simulator returns one, made without the simulator: ``n`` control
+    steps of plausible arrays walking through the first segments, for the episode the session
+    runner asked for (``study.session.trials.TrialToPlay.episode``)."""
+    from contracts.outcomes import SUCCESS
+    from study.sim.result import TrialResult
+
+    outcome = outcome or SUCCESS
+    rng = np.random.default_rng(episode.seed)
+    labels = np.minimum(np.arange(n) * 4 // max(n, 1), 3).astype(np.int16)
+    arrays = {
+        "t": np.arange(n) / 50.0, "kinematics": rng.normal(size=(n, 14)), "labels": labels,
+        "rcm_error": np.abs(rng.normal(size=n)) * 1e-4, "tip_error": np.zeros(n),
+        "assist_active": np.zeros(n, np.int8), "predicted": labels.copy(),
+        "frame_t": np.zeros(0), "frame_labels": np.zeros(0, np.int16),
+        "frame_kinematics": np.zeros((0, 14)), "event_t": np.zeros(0),
+        "event_code": np.zeros(0, np.int16), "seg_timings": np.zeros((0, 4)),
+        "frame_predicted": np.zeros(0, np.int16),
+    }
+    success = outcome.kind == "success"
+    return TrialResult(
+        trial_id=episode.trial_id, seed=episode.seed, condition=episode.condition,
+        trial_index=episode.trial_index, origin=episode.origin, target=episode.target,
+        origin_xy=(0.0, 0.0), target_xy=(0.1, 0.0), outcome=outcome,
+        completion_time_s=completion_time_s if success else None,
+        t_first_motion_s=0.1, duration_s=n / 50.0, wall_time_s=0.01, realtime_factor=None,
+        paced_realtime=False, below_realtime_stretches_s=[], rcm_error_max_m=1e-4,
+        tip_error_max_m=0.0, drops=0, grasp_attempts=1, grasp_failures=0, grasp_log=[],
+        operator_stats={"orientation_corrections": corrections}, assistance={"mode": "none"},
+        segment_transitions=[], kinematics_hz=50.0, frames_hz=None, physics_hz=500.0,
+        frame_size=None, software={"test": "fake_result"}, extra=dict(episode.extra),
+        arrays=arrays)

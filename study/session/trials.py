@@ -1,0 +1,178 @@
+"""Who plays a session's trials: the simulator for a synthetic participant, the station for a
+person.
+
+The session runner (``study.session.runner``) owns the records: it enrols, plans, records each
+trial's start, writes its file and commits its row. What happens between a trial's start and its
+end is a :class:`TrialPlayer`'s job: :class:`SimulatedTrials` runs the episode headless with the
+synthetic operator, :class:`StationTrials` runs it in the participant's window with the ready and
+trial-complete screens. The runner takes any object with the same two methods, which is how its
+tests drive a whole session without the simulator.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+from typing import Any, Optional, Protocol
+
+from study.session.conditions import assistance_for
+from study.session.experimenter_view import ExperimenterView
+from study.sim.config import AssistanceConfig
+from study.sim.result import TrialResult
+from study.sim.spec import TrialSpec as EpisodeSpec
+
+
+@dataclass(frozen=True)
+class TrialToPlay:
+    """One planned trial as a player receives it.
+
+    Attributes
+    ----------
+    episode : study.sim.spec.TrialSpec
+        Pegs, the operator's seed, the condition and the trial's place in the session.
+    assistance : AssistanceConfig
+        The condition's assistance (``mode: none`` for an unassisted trial).
+    segmenter : OnlineSegmenter or None
+        Drives the assistance when the condition's assistance reads the segmenter.
+    seq, n_trials : int
+        The trial's place in the session (trial ``seq`` of ``n_trials``).
+    phase : str
+        ``familiarisation`` or ``test``.
+    """
+
+    episode: EpisodeSpec
+    assistance: AssistanceConfig
+    segmenter: Any
+    seq: int
+    n_trials: int
+    phase: str
+
+
+class TrialPlayer(Protocol):
+    """Plays the trials of one session."""
+
+    def play(self, trial: TrialToPlay) -> tuple[TrialResult, bool]:
+        """Run one trial to its end. Returns its result (an aborted attempt included) and whether
+        the session goes on (False when the experimenter stopped it)."""
+
+    def close(self) -> None:
+        """Release what the player holds (the simulator, the window)."""
+
+
+def trial_to_play(spec, participant_id: str, assistance_cfg: AssistanceConfig,
+                  segmenter) -> TrialToPlay:
+    """The player's view of the trial the store has just started (``StudyStore.begin_trial``).
+
+    Parameters
+    ----------
+    spec : study.storage.lifecycle.TrialStart
+        The started trial: block, trial, attempt, pegs, seed, condition, place in the session.
+    participant_id : str
+        The participant's pseudonymous ID.
+    assistance_cfg : AssistanceConfig
+        The study's assisted mode; the condition decides what of it applies.
+    segmenter : OnlineSegmenter or None
+        The study's online segmenter (only passed on where the condition reads it).
+
+    Returns
+    -------
+    TrialToPlay
+    """
+    assist = assistance_for(spec.condition, assistance_cfg)
+    episode = EpisodeSpec(trial_id=f"{participant_id}-s{spec.session_number}-b{spec.block}"
+                                   f"-t{spec.trial}-a{spec.attempt}",
+                          origin=spec.peg_from, target=spec.peg_to, seed=spec.seed,
+                          condition=spec.condition, trial_index=spec.seq - 1,
+                          extra={"participant": participant_id, "block": spec.block,
+                                 "phase": spec.phase, "attempt": spec.attempt})
+    return TrialToPlay(episode=episode, assistance=assist,
+                       segmenter=segmenter if assist.source == "segmenter" else None,
+                       seq=spec.seq, n_trials=spec.n_trials, phase=spec.phase)
+
+
+class SimulatedTrials:
+    """Trials of a synthetic participant: the episode runs headless, as fast as it can.
+
+    Parameters
+    ----------
+    apparatus_cfg : ApparatusConfig
+    operator_cfg : SyntheticOperatorConfig
+        With the participant's skill already applied.
+    """
+
+    def __init__(self, apparatus_cfg, operator_cfg) -> None:
+        from study.sim.apparatus import Apparatus
+
+        self.apparatus = Apparatus(apparatus_cfg)
+        self.operator_cfg = operator_cfg
+
+    def play(self, trial: TrialToPlay) -> tuple[TrialResult, bool]:
+        from study.operators import make_operator
+        from study.sim.episode import run_episode
+
+        ep = trial.episode
+        operator = make_operator(self.operator_cfg, self.apparatus, ep.origin, ep.target)
+        return run_episode(self.apparatus, ep, operator, trial.assistance,
+                           segmenter=trial.segmenter), True
+
+    def close(self) -> None:
+        self.apparatus.close()
+
+
+class StationTrials:
+    """Trials of a person at the station: the ready screen, "trial k of n", the trial in the
+    participant's window paced to real time, the trial-complete screen. The segmenter runs in its
+    own thread, so its real latency is the assistance's delay (none is added). The experimenter's
+    live view of each trial goes to ``out`` (a terminal panel, plain lines elsewhere).
+
+    Parameters
+    ----------
+    apparatus_cfg : ApparatusConfig
+    operator_cfg : a device operator's config (keyboard, gamepad, network)
+    out : file
+        Where the experimenter's live view goes.
+    experimenter_view : bool
+        Show the live view.
+
+    Raises
+    ------
+    UserError
+        No screen for the participant's window (checked here, before the session asks or records
+        anything).
+    """
+
+    def __init__(self, apparatus_cfg, operator_cfg, *, out, experimenter_view: bool = True
+                 ) -> None:
+        from study.sim.apparatus import Apparatus
+        from study.station import require_display
+
+        require_display(operator_cfg.kind)
+        self.apparatus = Apparatus(apparatus_cfg)
+        self.operator_cfg = operator_cfg
+        self.out = out
+        self.experimenter_view = experimenter_view
+
+    def play(self, trial: TrialToPlay) -> tuple[TrialResult, bool]:
+        from study.operators import make_operator
+        from study.station.session import run_station_trial
+
+        ep = trial.episode
+        operator = make_operator(self.operator_cfg, self.apparatus, ep.origin, ep.target)
+        assist = trial.assistance
+        if trial.segmenter is not None:
+            assist = replace(assist, prediction_delay_s=0.0)
+        view = ExperimenterView(self.out) if self.experimenter_view else None
+        if view is not None:
+            view.begin(f"{ep.extra['participant']} trial {trial.seq} of {trial.n_trials} "
+                       f"({trial.phase}, {ep.condition})")
+        record: Optional[TrialResult] = None
+        try:
+            record, go_on = run_station_trial(
+                self.apparatus, ep, operator, assist, trial.segmenter, k=trial.seq,
+                n=trial.n_trials, on_step=None if view is None else view.on_step)
+        finally:
+            if view is not None:
+                o = None if record is None else record.outcome
+                view.end("stopped" if o is None else f"{o.kind} ({o.reason})")
+        return record, go_on
+
+    def close(self) -> None:
+        self.apparatus.close()
