@@ -21,6 +21,13 @@ blocks:
   - {phase: familiarisation, condition: assisted, trials: 3, tlx: false}
   - {phase: test, condition: unassisted, trials: 3, tlx: true}
   - {phase: test, condition: assisted, trials: 3, tlx: true}
+# The NASA-TLX form (study.protocol.schema.TlxFormConfig): ratings 0-100 in steps of 5 (step5;
+# or step1, continuous), weighted by the 15 pairwise comparisons (weighted; or raw: raw TLX, no
+# comparisons), the six ratings recorded (scales; or score: only each block's WWL or raw TLX).
+tlx:
+  resolution: step5
+  weighting: weighted
+  record: scales
 # One to three letters, then digits (P01, S12, SUB-7): a pseudonym, never a name (JaneDoe1 is
 # refused).
 participant_id_pattern: "^[A-Za-z]{1,3}[-_]?[0-9]{1,6}$"

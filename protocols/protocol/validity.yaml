@@ -19,5 +19,12 @@ blocks:
   - {phase: test, condition: placebo, trials: 3, tlx: true}
   - {phase: test, condition: assisted_oracle, trials: 3, tlx: true}
   - {phase: test, condition: wrong_target, trials: 3, tlx: true}
+# The NASA-TLX form (study.protocol.schema.TlxFormConfig): ratings 0-100 in steps of 5 (step5;
+# or step1, continuous), weighted by the 15 pairwise comparisons (weighted; or raw: raw TLX, no
+# comparisons), the six ratings recorded (scales; or score: only each block's WWL or raw TLX).
+tlx:
+  resolution: step5
+  weighting: weighted
+  record: scales
 participant_id_pattern: "^[A-Za-z]{1,3}[-_]?[0-9]{1,6}$"
 participant_fields: []

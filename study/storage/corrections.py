@@ -30,9 +30,11 @@ def _check_correction(reason: str, actor: str) -> None:
 
 def correct_tlx(db: StudyDb, session_id: int, block: int, entry: int, field: str, value: Any,
                 *, reason: str, actor: str) -> TlxResult:
-    """Change one rating (``mental`` ... ``frustration``) or one pick (``pick7``: value is the
-    chosen subscale) of a stored form. Weights, WWL and raw TLX are recomputed; the audit log
-    records old and new values, who, why and when; double entries are compared again."""
+    """Change one rating (``mental`` ... ``frustration``), one pick (``pick7``: value is the
+    chosen subscale) or, for a score-only form, the score (``wwl`` or ``raw_tlx``) of a stored
+    form, checked against the form the row records. Weights, WWL and raw TLX are recomputed; the
+    audit log records old and new values, who, why and when; double entries are compared
+    again."""
     _check_correction(reason, actor)
     s = R.session(db, session_id)
     with write(db.conn, actor, reason):
@@ -41,34 +43,55 @@ def correct_tlx(db: StudyDb, session_id: int, block: int, entry: int, field: str
             raise StorageError(f"{s.participant} block {block} has no NASA-TLX entry {entry}")
         row = rows[0]
         old = R.form_of(row)
+        spec = old.spec
         m = re.fullmatch(r"pick[._]?(\d+)", str(field))
         try:
-            if field in KEYS:
-                try:
-                    v = int(value)
-                except (TypeError, ValueError):
-                    raise TlxError(f"{field}: {value!r} is not a rating (0-100 in steps of "
-                                   "5)") from None
+            if field in KEYS and spec.per_scale:
+                v = _typed_number(value)
+                if v is None:
+                    raise TlxError(f"{field}: {value!r} is not a rating ({spec.rating_rule})")
                 new = old.with_rating(field, v)
                 if old.ratings[field] == new.ratings[field]:
-                    raise StorageError(f"{field} is already {v}; nothing to correct")
-            elif m:
+                    raise StorageError(f"{field} is already {value}; nothing to correct")
+            elif m and spec.has_picks:
                 new = old.with_pick(int(m.group(1)), str(value).strip().lower())
                 if new.picks == old.picks:
                     raise StorageError(f"{field} is already {value}; nothing to correct")
+            elif field == spec.workload_measure and not spec.per_scale:
+                v = _typed_number(value)
+                new = old.with_score(value if v is None else v)
+                if new.score == old.score:
+                    raise StorageError(f"{field} is already {value}; nothing to correct")
             else:
-                raise StorageError(f"field={field!r}: a NASA-TLX correction changes one of "
-                                   f"{', '.join(KEYS)} or pick1..pick15")
+                fields = (f"{', '.join(KEYS)}" + (" or pick1..pick15" if spec.has_picks else "")
+                          if spec.per_scale else spec.workload_measure)
+                raise StorageError(f"field={field!r}: a correction of this NASA-TLX form "
+                                   f"({spec.id}) changes {fields}")
         except TlxError as exc:
             raise StorageError(str(exc)) from None
+        ratings = [new.ratings[k] if spec.per_scale else None for k in KEYS]
+        weights = [None if new.weights is None else new.weights[k] for k in KEYS]
         db.conn.execute(
             "UPDATE tlx_forms SET " + ", ".join(f"{k} = ?" for k in KEYS)
             + ", picks_json = ?, " + ", ".join(f"w_{k} = ?" for k in KEYS)
             + ", wwl = ?, raw_tlx = ? WHERE id = ?",
-            (*(new.ratings[k] for k in KEYS), to_json([p.to_dict() for p in new.picks]),
-             *(new.weights[k] for k in KEYS), new.wwl, new.raw_tlx, row["id"]))
+            (*ratings, to_json([p.to_dict() for p in new.picks]) if spec.has_picks else None,
+             *weights, new.wwl, new.raw_tlx, row["id"]))
         status, mismatches = reconcile(db, session_id, block)
     return TlxResult(row["id"], entry, status, tuple(mismatches))
+
+
+def _typed_number(value: Any):
+    """A value given on the command line as the number it spells (int when whole), or None."""
+    if isinstance(value, bool):
+        return None
+    if isinstance(value, (int, float)):
+        return int(value) if float(value).is_integer() else float(value)
+    try:
+        x = float(str(value).strip())
+    except ValueError:
+        return None
+    return int(x) if x.is_integer() else x
 
 
 def correct_participant(db: StudyDb, code: str, field: str, value: Any, *, reason: str,

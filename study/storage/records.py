@@ -12,6 +12,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Mapping, Optional
 
+from contracts.tlx_form import TlxFormSpec
 from study.storage.database import StudyDb
 from study.storage.errors import StorageError
 from study.tlx.model import BlockObservations
@@ -124,8 +125,13 @@ def session_from_row(r: sqlite3.Row) -> Session:
 
 
 def form_of(row: Mapping) -> TlxForm:
-    """A ``tlx_forms`` row as the :class:`TlxForm` it stores (ratings and picks)."""
-    return TlxForm.from_parts({k: row[k] for k in KEYS}, json.loads(row["picks_json"]))
+    """A ``tlx_forms`` row as the :class:`TlxForm` it stores, of the form the row records
+    (ratings and picks, or the block's score)."""
+    spec = TlxFormSpec.from_id(row["tlx_form"])
+    if not spec.per_scale:
+        return TlxForm.score_only(row[spec.workload_measure], spec)
+    picks = json.loads(row["picks_json"]) if row["picks_json"] else []
+    return TlxForm.from_parts({k: row[k] for k in KEYS}, picks, spec=spec)
 
 
 def trial_file_rel(s: Session, block: int, trial: int, attempt: int) -> str:

@@ -20,6 +20,7 @@ from dataclasses import dataclass
 from typing import Callable, Sequence
 
 from contracts.outcomes import OUTCOMES
+from contracts.tlx_form import DEFAULT_FORM, FORM_IDS
 from study.protocol.schema import CONDITIONS, PHASES
 from study.tlx.scales import KEYS as TLX_KEYS
 
@@ -262,6 +263,77 @@ CREATE INDEX imported_rows_by_table ON imported_rows (table_name, import_id, row
 IMMUTABLE["imports"] = ("id", "imported_at", "actor", "code_version", "sources_json",
                         "columns_json")
 IMMUTABLE["imported_rows"] = ("id", "import_id", "table_name", "row_number", "row_json")
+
+#: Migration 3: NASA-TLX forms of the form the protocol declares (``contracts.tlx_form``). The
+#: ``tlx_forms`` table is rebuilt with a ``tlx_form`` column (every row stored before holds the
+#: default form, ``weighted-step5-scales``) and CHECKs that follow it: ratings on the form's grid
+#: (steps of 5 or 1 as integers, or any number 0-100), the 15 picks and the weights exactly when
+#: weighted per scale, the WWL exactly when weighted, the raw TLX when raw or per scale, and no
+#: ratings for a score-only form. Rows keep their ids (the audit log refers to them); the copy is
+#: not an insert of new records, so it is not logged again.
+_FORM_IN = _in(FORM_IDS)
+_V3_RATINGS = ",\n  ".join(
+    f"{k} INTEGER CHECK ({k} IS NULL OR (typeof({k}) IN ('integer', 'real') "
+    f"AND {k} BETWEEN 0 AND 100))" for k in TLX_KEYS)
+_V3_WEIGHTS = ",\n  ".join(
+    f"w_{k} INTEGER CHECK (w_{k} IS NULL OR (typeof(w_{k}) = 'integer' AND w_{k} BETWEEN 0 "
+    "AND 5))" for k in TLX_KEYS)
+_ALL_RATINGS = " AND ".join(f"{k} IS NOT NULL" for k in TLX_KEYS)
+_NO_RATINGS = " AND ".join(f"{k} IS NULL" for k in TLX_KEYS)
+_ALL_WEIGHTS = " AND ".join(f"w_{k} IS NOT NULL" for k in TLX_KEYS)
+_NO_WEIGHTS = " AND ".join(f"w_{k} IS NULL" for k in TLX_KEYS)
+_STEP5 = " AND ".join(f"({k} IS NULL OR (typeof({k}) = 'integer' AND {k} % 5 = 0))"
+                      for k in TLX_KEYS)
+_STEP1 = " AND ".join(f"({k} IS NULL OR typeof({k}) = 'integer')" for k in TLX_KEYS)
+V3_TLX_FORMS = f"""
+CREATE TABLE tlx_forms_v3 (
+  id INTEGER PRIMARY KEY,
+  session_id INTEGER NOT NULL REFERENCES sessions(id),
+  block_id INTEGER NOT NULL REFERENCES blocks(id),
+  block INTEGER NOT NULL CHECK (block >= 1),
+  entry INTEGER NOT NULL CHECK (entry IN (1, 2)),
+  {_V3_RATINGS},
+  picks_json TEXT CHECK (picks_json IS NULL OR (json_valid(picks_json)
+                                                AND json_array_length(picks_json) = 15)),
+  {_V3_WEIGHTS},
+  wwl REAL CHECK (wwl IS NULL OR (typeof(wwl) = 'real' AND wwl BETWEEN 0 AND 100)),
+  raw_tlx REAL CHECK (raw_tlx IS NULL OR (typeof(raw_tlx) = 'real'
+                                          AND raw_tlx BETWEEN 0 AND 100)),
+  entered_by TEXT NOT NULL CHECK (length(entered_by) > 0),
+  entered_at TEXT NOT NULL,
+  source TEXT NOT NULL CHECK (source IN ('cli', 'file', 'model')),
+  model_output INTEGER NOT NULL CHECK (model_output IN (0, 1)),
+  model_json TEXT CHECK (model_json IS NULL OR json_valid(model_json)),
+  source_file TEXT,
+  source_sha256 TEXT,
+  status TEXT NOT NULL CHECK (status IN ('confirmed', 'pending', 'mismatch')),
+  tlx_form TEXT NOT NULL DEFAULT '{DEFAULT_FORM.id}' CHECK (tlx_form IN {_FORM_IN}),
+  UNIQUE (block_id, entry),
+  CHECK (CASE WHEN tlx_form LIKE '%-scales' THEN {_ALL_RATINGS} ELSE {_NO_RATINGS} END),
+  CHECK (tlx_form NOT LIKE '%-step5-%' OR ({_STEP5})),
+  CHECK (tlx_form NOT LIKE '%-step1-%' OR ({_STEP1})),
+  CHECK (CASE WHEN tlx_form LIKE 'weighted-%-scales'
+              THEN picks_json IS NOT NULL AND {_ALL_WEIGHTS}
+              ELSE picks_json IS NULL AND {_NO_WEIGHTS} END),
+  CHECK (w_mental IS NULL OR {_WEIGHT_SUM} = 15),
+  CHECK ((wwl IS NOT NULL) = (tlx_form LIKE 'weighted-%')),
+  CHECK ((raw_tlx IS NOT NULL) = (tlx_form LIKE 'raw-%' OR tlx_form LIKE '%-scales')),
+  CHECK (w_mental IS NULL OR abs(wwl - ({_WWL}) / 15.0) < 1e-9),
+  CHECK (mental IS NULL OR abs(raw_tlx - ({_RAW}) / 6.0) < 1e-9),
+  CHECK (model_output = (source = 'model')),
+  CHECK (source = 'model' OR model_json IS NULL),
+  CHECK (source <> 'model' OR model_json IS NOT NULL),
+  CHECK (source = 'file' OR (entry = 1 AND status = 'confirmed'))
+);
+"""
+V3_AFTER = """
+CREATE INDEX tlx_by_session ON tlx_forms (session_id, block);
+CREATE TRIGGER tlx_match_block BEFORE INSERT ON tlx_forms
+WHEN NOT EXISTS (SELECT 1 FROM blocks b WHERE b.id = NEW.block_id
+                 AND b.session_id = NEW.session_id AND b.block = NEW.block AND b.tlx = 1)
+BEGIN SELECT RAISE(ABORT, 'TLX form does not match a block that takes one'); END;
+"""
+IMMUTABLE["tlx_forms"] = IMMUTABLE["tlx_forms"] + ("tlx_form",)
 AUDITED = tuple(IMMUTABLE)
 
 
@@ -286,7 +358,7 @@ def audit_triggers(conn: sqlite3.Connection, table: str) -> list[str]:
         f"SELECT RAISE(ABORT, '{table} rows are never deleted: the study record is "
         f"append-only'); END",
     ]
-    immutable = IMMUTABLE[table]
+    immutable = [c for c in IMMUTABLE[table] if c in cols]  # the table as this migration has it
     out.append(
         f"CREATE TRIGGER {table}_immutable BEFORE UPDATE OF {', '.join(immutable)} ON {table} "
         "WHEN " + " OR ".join(f"OLD.{c} IS NOT NEW.{c}" for c in immutable) + " BEGIN "
@@ -335,6 +407,18 @@ def _v2(conn: sqlite3.Connection) -> None:
             conn.execute(stmt)
 
 
+def _v3(conn: sqlite3.Connection) -> None:
+    cols = ", ".join(_columns(conn, "tlx_forms"))
+    conn.execute(V3_TLX_FORMS)
+    conn.execute(f"INSERT INTO tlx_forms_v3 ({cols}) SELECT {cols} FROM tlx_forms ORDER BY id")
+    conn.execute("DROP TABLE tlx_forms")  # with its triggers and index; no trigger fires
+    conn.execute("ALTER TABLE tlx_forms_v3 RENAME TO tlx_forms")
+    for stmt in split_sql(V3_AFTER):
+        conn.execute(stmt)
+    for stmt in audit_triggers(conn, "tlx_forms"):
+        conn.execute(stmt)
+
+
 @dataclass(frozen=True)
 class Migration:
     version: int
@@ -347,5 +431,6 @@ MIGRATIONS: tuple[Migration, ...] = (
     Migration(1, "initial schema: participants, sessions, blocks, trials, NASA-TLX forms, "
                  "audit log", _v1),
     Migration(2, "imported records: imports, imported_rows (study import)", _v2),
+    Migration(3, "NASA-TLX forms of the declared form: tlx_forms.tlx_form, checks by form", _v3),
 )
 LATEST_VERSION = MIGRATIONS[-1].version

@@ -41,6 +41,7 @@ from pathlib import Path
 from typing import Any, Mapping, Optional, Sequence
 
 from contracts.outcomes import Outcome
+from contracts.tlx_form import TlxFormSpec
 from study.protocol.schema import DEFAULT_ID_PATTERN, ParticipantField
 from study.storage import corrections as _corrections
 from study.storage import database as _database
@@ -287,10 +288,18 @@ class StudyStore:
     def tlx_mismatches(self, session_id: int, block: int) -> list[str]:
         return _tlx_entry.tlx_mismatches(self.db, session_id, block)
 
+    def tlx_form_spec(self, session_id: Optional[int] = None) -> TlxFormSpec:
+        """The NASA-TLX form the session's protocol declares, or without ``session_id`` the
+        study's (:func:`.tlx_entry.session_tlx_form`, :func:`.tlx_entry.study_tlx_form`)."""
+        if session_id is None:
+            return _tlx_entry.study_tlx_form(self.db)
+        return _tlx_entry.session_tlx_form(self.db, session_id)
+
     # -- audited corrections: .corrections -------------------------------------------------------
     def correct_tlx(self, session_id: int, block: int, entry: int, field: str, value: Any, *,
                     reason: str, actor: str) -> TlxResult:
-        """Change one rating or one pick of a stored form (:func:`.corrections.correct_tlx`)."""
+        """Change one rating, one pick or a score-only form's score of a stored form
+        (:func:`.corrections.correct_tlx`)."""
         return _corrections.correct_tlx(self.db, session_id, block, entry, field, value,
                                         reason=reason, actor=actor)
 

@@ -8,6 +8,7 @@ import json
 import numpy as np
 
 from contracts.metrics import TRIAL_METRICS
+from contracts.tlx_form import TlxFormSpec
 from study.storage import imports as _imports
 from study.storage import records as R
 from study.storage.database import StudyDb
@@ -48,7 +49,8 @@ def trials_table(db: StudyDb):
 def tlx_table(db: StudyDb, *, include_unconfirmed: bool = False):
     """One row per NASA-TLX form that counts (the tidy TLX table of docs/design.md, extended): forms from
     the prompt or the model, and paper forms whose two entries agree (entry 1 is exported).
-    ``include_unconfirmed`` lists every entry, with its status."""
+    ``include_unconfirmed`` lists every entry, with its status. ``tlx_form`` names the form each
+    row was recorded in; the columns that form does not have are empty."""
     import pandas as pd
 
     if _imports.has_import(db.conn):
@@ -61,13 +63,22 @@ def tlx_table(db: StudyDb, *, include_unconfirmed: bool = False):
         + ", ".join(f"f.{k}" for k in KEYS) + ", "
         + ", ".join(f"f.w_{k}" for k in KEYS)
         + ", f.wwl, f.raw_tlx, f.entry, p.synthetic, s.number AS session, b.phase, "
-        "f.source, f.model_output, f.status, f.entered_by, f.entered_at "
+        "f.source, f.model_output, f.status, f.entered_by, f.entered_at, f.tlx_form "
         "FROM tlx_forms f JOIN blocks b ON b.id = f.block_id "
         "JOIN sessions s ON s.id = f.session_id JOIN participants p ON p.id = s.participant_id "
         f"{where} ORDER BY p.participant_index, s.number, f.block, f.entry",
         db.conn, params=(db.name,))
-    return _typed(df, ints=("block", *KEYS, *(f"w_{k}" for k in KEYS), "entry", "session"),
-                  floats=("wwl", "raw_tlx"), bools=("synthetic", "model_output"))
+    # ratings are integers on a grid, weights exist only for weighted per-scale forms: a column
+    # a form leaves empty, or fills with decimals, is float64 (empty cells NaN)
+    specs = [TlxFormSpec.from_id(f) for f in df["tlx_form"].unique()]
+    int_ratings = all(sp.per_scale and sp.integer_ratings for sp in specs)
+    int_weights = all(sp.has_picks for sp in specs)
+    ratings, weights = tuple(KEYS), tuple(f"w_{k}" for k in KEYS)
+    return _typed(df, ints=("block", *(ratings if int_ratings else ()),
+                            *(weights if int_weights else ()), "entry", "session"),
+                  floats=("wwl", "raw_tlx", *(() if int_ratings else ratings),
+                          *(() if int_weights else weights)),
+                  bools=("synthetic", "model_output"))
 
 
 def participants_table(db: StudyDb):

@@ -4,6 +4,11 @@ paper form), and reconciling a paper form's double data entry.
 
 A prompt or model form counts at once (``confirmed``); a paper form is ``pending`` until its
 second entry, then ``confirmed`` when both entries agree and ``mismatch`` when they do not.
+
+Every form is of the NASA-TLX form its session's protocol declares (``protocol.tlx``, stored
+with the session's config; a session stored without one has the default form), and each row
+records that form (``tlx_forms.tlx_form``): a form of another one is refused before anything is
+written.
 """
 from __future__ import annotations
 
@@ -12,6 +17,7 @@ import sqlite3
 from pathlib import Path
 from typing import Mapping, Optional
 
+from contracts.tlx_form import DEFAULT_FORM, TlxFormSpec
 from study.storage import records as R
 from study.storage.database import StudyDb, now_iso, to_json, write
 from study.storage.errors import StorageError
@@ -19,6 +25,32 @@ from study.storage.records import TlxResult
 from study.tlx.scales import KEYS, TlxForm, compare_forms
 
 TLX_SOURCES = ("cli", "file", "model")
+
+
+def session_tlx_form(db: StudyDb, session_id: int) -> TlxFormSpec:
+    """The NASA-TLX form the session's protocol declares (the default form when its stored
+    config names none).
+
+    Parameters
+    ----------
+    db : StudyDb
+        The study.
+    session_id : int
+        The session.
+
+    Returns
+    -------
+    TlxFormSpec
+    """
+    protocol = R.session_config(db, session_id).get("protocol") or {}
+    return TlxFormSpec.from_mapping(protocol.get("tlx") if isinstance(protocol, dict) else None)
+
+
+def study_tlx_form(db: StudyDb) -> TlxFormSpec:
+    """The NASA-TLX form of the study: its first session's (every session follows the protocol
+    of the first), the default form while it has none."""
+    first = db.conn.execute("SELECT id FROM sessions ORDER BY id LIMIT 1").fetchone()
+    return DEFAULT_FORM if first is None else session_tlx_form(db, int(first[0]))
 
 
 def _tlx_block(db: StudyDb, session_id: int, block: int) -> sqlite3.Row:
@@ -72,6 +104,10 @@ def add_tlx(db: StudyDb, session_id: int, block: int, form: TlxForm, *, source: 
     """
     if not isinstance(form, TlxForm):
         raise TypeError("form must be a study.tlx.TlxForm")
+    declared = session_tlx_form(db, session_id)
+    if form.spec != declared:
+        raise StorageError(f"the form is a NASA-TLX form {form.spec.id}; the session's "
+                           f"protocol declares {declared.id} (protocol.tlx)")
     if source not in TLX_SOURCES:
         raise StorageError(f"source={source!r}: one of {', '.join(TLX_SOURCES)}")
     if entry not in (1, 2):
@@ -97,16 +133,19 @@ def add_tlx(db: StudyDb, session_id: int, block: int, form: TlxForm, *, source: 
                                "participants only")
         status = "confirmed" if source != "file" else "pending"
         w = form.weights
+        ratings = [form.ratings[k] for k in KEYS] if form.spec.per_scale else [None] * len(KEYS)
+        weights = [w[k] for k in KEYS] if w is not None else [None] * len(KEYS)
+        picks = to_json([p.to_dict() for p in form.picks]) if form.spec.has_picks else None
         cur = db.conn.execute(
             "INSERT INTO tlx_forms (session_id, block_id, block, entry, "
             + ", ".join(KEYS) + ", picks_json, " + ", ".join(f"w_{k}" for k in KEYS)
             + ", wwl, raw_tlx, entered_by, entered_at, source, model_output, model_json, "
-            "source_file, source_sha256, status) VALUES ("
-            + ", ".join(["?"] * (4 + 6 + 1 + 6 + 10)) + ")",
-            (session_id, b["id"], block, entry, *(form.ratings[k] for k in KEYS),
-             to_json([p.to_dict() for p in form.picks]), *(w[k] for k in KEYS), form.wwl,
+            "source_file, source_sha256, status, tlx_form) VALUES ("
+            + ", ".join(["?"] * (4 + 6 + 1 + 6 + 11)) + ")",
+            (session_id, b["id"], block, entry, *ratings, picks, *weights, form.wwl,
              form.raw_tlx, entered_by, now_iso(), source, int(source == "model"),
-             to_json(dict(model_info)) if model_info else None, src_rel, src_sha, status))
+             to_json(dict(model_info)) if model_info else None, src_rel, src_sha, status,
+             form.spec.id))
         form_id = int(cur.lastrowid)
         status, mismatches = reconcile(db, session_id, block)
     return TlxResult(form_id, entry, status, tuple(mismatches))

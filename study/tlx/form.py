@@ -1,8 +1,11 @@
 """The NASA-TLX form on the command line.
 
 :func:`run_form` asks the six ratings, then the 15 pairwise comparisons (random order, random
-sides, from the Generator it is given), shows a summary and asks to confirm. A bad entry (empty,
-text, out of range, not a multiple of 5, not 1 or 2) is answered with the reason and asked again.
+sides, from the Generator it is given), shows a summary and asks to confirm. It follows the form
+the protocol declares (:mod:`contracts.tlx_form`): ratings in steps of 5 (the default), of 1 or
+on a continuous line; no comparisons for the raw TLX; for a score-only form, one number, the
+block's WWL or raw TLX. A bad entry (empty, text, out of range, off the declared grid, not 1 or
+2) is answered with the reason and asked again.
 End of input (or Ctrl-C) at any prompt returns ``None``: nothing is saved, since the form object
 exists only once it is complete and confirmed. Reading goes through a prompt function (``input``
 by default) or a text stream, so tests drive the real loop with real text.
@@ -14,8 +17,9 @@ from typing import Callable, Optional, TextIO
 
 import numpy as np
 
+from contracts.tlx_form import DEFAULT_FORM, TlxFormSpec
 from study.tlx.scales import (BY_KEY, KEYS, N_PAIRS, SUBSCALES, Pick, TlxError, TlxForm,
-                              check_rating, presentation)
+                              check_rating, check_score, presentation)
 
 
 class _EndOfInput(Exception):
@@ -36,27 +40,38 @@ def stream_prompter(stdin: TextIO, out: TextIO) -> Callable[[str], str]:
     return ask
 
 
-def parse_rating(key: str, text: str) -> int:
-    """A typed rating, or :class:`TlxError` with the reason."""
+def _number(text: str, what: str) -> float:
     s = text.strip()
-    name = BY_KEY[key].name
     if not s:
-        raise TlxError(f"empty entry: type the {name} rating, a number from 0 to 100 in steps "
-                       "of 5")
+        raise TlxError(f"empty entry: type the {what}")
     try:
-        value = int(s)
+        value = float(s)
     except ValueError:
-        try:
-            f = float(s)
-        except ValueError:
-            raise TlxError(f"{s!r} is not a number: type a number from 0 to 100 in steps of 5") \
-                from None
-        if not f.is_integer() or not np.isfinite(f):
-            raise TlxError(f"{s!r} is not a whole number: ratings are 0 to 100 in steps of 5") \
-                from None
-        value = int(f)
+        raise TlxError(f"{s!r} is not a number: type the {what}") from None
+    if not np.isfinite(value):
+        raise TlxError(f"{s!r} is not a number: type the {what}")
+    return value
+
+
+def parse_rating(key: str, text: str, spec: TlxFormSpec = DEFAULT_FORM) -> int | float:
+    """A typed rating of form ``spec``, or :class:`TlxError` with the reason."""
+    name = BY_KEY[key].name
+    value = _number(text, f"{name} rating, a number from 0 to 100"
+                    + ("" if spec.step is None else f" in steps of {spec.step}"))
+    if spec.step is not None and not value.is_integer():
+        raise TlxError(f"{text.strip()!r} is not a whole number: ratings are "
+                       f"{spec.rating_rule}")
     try:
-        return check_rating(key, value)
+        return check_rating(key, int(value) if value.is_integer() else value, spec)
+    except TlxError as exc:
+        raise TlxError(str(exc).split(": ", 1)[1]) from None
+
+
+def parse_score(text: str, spec: TlxFormSpec) -> float:
+    """A typed block score (WWL or raw TLX, 0-100), or :class:`TlxError` with the reason."""
+    value = _number(text, f"block's {spec.workload_name}, a number from 0 to 100")
+    try:
+        return check_score(value, spec)
     except TlxError as exc:
         raise TlxError(str(exc).split(": ", 1)[1]) from None
 
@@ -78,12 +93,28 @@ def parse_pick(text: str, left: str, right: str) -> str:
 
 def run_form(rng: np.random.Generator, *, ask: Optional[Callable[[str], str]] = None,
              stdin: Optional[TextIO] = None, out: Optional[TextIO] = None,
-             title: str = "NASA-TLX") -> Optional[TlxForm]:
+             title: str = "NASA-TLX", spec: TlxFormSpec = DEFAULT_FORM) -> Optional[TlxForm]:
     """Take one NASA-TLX form interactively; return it when confirmed, ``None`` otherwise.
 
-    ``ask`` is a prompt function like :func:`input` (raising EOFError at end of input); without it
-    lines are read from ``stdin`` (default ``sys.stdin``). Output goes to ``out`` (default
-    ``sys.stdout``). It never raises for anything typed.
+    Parameters
+    ----------
+    rng : numpy.random.Generator
+        The order and sides of the 15 pairs (drawn only by a weighted per-scale form).
+    ask : callable, optional
+        A prompt function like :func:`input` (raising EOFError at end of input); without it
+        lines are read from ``stdin`` (default ``sys.stdin``).
+    stdin, out : text streams, optional
+        Where answers are read (without ``ask``) and output goes (default ``sys.stdout``).
+    title : str
+        The form's first line.
+    spec : TlxFormSpec
+        The form the protocol declares (default: the manual's).
+
+    Returns
+    -------
+    TlxForm or None
+        The confirmed form; None when it was discarded or input ended. It never raises for
+        anything typed.
     """
     out = out or sys.stdout
     if ask is None:
@@ -106,31 +137,38 @@ def run_form(rng: np.random.Generator, *, ask: Optional[Callable[[str], str]] = 
 
     try:
         say(title)
-        say("Rate each scale from 0 to 100 in steps of 5, for the task you just did.")
-        ratings: dict[str, int] = {}
+        if not spec.per_scale:
+            return _confirm_score(spec, prompt, say)
+        grid = "" if spec.step is None else f" in steps of {spec.step}"
+        say(f"Rate each scale from 0 to 100{grid}"
+            + (" (decimals allowed)" if spec.step is None else "")
+            + ", for the task you just did.")
+        ratings: dict[str, int | float] = {}
 
         def rate(s) -> None:
             say("")
             say(f"{s.name}: {s.question}")
             say(f"  ({s.definition})")
             ratings[s.key] = prompt(f"  {s.name} [0 = {s.low} ... 100 = {s.high}]: ",
-                                    lambda t, k=s.key: parse_rating(k, t))
+                                    lambda t, k=s.key: parse_rating(k, t, spec))
 
         for s in SUBSCALES:
             rate(s)
 
-        say("")
-        say(f"Now {N_PAIRS} pairs: each time pick the scale that contributed more to the workload "
-            "of this task.")
         picks = []
-        for order, (left, right) in enumerate(presentation(rng), start=1):
-            say(f"Pair {order} of {N_PAIRS}:  1) {BY_KEY[left].name}    2) {BY_KEY[right].name}")
-            chosen = prompt("  which contributed more? [1/2]: ",
-                            lambda t, a=left, b=right: parse_pick(t, a, b))
-            picks.append(Pick(order, left, right, chosen))
+        if spec.has_picks:
+            say("")
+            say(f"Now {N_PAIRS} pairs: each time pick the scale that contributed more to the "
+                "workload of this task.")
+            for order, (left, right) in enumerate(presentation(rng), start=1):
+                say(f"Pair {order} of {N_PAIRS}:  1) {BY_KEY[left].name}    2) "
+                    f"{BY_KEY[right].name}")
+                chosen = prompt("  which contributed more? [1/2]: ",
+                                lambda t, a=left, b=right: parse_pick(t, a, b))
+                picks.append(Pick(order, left, right, chosen))
 
         while True:
-            form = TlxForm(dict(ratings), tuple(picks))
+            form = TlxForm(dict(ratings), tuple(picks), spec)
             say("")
             say("Summary:")
             for line in form.summary_lines():
@@ -162,3 +200,32 @@ def run_form(rng: np.random.Generator, *, ask: Optional[Callable[[str], str]] = 
         say("")
         say("End of input: the form was not saved.")
         return None
+
+
+def _confirm_score(spec: TlxFormSpec, prompt, say) -> Optional[TlxForm]:
+    """A score-only form: the block's WWL or raw TLX, shown and confirmed (or typed again)."""
+    while True:
+        score = prompt(f"The block's {spec.workload_name} [0 ... 100]: ",
+                       lambda t: parse_score(t, spec))
+        form = TlxForm.score_only(score, spec)
+
+        def confirm(t: str):
+            s = t.strip().lower()
+            if s in ("y", "yes"):
+                return "save"
+            if s in ("n", "no"):
+                return "discard"
+            if s in ("c", "change"):
+                return "change"
+            raise TlxError(f"{t.strip()!r}: type y to save, n to discard, or c to change it")
+
+        say("")
+        say("Summary:")
+        for line in form.summary_lines():
+            say(line)
+        answer = prompt("Save this form? [y/n/c]: ", confirm)
+        if answer == "save":
+            return form
+        if answer == "discard":
+            say("Form discarded; nothing was saved.")
+            return None

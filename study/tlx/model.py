@@ -21,15 +21,19 @@ per trial, ``D`` and ``R`` the mean drops and regrasps per trial::
 
 ``s_p`` (log-normal, SD ``sensitivity_sd``), ``offset_p`` (normal, SD ``offset_sd``) and
 ``bias_{p,s}`` (normal, SD ``bias_sd``) are the participant's traits; ``noise`` is per form (normal,
-SD ``noise_sd``). The result is clipped to 0-100 and rounded to the nearest multiple of 5, like a
-mark on the paper scale. Performance runs Good (0) to Poor (100), so slower, error-prone blocks rate
+SD ``noise_sd``). The result is clipped to 0-100 and rounded as the declared form records a
+rating (:mod:`contracts.tlx_form`): to the nearest multiple of 5 like a mark on the paper scale
+(the default), to a whole number (``step1``), or to 0.1 like a mark on a 100 mm line read to the
+millimetre (``continuous``). Performance runs Good (0) to Poor (100), so slower, error-prone blocks rate
 it higher (worse), as people do.
 
 Weights. Each participant has a stable importance ``u_{p,s}`` per scale (normal, SD
 ``importance_sd``); in a block a scale's utility is ``u_{p,s} + rating_gain * (rating_s - 50) / 50``
 (scales that were high in this block feel more important). The 15 pairs are presented in a random
 order with random sides, as to a person, and each pick follows a Bradley-Terry choice:
-``P(a over b) = 1 / (1 + exp(-(U_a - U_b) / temperature))``.
+``P(a over b) = 1 / (1 + exp(-(U_a - U_b) / temperature))``. The raw TLX has no comparisons, so
+none are drawn; a score-only form records what the full form gives (the WWL when weighted, the
+raw TLX when raw) and nothing else.
 
 The coefficients are set so that a block at the reference time with few corrections lands near the
 middle of the seed's reported range (WWL about 40-55 unassisted); they are fixed here, documented,
@@ -43,6 +47,7 @@ from typing import TYPE_CHECKING, Mapping, Optional
 
 import numpy as np
 
+from contracts.tlx_form import DEFAULT_FORM, TlxFormSpec
 from study.tlx.scales import KEYS, Pick, TlxForm, presentation
 
 if TYPE_CHECKING:  # the store imports this module: no import of study.storage at run time
@@ -147,10 +152,19 @@ class TlxResponseModel:
     """``traits(rng)`` once per participant, then ``respond(observations, traits, rng)`` per block.
 
     ``respond`` takes no condition: the model cannot see it.
+
+    Parameters
+    ----------
+    config : TlxModelConfig, optional
+        The model's parameters (default: the documented ones).
+    form : TlxFormSpec
+        The NASA-TLX form its answers are recorded in (default: the manual's).
     """
 
-    def __init__(self, config: Optional[TlxModelConfig] = None) -> None:
+    def __init__(self, config: Optional[TlxModelConfig] = None, *,
+                 form: TlxFormSpec = DEFAULT_FORM) -> None:
         self.config = config or TlxModelConfig()
+        self.form = form
 
     def traits(self, rng: np.random.Generator) -> ParticipantTraits:
         c = self.config
@@ -177,25 +191,39 @@ class TlxResponseModel:
 
     def respond(self, obs: BlockObservations, traits: ParticipantTraits,
                 rng: np.random.Generator) -> tuple[TlxForm, dict]:
-        """One form for one block; returns the form and the provenance to store as model_json."""
+        """One form for one block, in the model's declared form; returns the form and the
+        provenance to store as model_json."""
         c = self.config
+        spec = self.form
         expected = self.expected_ratings(obs, traits)
         noise = rng.normal(0.0, c.noise_sd, size=len(KEYS))
         ratings = {}
         for k, e in zip(KEYS, noise):
-            v = float(np.clip(expected[k] + e, 0.0, 100.0))
-            ratings[k] = int(5 * round(v / 5))
-        utility = {k: traits.importance[k] + c.rating_gain * (ratings[k] - 50) / 50 for k in KEYS}
+            ratings[k] = _recorded(float(np.clip(expected[k] + e, 0.0, 100.0)), spec)
         picks = []
-        for order, (left, right) in enumerate(presentation(rng), start=1):
-            p_left = 1.0 / (1.0 + math.exp(-(utility[left] - utility[right]) / c.temperature))
-            chosen = left if rng.random() < p_left else right
-            picks.append(Pick(order, left, right, chosen))
-        form = TlxForm(ratings, tuple(picks))
+        if spec.weighted:
+            utility = {k: traits.importance[k] + c.rating_gain * (ratings[k] - 50) / 50
+                       for k in KEYS}
+            for order, (left, right) in enumerate(presentation(rng), start=1):
+                p_left = 1.0 / (1.0 + math.exp(-(utility[left] - utility[right])
+                                               / c.temperature))
+                chosen = left if rng.random() < p_left else right
+                picks.append(Pick(order, left, right, chosen))
+        full = TlxForm(ratings, tuple(picks), TlxFormSpec(spec.resolution, spec.weighting))
+        form = full if spec.per_scale else TlxForm.score_only(
+            full.wwl if spec.weighted else full.raw_tlx, spec)
         provenance = {"model": MODEL_NAME, "model_version": MODEL_VERSION,
                       "config": asdict(c), "observations": asdict(obs),
                       "traits": traits.to_dict()}
         return form, provenance
+
+
+def _recorded(v: float, spec: TlxFormSpec) -> int | float:
+    """A rating as the form records it: a mark on the 5-step grid, a whole number, or a line
+    read to 0.1."""
+    if spec.step is None:
+        return round(v, 1)
+    return int(spec.step * round(v / spec.step))
 
 
 def model_form(store: "StudyStore", session_id: int, block: int,
@@ -206,7 +234,7 @@ def model_form(store: "StudyStore", session_id: int, block: int,
     The observations come from the block's trials (``store.block_observations``), the traits
     from (study seed, participant index), the form from (study seed, participant index, block);
     it is stored with ``store.add_tlx`` as model output (``source='model'``), with its
-    provenance.
+    provenance, in the form the session's protocol declares.
 
     Parameters
     ----------
@@ -217,7 +245,8 @@ def model_form(store: "StudyStore", session_id: int, block: int,
     block : int
         The block just finished, one that takes a NASA-TLX form.
     model : TlxResponseModel, optional
-        The model (default: :class:`TlxResponseModel` with its documented configuration).
+        The model (default: :class:`TlxResponseModel` with its documented configuration and the
+        session's NASA-TLX form; a model of another form is refused by the store).
     actor : str
         Who stores the form, for the audit log.
 
@@ -227,7 +256,7 @@ def model_form(store: "StudyStore", session_id: int, block: int,
         What ``store.add_tlx`` returned (a model form is ``confirmed`` at once).
     """
     s = store.session(session_id)
-    model = model or TlxResponseModel()
+    model = model or TlxResponseModel(form=store.tlx_form_spec(session_id))
     seed = s.study_seed or 0
     obs = store.block_observations(session_id, block)
     traits = model.traits(participant_rng(seed, s.participant_index))

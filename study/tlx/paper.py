@@ -6,7 +6,7 @@ Double data entry: the same sheet is typed in twice, preferably by two people (`
 stay unresolved (they do not count) until they agree, after checking the paper original and
 correcting the wrong entry with ``study correct``.
 
-File format (version 1)::
+File format (version 1), for the default form (``weighted-step5-scales``)::
 
     format: nasa-tlx-paper/1
     participant: P01      # optional; when present it must match the command line
@@ -23,6 +23,12 @@ File format (version 1)::
       - [effort, temporal, effort]
       # ... 15 in all, every pair of the six scales once
 
+The file follows the form the study's protocol declares (``protocol.tlx``,
+:mod:`contracts.tlx_form`): ratings in steps of 1 or with decimals on a continuous line; no
+``picks`` for the raw TLX; for a score-only form neither ``ratings`` nor ``picks`` but
+``score: 54.2``, the block's WWL (weighted) or raw TLX (raw). An optional ``form:`` key (e.g.
+``form: weighted-step5-score``) must name the declared form.
+
 Subscale keys: mental, physical, temporal, performance, effort, frustration.
 """
 from __future__ import annotations
@@ -33,23 +39,57 @@ from typing import Any, Optional
 
 import yaml
 
+from contracts.tlx_form import DEFAULT_FORM, TlxFormSpec
 from study.tlx.scales import KEYS, Pick, TlxError, TlxForm
 
 FORMAT = "nasa-tlx-paper/1"
+_HEADER = ("format", "form", "participant", "block")
 
 
+def _keys_of(spec: TlxFormSpec) -> tuple[str, ...]:
+    """The keys a file of form ``spec`` holds besides the header."""
+    if not spec.per_scale:
+        return ("score",)
+    return ("ratings", "picks") if spec.has_picks else ("ratings",)
 
-def parse_paper_form(data: Any, *, where: str = "form") -> tuple[TlxForm, dict]:
-    """Validate parsed YAML data; return the form and its header (participant, block if given)."""
+
+def _why_not(key: str, spec: TlxFormSpec) -> str:
+    """Why a file of form ``spec`` cannot hold ``key``, when the key belongs to another form."""
+    if key in ("ratings", "picks") and not spec.per_scale:
+        return f"; the form {spec.id} records only the block's {spec.workload_name} (score)"
+    if key == "picks":
+        return f"; the raw TLX ({spec.id}) has no pairwise comparisons"
+    if key == "score" and spec.per_scale:
+        return f"; the form {spec.id} records the six ratings"
+    return ""
+
+
+def parse_paper_form(data: Any, *, where: str = "form",
+                     spec: TlxFormSpec = DEFAULT_FORM) -> tuple[TlxForm, dict]:
+    """Validate parsed YAML data against the declared form ``spec``; return the form and its
+    header (participant, block if given)."""
+    keys = _keys_of(spec)
     if not isinstance(data, dict):
-        raise TlxError(f"{where}: expected a mapping with format, ratings and picks")
+        raise TlxError(f"{where}: expected a mapping with format, {', '.join(keys)}")
     fmt = data.get("format")
     if fmt != FORMAT:
         raise TlxError(f"{where}: format is {fmt!r}; this harness reads {FORMAT!r} files")
-    unknown = sorted(set(data) - {"format", "participant", "block", "ratings", "picks"})
+    if "form" in data and str(data["form"]) != spec.id:
+        raise TlxError(f"{where}: form is {data['form']!r}; the study's protocol declares "
+                       f"the NASA-TLX form {spec.id!r}")
+    unknown = sorted(set(data) - set(_HEADER) - set(keys))
     if unknown:
-        raise TlxError(f"{where}: unknown key {unknown[0]!r} (allowed: format, participant, "
-                       "block, ratings, picks)")
+        raise TlxError(f"{where}: unknown key {unknown[0]!r} (allowed: "
+                       f"{', '.join(_HEADER + keys)}){_why_not(unknown[0], spec)}")
+    header = {k: data[k] for k in ("participant", "block") if k in data}
+    if not spec.per_scale:
+        if "score" not in data:
+            raise TlxError(f"{where}: score is missing (the block's {spec.workload_name}, "
+                           "0-100)")
+        try:
+            return TlxForm.score_only(data["score"], spec), header
+        except TlxError as exc:
+            raise TlxError(f"{where}: score: {str(exc).split(': ', 1)[1]}") from None
     ratings = data.get("ratings")
     if not isinstance(ratings, dict):
         raise TlxError(f"{where}: ratings must be a mapping of the six subscales to 0-100")
@@ -59,7 +99,7 @@ def parse_paper_form(data: Any, *, where: str = "form") -> tuple[TlxForm, dict]:
     for k in KEYS:
         if k not in ratings:
             raise TlxError(f"{where}: ratings.{k} is missing")
-    picks_data = data.get("picks")
+    picks_data = data.get("picks") if spec.has_picks else []
     if not isinstance(picks_data, list):
         raise TlxError(f"{where}: picks must be a list of 15 [left, right, circled] entries")
     picks = []
@@ -68,22 +108,36 @@ def parse_paper_form(data: Any, *, where: str = "form") -> tuple[TlxForm, dict]:
                 and all(isinstance(x, str) for x in item)):
             raise TlxError(f"{where}: picks[{i}] must be [left, right, circled], got {item!r}")
         picks.append(Pick(i, *(x.strip().lower() for x in item)))
-    if len(picks) != 15:
+    if spec.has_picks and len(picks) != 15:
         raise TlxError(f"{where}: picks has {len(picks)} entries; a form has 15")
     try:
-        form = TlxForm({k: ratings[k] for k in KEYS}, tuple(picks))
+        form = TlxForm({k: ratings[k] for k in KEYS}, tuple(picks), spec)
     except TlxError as exc:
         msg = str(exc)
         if msg.split(":")[0] in KEYS:
             msg = "ratings." + msg
         raise TlxError(f"{where}: {msg}") from None
-    header = {k: data[k] for k in ("participant", "block") if k in data}
     return form, header
 
 
 def read_paper_form(path: str | os.PathLike, *, participant: Optional[str] = None,
-                    block: Optional[int] = None) -> TlxForm:
-    """Read a paper-form file; if it names a participant or block they must match the given."""
+                    block: Optional[int] = None, spec: TlxFormSpec = DEFAULT_FORM) -> TlxForm:
+    """Read a paper-form file of the declared form ``spec``; if it names a participant or
+    block they must match the given.
+
+    Parameters
+    ----------
+    path : path-like
+        The file (format ``nasa-tlx-paper/1``).
+    participant, block : optional
+        What the command line names; the file's own header must agree.
+    spec : TlxFormSpec
+        The form the study's protocol declares.
+
+    Returns
+    -------
+    TlxForm
+    """
     p = Path(path)
     try:
         data = yaml.safe_load(p.read_text(encoding="utf-8"))
@@ -94,7 +148,7 @@ def read_paper_form(path: str | os.PathLike, *, participant: Optional[str] = Non
         mark = getattr(exc, "problem_mark", None)
         line = f" (line {mark.line + 1})" if mark is not None else ""
         raise TlxError(f"{p}: not valid YAML{line}: {first}") from None
-    form, header = parse_paper_form(data, where=str(p))
+    form, header = parse_paper_form(data, where=str(p), spec=spec)
     if (participant is not None and "participant" in header
             and str(header["participant"]) != participant):
         raise TlxError(f"{p}: the file is for participant {header['participant']!r}, not "
@@ -108,25 +162,45 @@ def paper_form_yaml(form: TlxForm, *, participant: Optional[str] = None,
                     block: Optional[int] = None) -> str:
     """The file text for ``form`` (tests, and a template for data entry)."""
     data: dict[str, Any] = {"format": FORMAT}
+    if form.spec != DEFAULT_FORM:
+        data["form"] = form.spec.id
     if participant is not None:
         data["participant"] = participant
     if block is not None:
         data["block"] = block
+    if not form.spec.per_scale:
+        data["score"] = form.score
+        return yaml.safe_dump(data, sort_keys=False)
     data["ratings"] = dict(form.ratings)
     text = yaml.safe_dump(data, sort_keys=False)
-    text += "picks:\n" + "".join(f"  - [{p.left}, {p.right}, {p.chosen}]\n" for p in form.picks)
+    if form.spec.has_picks:
+        text += "picks:\n" + "".join(f"  - [{p.left}, {p.right}, {p.chosen}]\n"
+                                     for p in form.picks)
     return text
 
 
-def template() -> str:
-    """A complete example file (all 15 pairs, in the canonical order) to copy and fill in."""
+def template(spec: TlxFormSpec = DEFAULT_FORM) -> str:
+    """A complete example file of form ``spec`` (for a weighted form all 15 pairs, in the
+    canonical order) to copy and fill in."""
     from study.tlx.scales import PAIRS
 
-    example = TlxForm({"mental": 55, "physical": 20, "temporal": 40, "performance": 25,
-                       "effort": 50, "frustration": 30},
-                      tuple(Pick(i, a, b, a) for i, (a, b) in enumerate(PAIRS, start=1)))
     head = ("# NASA-TLX paper form, typed in (study tlx ... file=PATH entry=1|2 entered_by=WHO)\n"
-            "# ratings: 0-100 in steps of 5 (on paper: (mark count - 1) x 5); performance runs\n"
-            "# 0 = Good to 100 = Poor. picks: the 15 pairs in the order printed on the sheet,\n"
-            "# each as [left, right, circled].\n")
-    return head + paper_form_yaml(example, participant="P01", block=3)
+            f"# form {spec.id}. ")
+    if not spec.per_scale:
+        example = TlxForm.score_only(54.2, spec)
+        head += f"score: the block's {spec.workload_name}, 0-100.\n"
+        return head + paper_form_yaml(example, participant="P01", block=3)
+    ratings = {"mental": 55, "physical": 20, "temporal": 40, "performance": 25, "effort": 50,
+               "frustration": 30}
+    if spec.step is None:
+        ratings["mental"] = 55.5
+    picks = tuple(Pick(i, a, b, a) for i, (a, b) in enumerate(PAIRS, start=1)) \
+        if spec.has_picks else ()
+    example = TlxForm(ratings, picks, spec)
+    head += f"ratings: {spec.rating_rule}"
+    head += (" (on paper: (mark count - 1) x 5)" if spec.step == 5 else "") + ";\n"
+    head += "# performance runs 0 = Good to 100 = Poor."
+    if spec.has_picks:
+        head += (" picks: the 15 pairs in the order printed on the\n# sheet, each as [left, "
+                 "right, circled].")
+    return head + "\n" + paper_form_yaml(example, participant="P01", block=3)

@@ -10,9 +10,13 @@ people; the entries count once they agree, and ``study correct`` fixes the wrong
     study tlx study=NAME participant=P01 block=3 file=sheet.yaml entry=1 entered_by=AB
     study tlx study=NAME participant=P01 block=3 file=sheet2.yaml entry=2 entered_by=CD
 
-The file format is documented in ``study.tlx.paper``; ``template=true`` prints an example. The
-form is never shown the block's condition (the placebo condition stays blind). It never prompts
-inside a --multirun job, nor with stdin not a terminal unless ``allow_piped_input=true``.
+Both follow the NASA-TLX form the study's protocol declares (``protocol.tlx``: ratings in steps
+of 5, of 1 or continuous; weighted or raw; the six ratings or only the block's score), and an
+entry off that form is refused in one line before anything is written. The file format is
+documented in ``study.tlx.paper``; ``template=true`` prints an example (of the study's form with
+``study=NAME``). The form is never shown the block's condition (the placebo condition stays
+blind). It never prompts inside a --multirun job, nor with stdin not a terminal unless
+``allow_piped_input=true``.
 """
 from __future__ import annotations
 
@@ -46,7 +50,7 @@ class TlxVerbConfig:
     entered_by: Optional[str] = None
     #: Read the answers from stdin even when it is not a terminal (scripted entry, tests).
     allow_piped_input: bool = False
-    #: Print an example paper-form file and exit.
+    #: Print an example paper-form file (of the study's NASA-TLX form with study=NAME) and exit.
     template: bool = False
     storage: StorageConfig = MISSING
 
@@ -73,7 +77,11 @@ def run(cfg: TlxVerbConfig):
     from study.tlx.paper import read_paper_form, template
 
     if cfg.template:
-        print(template(), end="")
+        if cfg.study is None:
+            print(template(), end="")
+        else:
+            with open_store(cfg.storage, cfg.study) as store:
+                print(template(store.tlx_form_spec()), end="")
         return None
     with open_store(cfg.storage, cfg.study) as store:
         if store.imported:
@@ -85,7 +93,8 @@ def run(cfg: TlxVerbConfig):
                 raise UserError("entered_by=... is required for a paper form (who typed it in, "
                                 "e.g. initials)")
             store.check_tlx_open(session.id, cfg.block, source="file", entry=cfg.entry)
-            form = read_paper_form(cfg.file, participant=cfg.participant, block=cfg.block)
+            form = read_paper_form(cfg.file, participant=cfg.participant, block=cfg.block,
+                                   spec=store.tlx_form_spec(session.id))
             res = store.add_tlx(session.id, cfg.block, form, source="file", entry=cfg.entry,
                                 entered_by=cfg.entered_by, source_file=cfg.file)
             _report_paper(cfg, res)
@@ -118,11 +127,15 @@ def _interactive(store, session, cfg: TlxVerbConfig):
     require_prompt_possible("tlx", cfg.allow_piped_input)
     store.check_tlx_open(session.id, cfg.block, source="cli")
     rng = presentation_rng(session.study_seed or 0, session.participant_index, cfg.block)
-    form = run_form(rng, title=f"NASA-TLX: participant {cfg.participant}, block {cfg.block}")
+    spec = store.tlx_form_spec(session.id)
+    form = run_form(rng, title=f"NASA-TLX: participant {cfg.participant}, block {cfg.block}",
+                    spec=spec)
     if form is None:
         raise UserError(f"NASA-TLX for {cfg.participant} block {cfg.block} was not saved")
     res = store.add_tlx(session.id, cfg.block, form, source="cli",
                         entered_by=cfg.entered_by or "participant")
-    print(f"saved: {cfg.participant} block {cfg.block}, WWL {form.wwl:.2f}, raw TLX "
-          f"{form.raw_tlx:.2f}")
+    scores = ", ".join(f"{name} {v:.2f}" for name, v in (("WWL", form.wwl),
+                                                        ("raw TLX", form.raw_tlx))
+                       if v is not None)
+    print(f"saved: {cfg.participant} block {cfg.block}, {scores}")
     return res
