@@ -16,8 +16,9 @@ from typing import Iterable, Mapping, Optional
 import pandas as pd
 
 from contracts.outcomes import KNOWN_REASONS
-from analysis.schema import (CONDITIONS, OUTCOMES, PHASES, TLX_COLUMNS, TLX_SCALES,
-                             TLX_WEIGHTS, TRIAL_COLUMNS, TRIAL_OPTIONAL_COLUMNS)
+from contracts.tlx_form import DEFAULT_FORM, FORM_IDS
+from analysis.schema import (CONDITIONS, OUTCOMES, PHASES, TLX_COLUMNS, TLX_FORM_COLUMN,
+                             TLX_SCALES, TLX_WEIGHTS, TRIAL_COLUMNS, TRIAL_OPTIONAL_COLUMNS)
 
 TABLES = ("trials", "tlx", "participants")
 CODEBOOK_COLUMNS = ("table", "column", "type", "unit", "required_by_import", "meaning",
@@ -42,6 +43,8 @@ def _one_of(values: Iterable[str]) -> str:
 _REASONS = "; ".join(f"{k}: {_one_of(v)}" for k, v in KNOWN_REASONS.items()) + \
     " (an abort may also carry a reason the experimenter typed)"
 _UTC = "ISO 8601, UTC, milliseconds, Z suffix"
+_RATING_TYPE = "int64 (float64 if continuous or score-only)"
+_WEIGHT_TYPE = "int64 (float64 if not weighted per scale)"
 
 TRIALS: tuple[Column, ...] = (
     Column("study", "string", "the study's name",
@@ -112,15 +115,21 @@ TLX: tuple[Column, ...] = (
            allowed=">= 1"),
     Column("condition", "string", "the block's condition (never shown on the form)",
            allowed=_one_of(CONDITIONS)),
-    *(Column(s, "int64", _SCALE_MEANING.get(s, f"{s.capitalize()} rating, Low (0) to High (100)"),
-             unit="0-100", allowed="0 .. 100 in steps of 5") for s in TLX_SCALES),
-    *(Column(w, "int64", f"weight of {w[2:]}: times it was picked in the 15 pairwise "
-             "comparisons", unit="count", allowed="0 .. 5; the six sum to 15")
+    *(Column(s, _RATING_TYPE, _SCALE_MEANING.get(s, f"{s.capitalize()} rating, Low (0) to High "
+                                                     "(100)"),
+             unit="0-100", allowed="0 .. 100 on the form's grid: steps of 5 (step5), steps of 1 "
+             "(step1) or any number (continuous); empty in a score-only form")
+      for s in TLX_SCALES),
+    *(Column(w, _WEIGHT_TYPE, f"weight of {w[2:]}: times it was picked in the 15 pairwise "
+             "comparisons", unit="count", allowed="0 .. 5; the six sum to 15; empty unless the "
+             "form is weighted per scale")
       for w in TLX_WEIGHTS),
-    Column("wwl", "float64", "weighted workload, sum(weight x rating) / 15", unit="0-100",
-           allowed="0 .. 100"),
-    Column("raw_tlx", "float64", "raw TLX, the mean of the six ratings", unit="0-100",
-           allowed="0 .. 100"),
+    Column("wwl", "float64", "weighted workload: sum(weight x rating) / 15, or the block's "
+           "recorded WWL in a weighted score-only form", unit="0-100",
+           allowed="0 .. 100; empty in a raw form"),
+    Column("raw_tlx", "float64", "raw TLX: the mean of the six ratings, or the block's recorded "
+           "score in a raw score-only form", unit="0-100",
+           allowed="0 .. 100; empty in a weighted score-only form"),
     Column("entry", "int64", "which typing of the form: 1, or 2 for the second typing of a paper "
            "form (double data entry)", allowed="1, 2"),
     Column("synthetic", "bool", "whether the participant is synthetic", allowed="true, false"),
@@ -136,6 +145,11 @@ TLX: tuple[Column, ...] = (
     Column("entered_by", "string", "who entered it: participant, experimenter, model, or the "
            "initials given for a paper form"),
     Column("entered_at", "string", "when it was recorded", allowed=_UTC),
+    Column(TLX_FORM_COLUMN, "string", "the NASA-TLX form the row was recorded in (the protocol's "
+           "protocol.tlx), WEIGHTING-RESOLUTION-RECORD: weighted (15 pairwise comparisons) or raw "
+           "(raw TLX); ratings in steps of 5, steps of 1 or continuous; the six ratings (scales) "
+           "or only the block's score (score). A table without this column holds "
+           f"{DEFAULT_FORM.id} forms", allowed=_one_of(FORM_IDS)),
 )
 
 PARTICIPANTS: tuple[Column, ...] = (
@@ -226,7 +240,11 @@ def data_dictionary() -> str:
             "they are. Columns are extended, never renamed. Types are those of the Parquet "
             "files; in CSV an empty cell is a missing value. The optional trial columns that "
             "`study import` checks when present are "
-            + ", ".join(f"`{c}`" for c in TRIAL_OPTIONAL_COLUMNS) + ". The participants "
+            + ", ".join(f"`{c}`" for c in TRIAL_OPTIONAL_COLUMNS) + ". The tlx columns marked "
+            "required are those of the default NASA-TLX form; a protocol that declares another "
+            "(`protocol.tlx`) needs only the columns its form records (a per-block WWL table: "
+            "`study`, `participant`, `block`, `condition`, `wwl`, `entry`, `synthetic`), and "
+            "the columns it does not record stay empty. The participants "
             "table also has one column per participant field of the protocol.\n\n")
     return head + to_markdown(codebook())
 

@@ -22,6 +22,7 @@ from contracts.metrics import SECONDARY_OUTCOMES, TRIAL_METRICS
 from contracts.outcomes import KNOWN_REASONS, OUTCOMES
 from contracts.tlx import SCALES as TLX_SCALES
 from contracts.tlx import WEIGHTS as TLX_WEIGHTS
+from contracts.tlx_form import DEFAULT_FORM, FORMS_ALLOWED, TlxFormDescription, TlxFormSpec
 
 
 TRIAL_COLUMNS: tuple[str, ...] = (
@@ -39,6 +40,9 @@ TLX_COLUMNS: tuple[str, ...] = (
     + ("wwl", "raw_tlx", "entry", "synthetic")
 )
 TLX_KEY: tuple[str, ...] = ("study", "participant", "block", "entry")
+#: The column naming each row's NASA-TLX form (:mod:`contracts.tlx_form`); a table without it
+#: holds forms of the default form (``weighted-step5-scales``), or, at import, the protocol's.
+TLX_FORM_COLUMN = "tlx_form"
 #: Tolerance for a stored WWL or raw TLX against the one computed from ratings and weights; 0.05
 #: accepts values rounded to one decimal, as paper forms transcribed elsewhere often are.
 TLX_TOLERANCE = 0.05
@@ -327,60 +331,198 @@ def tlx_scores(ratings: np.ndarray, weights: np.ndarray) -> tuple[np.ndarray, np
     return (ratings * weights).sum(axis=-1) / 15.0, ratings.mean(axis=-1)
 
 
-def validate_tlx(tlx: pd.DataFrame, *, table: str = "tlx", tolerance: float = TLX_TOLERANCE) -> pd.DataFrame:
+def tlx_required_columns(form: TlxFormSpec = DEFAULT_FORM) -> tuple[str, ...]:
+    """The columns a TLX table of ``form`` must have: :data:`TLX_COLUMNS` for the default form;
+    no weights or ``wwl`` for the raw TLX; for a score-only form no ratings, weights or the other
+    score (``wwl`` when weighted, ``raw_tlx`` when raw)."""
+    if form.per_scale and form.weighted:
+        return TLX_COLUMNS
+    if form.per_scale:
+        scores: tuple[str, ...] = TLX_SCALES + ("raw_tlx",)
+    else:
+        scores = (form.workload_measure,)
+    return ("study", "participant", "block", "condition") + scores + ("entry", "synthetic")
+
+
+def _table_form(tlx: pd.DataFrame, table: str, form: TlxFormSpec | None) -> TlxFormSpec:
+    """The one NASA-TLX form of a table's rows: its ``tlx_form`` column (every row the same,
+    ``form`` when given), or, without the column, ``form`` or the default."""
+    if TLX_FORM_COLUMN not in getattr(tlx, "columns", ()):
+        return form or DEFAULT_FORM
+    values = [None if pd.isna(v) else str(v).strip() for v in tlx[TLX_FORM_COLUMN].astype(object)]
+    problems = []
+    found: TlxFormSpec | None = form
+    first_row = 0
+    for i, v in enumerate(values):
+        try:
+            spec = TlxFormSpec.from_id(v) if v else None
+        except ValueError:
+            spec = None
+        if spec is None:
+            problems.append((i + 1, TLX_FORM_COLUMN, f"{TLX_FORM_COLUMN} {v!r} is not a NASA-TLX "
+                             f"form; allowed: {FORMS_ALLOWED}"))
+        elif found is None:
+            found, first_row = spec, i + 1
+        elif spec != found:
+            where = (f"the protocol's NASA-TLX form {found.id!r} (protocol.tlx)" if form
+                     else f"{found.id!r} in row {first_row}; a study's forms are of one "
+                          "NASA-TLX form")
+            problems.append((i + 1, TLX_FORM_COLUMN, f"{TLX_FORM_COLUMN} {v!r} is not {where}"))
+    if problems:
+        raise SchemaError(table, problems)
+    return found or DEFAULT_FORM
+
+
+def tlx_form_of(tlx: pd.DataFrame | None) -> TlxFormSpec:
+    """The NASA-TLX form a TLX table's rows were recorded in.
+
+    Parameters
+    ----------
+    tlx : DataFrame or None
+        A tidy TLX table (its ``tlx_form`` column, when it has one, names the form of every row).
+
+    Returns
+    -------
+    TlxFormSpec
+        The table's one form; the default (``weighted-step5-scales``) for a table without the
+        column, or with no table. A table mixing forms raises :class:`SchemaError`.
+    """
+    return DEFAULT_FORM if tlx is None else _table_form(tlx, "tlx", None)
+
+
+def describe_tlx_form(tlx: pd.DataFrame | None) -> TlxFormDescription:
+    """What a report says about the NASA-TLX form its workload figures come from: the form of
+    the TLX table (:func:`tlx_form_of`) in words.
+
+    Parameters
+    ----------
+    tlx : DataFrame or None
+        A tidy TLX table.
+
+    Returns
+    -------
+    TlxFormDescription
+        ``form``, ``resolution``, ``weighting``, ``record``, ``workload_measure`` (``wwl`` or
+        ``raw_tlx``), ``workload_name`` and a methods ``sentence``.
+    """
+    return tlx_form_of(tlx).description()
+
+
+def _absent(ck: _Checker, df: pd.DataFrame, columns, why: str) -> None:
+    """Flag values in ``columns`` (those the table has) that the form does not record."""
+    for c in columns:
+        if c in df.columns:
+            ck.flag(~_missing(df[c]), c, lambda i, c=c: (
+                f"{c} {_show(df[c].iloc[i])} has no place in this form: {why}"))
+
+
+def validate_tlx(tlx: pd.DataFrame, *, table: str = "tlx", tolerance: float = TLX_TOLERANCE,
+                 form: TlxFormSpec | None = None) -> pd.DataFrame:
     """Check a NASA-TLX table completely and return a canonical copy, or raise
     :class:`SchemaError` naming the first bad row.
 
-    Checks: the columns of ``TLX_COLUMNS``; a known condition; ratings 0-100 in steps of 5; weights
-    whole numbers 0-5 summing to 15 that 15 pairwise comparisons can produce; ``wwl`` equal to
-    sum(w x r) / 15 and ``raw_tlx`` to the mean rating within ``tolerance``; a non-empty ``entry``;
-    a true/false ``synthetic``; no duplicate ``TLX_KEY``.
+    The rows are checked against their NASA-TLX form (:mod:`contracts.tlx_form`): ``form``, the
+    protocol's, when given (a ``tlx_form`` column must then name it on every row); otherwise the
+    table's ``tlx_form`` column (one form for all rows), or the default form without one.
+
+    Checks: the columns of :func:`tlx_required_columns`; a known condition; ratings 0-100 on the
+    form's grid (steps of 5, steps of 1, or any number); for a weighted per-scale form weights
+    whole numbers 0-5 summing to 15 that 15 pairwise comparisons can produce and ``wwl`` equal to
+    sum(w x r) / 15; ``raw_tlx`` equal to the mean rating (per-scale forms) within ``tolerance``;
+    for a score-only form its score (``wwl`` or ``raw_tlx``) 0-100; no value in a column the form
+    does not record; a non-empty ``entry``; a true/false ``synthetic``; no duplicate ``TLX_KEY``.
+
+    Returns
+    -------
+    DataFrame
+        The canonical copy, with every column of ``TLX_COLUMNS`` (those the form does not record
+        empty) and ``tlx_form``.
     """
-    _require_columns(tlx, TLX_COLUMNS, table)
+    if not isinstance(tlx, pd.DataFrame):
+        raise TypeError(f"{table}: expected a pandas DataFrame, got {type(tlx).__name__}")
+    spec = _table_form(tlx, table, form)
+    _require_columns(tlx, tlx_required_columns(spec), table)
     df = tlx.reset_index(drop=True)
-    ck = _Checker(table, TLX_COLUMNS)
+    ck = _Checker(table, TLX_COLUMNS + (TLX_FORM_COLUMN,))
     out = df.copy()
     for c in _TLX_STR:
         out[c] = _text(ck, df, c, CONDITIONS if c == "condition" else None)
     out["block"] = _number(ck, df, "block", integer=True, low=1, high=MAX_COUNT)
-    ratings = np.column_stack([_number(ck, df, s, low=0, high=100).to_numpy() for s in TLX_SCALES])
+    n = len(df)
+    nan = np.full(n, np.nan)
+    if spec.per_scale:
+        ratings = np.column_stack([_number(ck, df, s, low=0, high=100).to_numpy()
+                                   for s in TLX_SCALES]) if n else np.zeros((0, 6))
+        _on_grid(ck, df, ratings, spec)
+    else:
+        _absent(ck, df, TLX_SCALES, f"the form {spec.id} records only the block's "
+                f"{spec.workload_name} (protocol.tlx.record=scales takes the six ratings)")
+        ratings = np.full((n, len(TLX_SCALES)), np.nan)
     for j, s in enumerate(TLX_SCALES):
-        r = ratings[:, j]
-        off = np.isfinite(r) & (r >= 0) & (r <= 100) & (np.abs(r / 5 - np.round(r / 5)) > 1e-9)
-        ck.flag(off, s, lambda i, s=s: f"{s} {_show(df[s].iloc[i])} is not a multiple of 5; "
-                                       "ratings are 0-100 in steps of 5")
         out[s] = ratings[:, j]
-    weights = np.column_stack([_number(ck, df, w, integer=True, low=0, high=5).to_numpy()
-                               for w in TLX_WEIGHTS])
+    if spec.has_picks:
+        weights = np.column_stack([_number(ck, df, w, integer=True, low=0, high=5).to_numpy()
+                                   for w in TLX_WEIGHTS]) if n else np.zeros((0, 6))
+        _tournament(ck, weights)
+    else:
+        _absent(ck, df, TLX_WEIGHTS, f"the form {spec.id} has no pairwise comparisons")
+        weights = np.full((n, len(TLX_WEIGHTS)), np.nan)
     for j, w in enumerate(TLX_WEIGHTS):
         out[w] = weights[:, j]
-    complete_w = np.isfinite(weights).all(axis=1)
-    wsum = np.where(complete_w, np.nansum(weights, axis=1), np.nan)
-    ck.flag(complete_w & (wsum != 15), "w_frustration",
-            lambda i: f"weights sum to {wsum[i]:g}, not 15 (w_mental ... w_frustration)")
-    feasible = np.array([(not complete_w[i]) or wsum[i] != 15 or _tournament_possible(weights[i])
-                         for i in range(len(df))], dtype=bool)
-    ck.flag(~feasible, "w_frustration",
-            lambda i: f"weights {weights[i].astype(int).tolist()} cannot come from 15 pairwise "
-                      "comparisons (two scales cannot both win all their pairs)")
     wwl_calc, raw_calc = tlx_scores(ratings, weights)
     for col, calc in (("wwl", wwl_calc), ("raw_tlx", raw_calc)):
+        recorded = (col == "wwl" and spec.weighted) or (col == "raw_tlx"
+                                                        and (spec.per_scale or not spec.weighted))
+        if not recorded:
+            _absent(ck, df, (col,), f"the form {spec.id} records no {col}")
+            out[col] = nan
+            continue
         stored = _number(ck, df, col, low=0, high=100).to_numpy()
-        bad = np.isfinite(stored) & np.isfinite(calc) & (np.abs(stored - calc) > tolerance + 1e-9)
-        rule = "sum(w x r) / 15" if col == "wwl" else "the mean of the six ratings"
-        ck.flag(bad, col, lambda i, col=col, calc=calc, stored=stored, rule=rule: (
-            f"{col} {stored[i]:g} does not match {rule} = {calc[i]:.3f}"))
+        if spec.per_scale:
+            bad = (np.isfinite(stored) & np.isfinite(calc)
+                   & (np.abs(stored - calc) > tolerance + 1e-9))
+            rule = "sum(w x r) / 15" if col == "wwl" else "the mean of the six ratings"
+            ck.flag(bad, col, lambda i, col=col, calc=calc, stored=stored, rule=rule: (
+                f"{col} {stored[i]:g} does not match {rule} = {calc[i]:.3f}"))
         out[col] = stored
     out["entry"] = _entry(ck, df)
     out["synthetic"] = _flag(ck, df, "synthetic")
     _duplicates(ck, out, TLX_KEY, "form")
     ck.raise_if_any()
     out["block"] = out["block"].astype("int64")
-    for w in TLX_WEIGHTS:
-        out[w] = out[w].astype("int64")
+    if spec.has_picks:
+        for w in TLX_WEIGHTS:
+            out[w] = out[w].astype("int64")
     for c in _TLX_STR + ("entry",):
         out[c] = out[c].astype(str)
+    out[TLX_FORM_COLUMN] = spec.id
     return out
+
+
+def _on_grid(ck: _Checker, df: pd.DataFrame, ratings: np.ndarray, spec: TlxFormSpec) -> None:
+    """Flag ratings in range but off the form's grid (a multiple of 5, a whole number)."""
+    if spec.step is None:
+        return
+    for j, s in enumerate(TLX_SCALES):
+        r = ratings[:, j]
+        inside = np.isfinite(r) & (r >= 0) & (r <= 100)
+        off = inside & (np.abs(r / spec.step - np.round(r / spec.step)) > 1e-9)
+        what = f"a multiple of {spec.step}" if spec.step > 1 else "a whole number"
+        ck.flag(off, s, lambda i, s=s, what=what: (
+            f"{s} {_show(df[s].iloc[i])} is not {what}; ratings are {spec.rating_rule}"))
+
+
+def _tournament(ck: _Checker, weights: np.ndarray) -> None:
+    """Flag weights that do not sum to 15 or that no 15 pairwise comparisons can produce."""
+    complete_w = np.isfinite(weights).all(axis=1)
+    wsum = np.where(complete_w, np.nansum(weights, axis=1), np.nan)
+    ck.flag(complete_w & (wsum != 15), "w_frustration",
+            lambda i: f"weights sum to {wsum[i]:g}, not 15 (w_mental ... w_frustration)")
+    feasible = np.array([(not complete_w[i]) or wsum[i] != 15 or _tournament_possible(weights[i])
+                         for i in range(len(weights))], dtype=bool)
+    ck.flag(~feasible, "w_frustration",
+            lambda i: f"weights {weights[i].astype(int).tolist()} cannot come from 15 pairwise "
+                      "comparisons (two scales cannot both win all their pairs)")
 
 
 def _entry(ck: _Checker, df: pd.DataFrame) -> pd.Series:
@@ -392,14 +534,16 @@ def _entry(ck: _Checker, df: pd.DataFrame) -> pd.Series:
     return _text(ck, fake, "entry", TLX_ENTRIES)
 
 
-def validate_study(trials: pd.DataFrame, tlx: pd.DataFrame | None = None) -> tuple[pd.DataFrame, pd.DataFrame | None]:
+def validate_study(trials: pd.DataFrame, tlx: pd.DataFrame | None = None, *,
+                   tlx_form: TlxFormSpec | None = None) -> tuple[pd.DataFrame, pd.DataFrame | None]:
     """Validate both tables, then check that every TLX form belongs to a block of the trials table
-    with the same condition. Returns the canonical copies; raises on the first problem, so nothing
-    is accepted unless everything is."""
+    with the same condition. ``tlx_form``: the protocol's NASA-TLX form, which every TLX row must
+    follow (see :func:`validate_tlx`). Returns the canonical copies; raises on the first problem,
+    so nothing is accepted unless everything is."""
     t = validate_trials(trials)
     if tlx is None:
         return t, None
-    f = validate_tlx(tlx)
+    f = validate_tlx(tlx, form=tlx_form)
     blocks = (t[["study", "participant", "block", "condition"]].drop_duplicates()
               .groupby(["study", "participant", "block"])["condition"].agg(lambda s: set(s)))
     problems = []

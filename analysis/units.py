@@ -27,7 +27,7 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
-from .schema import CONDITIONS, REFERENCE, TLX_SCALES, TRIAL_OPTIONAL_COLUMNS
+from .schema import CONDITIONS, REFERENCE, TLX_SCALES, TRIAL_OPTIONAL_COLUMNS, tlx_form_of
 
 #: Columns of a long table of participant values.
 VALUE_COLUMNS: tuple[str, ...] = ("participant", "condition", "measure", "value", "n")
@@ -144,6 +144,8 @@ def tlx_forms(tlx: pd.DataFrame) -> tuple[pd.DataFrame, pd.DataFrame]:
     if tlx is None or len(tlx) == 0:
         return (pd.DataFrame(columns=["participant", "block", "condition", *TLX_MEASURES]), empty_exclusions())
     cols = list(TLX_SCALES) + [f"w_{s}" for s in TLX_SCALES] + ["condition"]
+    if not tlx_form_of(tlx).per_scale:  # a score-only form's entries differ only in their score
+        cols += [c for c in ("wwl", "raw_tlx") if c in tlx.columns]
     key = ["participant", "block"]
     distinct = tlx.drop_duplicates(subset=key + cols)
     n_versions = distinct.groupby(key, sort=False)["condition"].transform("size")

@@ -5,7 +5,15 @@ The files are tidy tables in exactly the columns ``study export`` writes (CSV or
 suffix; extra columns are kept). Everything is validated before anything is written: an unknown
 condition, a duplicate trial, an out-of-range rating, a WWL that does not match the ratings and
 weights, a row of another study, a TLX form without its block, each give one line naming the file,
-the row (row N is line N + 1 of a CSV file) and what is allowed, and nothing is imported. Then the
+the row (row N is line N + 1 of a CSV file) and what is allowed, and nothing is imported.
+
+The NASA-TLX rows are checked against the form the protocol declares (``protocol.tlx``:
+resolution, weighted or raw, the six ratings or only each block's score): a rating off its grid,
+comparisons in a raw TLX, ratings in a score-only form or a ``tlx_form`` cell naming another form
+are refused. The columns a form does not record may be left out (a per-block WWL table needs
+``study, participant, block, condition, wwl, entry, synthetic``). A TLX table without a
+``tlx_form`` column is recorded with one naming the declared form, so the study says which form
+its scores came from. Then the
 rows are recorded in the study's database in one transaction (``study.storage.imports``), so
 ``study report``, ``study status`` and ``study export`` work on the study as on one run here, and
 export then import round-trips a study unchanged.
@@ -53,8 +61,9 @@ class ImportConfig:
     trial_files: Optional[str] = None
     #: Who imports (recorded with the import and in the audit log).
     by: str = "experimenter"
-    #: The study's protocol: its participant ID pattern (pseudonyms only) and the participant
-    #: fields a participants table may carry beyond the harness's own columns.
+    #: The study's protocol: its participant ID pattern (pseudonyms only), the participant
+    #: fields a participants table may carry beyond the harness's own columns, and the NASA-TLX
+    #: form its TLX rows follow (protocol.tlx).
     protocol: ProtocolConfig = MISSING
 
     def __post_init__(self) -> None:
@@ -263,7 +272,7 @@ def _copy_synced(src: Path, dst: Path) -> None:
 
 
 def run(cfg: ImportConfig) -> dict:
-    from analysis.schema import SchemaError, validate_study
+    from analysis.schema import TLX_FORM_COLUMN, SchemaError, validate_study
     from study.storage import StudyStore
     from study.trialfile import file_sha256
 
@@ -274,7 +283,10 @@ def run(cfg: ImportConfig) -> dict:
         for name, df in tables.items():
             if name != "participants":
                 _same_study(df, name, study)
-        validate_study(tables["trials"], tables.get("tlx"))
+        tlx_form = cfg.protocol.tlx.spec()
+        validate_study(tables["trials"], tables.get("tlx"), tlx_form=tlx_form)
+        if "tlx" in tables and TLX_FORM_COLUMN not in tables["tlx"].columns:
+            tables["tlx"] = tables["tlx"].assign(**{TLX_FORM_COLUMN: tlx_form.id})
         pattern = cfg.protocol.participant_id_pattern
         for name, df in tables.items():
             check_pseudonyms(df, name, pattern)
