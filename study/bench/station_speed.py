@@ -1,4 +1,4 @@
-"""Benchmark of the participant's station: ``python -m study.station.bench``.
+"""Benchmark of the participant's station: ``python -m study.bench.station_speed``.
 
 1. Frame rate of the window in trials paced to the wall clock (``apparatus.realtime``), driven by
    the scripted participant through posted key events, recording 224x224 frames at 10 Hz as every
@@ -257,7 +257,7 @@ def _op_cfg(args, kind: str = "keyboard") -> DeviceOperatorConfig:
 
 
 def main(argv: list[str] | None = None) -> dict:
-    ap = argparse.ArgumentParser(prog="python -m study.station.bench", description=__doc__,
+    ap = argparse.ArgumentParser(prog="python -m study.bench.station_speed", description=__doc__,
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--seconds", type=float, default=20.0,
                     help="simulated (= wall) seconds per frame-rate trial")
