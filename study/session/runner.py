@@ -25,7 +25,7 @@ from contracts.errors import require
 from contracts.files import model_file
 from contracts.outcomes import Outcome
 from study.errors import UserError
-from study.protocol.schema import ProtocolConfig
+from study.protocol.schema import ProtocolConfig, TlxFormConfig
 from study.session.conditions import needs_segmenter
 from study.session.lock import SessionLock
 from study.session.trials import (SimulatedTrials, StationTrials, TrialPlayer,
@@ -222,6 +222,8 @@ def _require_study_protocol(cfg: RunConfig) -> None:
     with StudyStore.from_config(cfg.storage, cfg.study, create=False) as store:
         sessions = store.sessions()
         stored = store.session_config(sessions[0].id).get("protocol") if sessions else None
+    if stored is not None and "tlx" not in stored:  # a protocol stored without one: the default
+        stored = {**stored, "tlx": asdict(TlxFormConfig())}
     given = json.loads(json.dumps(asdict(cfg.protocol), default=str))
     if stored is not None and stored != given:
         name = stored.get("name", "?")
@@ -392,7 +394,8 @@ def _take_tlx(store, session_id, block: int, cfg: RunConfig, participant, ask, o
 
     ensure_prompt_possible()
     form = run_form(presentation_rng(cfg.seed, participant.index, block), ask=ask, out=out,
-                    title=f"NASA-TLX for the block just finished (block {block})")
+                    title=f"NASA-TLX for the block just finished (block {block})",
+                    spec=store.tlx_form_spec(session_id))
     if form is None:
         say(f"  NASA-TLX for block {block} not saved: the session pauses here. Continue it with "
             f"resume=true (the form is asked first), or enter the form with 'study tlx "
