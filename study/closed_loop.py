@@ -27,8 +27,6 @@ stored without them, or with another tolerance, it computes them from the trial 
 from __future__ import annotations
 
 import json
-import math
-from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Mapping, Optional
 
@@ -36,120 +34,16 @@ import numpy as np
 
 from contracts.files import EVALUATION_DIR
 from contracts.files import EvaluationFiles as EF
-from contracts.labels import GRASP_SEGMENTS, PLACE_SEGMENTS
+from study.sim.activations import (DEFAULT_TOLERANCE_S, ENGAGING, TARGETED,  # noqa: F401
+                                    ClosedLoopMeasures, activation_measures)
 from study.trialfile import read_manifest, read_trial
 
 if TYPE_CHECKING:  # pandas is imported where a table is built
     import pandas as pd
 
-TARGETED = sorted(GRASP_SEGMENTS | PLACE_SEGMENTS)
-#: Entering these segments engages the assistance anew (1 and 6 continue 0 and 5).
-ENGAGING = (0, 3, 5, 8)
 MODULES = ("features", "standardization", "prediction", "delivery")
-#: segmenter.evaluation.tolerance_s's default; a study evaluated with another uses its own.
-DEFAULT_TOLERANCE_S = 1.0
 #: The arrays the measures and the per-frame latencies are computed from.
 ARRAYS = ("labels", "predicted", "t", "frame_labels", "frame_predicted", "seg_timings")
-
-
-def activation_measures(labels: np.ndarray, predicted: np.ndarray, t: np.ndarray,
-                        tolerance_s: float = DEFAULT_TOLERANCE_S) -> dict:
-    """Delay, missed, early and false activations of one trial (see the module docstring) from
-    its true and controller-given segments at the simulation rate.
-
-    Parameters
-    ----------
-    labels, predicted : ndarray of int
-        True and controller-given segment per control step (-1: none given).
-    t : ndarray of float
-        Time of each step, s.
-    tolerance_s : float
-        The transition tolerance, s.
-
-    Returns
-    -------
-    dict
-        ``activation_delay_s`` (NaN without a delay), ``missed_activations``, ``activations``,
-        ``early_activations``, ``false_activations``.
-    """
-    from segmenter.metrics import activation_scores
-
-    labels, predicted, t = np.asarray(labels), np.asarray(predicted), np.asarray(t, float)
-    timing = activation_scores(labels, predicted, t, ENGAGING, tolerance_s)
-    on = np.isin(predicted, TARGETED)
-    onsets = np.flatnonzero(on & ~np.r_[False, on[:-1]])
-    entry = np.r_[True, labels[1:] != labels[:-1]]
-    early = false = 0
-    for j in onsets:
-        g = predicted[j]
-        if labels[j] == g:  # on time, or late within the segment (its delay says how late)
-            continue
-        ahead = entry & (labels == g) & (t >= t[j]) & (t - t[j] <= tolerance_s)
-        if ahead.any():
-            early += 1
-        else:
-            false += 1
-    delays = timing["delays"]
-    return {"activation_delay_s": float(np.median(delays)) if delays else np.nan,
-            "missed_activations": int(timing["missed"]), "activations": int(len(onsets)),
-            "early_activations": early, "false_activations": false}
-
-
-@dataclass(frozen=True)
-class ClosedLoopMeasures:
-    """One trial's closed-loop measures (the module docstring), with the tolerance they used.
-
-    ``accuracy`` (over the frames the online segmenter read) and ``activation_delay_s`` are NaN
-    where undefined.
-    """
-
-    tolerance_s: float
-    frames_read: int
-    accuracy: float
-    activation_delay_s: float
-    missed_activations: int
-    activations: int
-    early_activations: int
-    false_activations: int
-
-    @classmethod
-    def of(cls, arrays: Mapping[str, np.ndarray],
-           tolerance_s: float = DEFAULT_TOLERANCE_S) -> "ClosedLoopMeasures":
-        """The measures of a trial from its arrays.
-
-        Parameters
-        ----------
-        arrays : mapping of str to ndarray
-            The trial's arrays (at least :data:`ARRAYS` but ``seg_timings``).
-        tolerance_s : float
-            The transition tolerance, s.
-
-        Returns
-        -------
-        ClosedLoopMeasures
-        """
-        fl, fp = arrays["frame_labels"], arrays["frame_predicted"]
-        read = fp >= 0
-        return cls(tolerance_s=float(tolerance_s), frames_read=int(read.sum()),
-                   accuracy=float(np.mean(fp[read] == fl[read])) if read.any() else np.nan,
-                   **activation_measures(arrays["labels"], arrays["predicted"], arrays["t"],
-                                         tolerance_s))
-
-    def row(self) -> dict:
-        """The report's columns (the tolerance aside), in its order."""
-        d = asdict(self)
-        del d["tolerance_s"]
-        return d
-
-    def to_json(self) -> dict:
-        """As stored with the trial's metrics: plain JSON, NaN as null."""
-        return {k: (None if isinstance(v, float) and math.isnan(v) else v)
-                for k, v in asdict(self).items()}
-
-    @classmethod
-    def from_json(cls, d: Mapping) -> "ClosedLoopMeasures":
-        """Back from :meth:`to_json`."""
-        return cls(**{k: (np.nan if d[k] is None else d[k]) for k in cls.__dataclass_fields__})
 
 
 def study_tolerance(study_folder: str | Path) -> float:

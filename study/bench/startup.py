@@ -29,7 +29,8 @@ def _study_command() -> list[str]:
 
 def make_small_study(root: Path, name: str = "bench") -> None:
     """A study with two synthetic participants, one of them with a session started."""
-    from study.protocol import load_protocol, make_plan, plan_rng
+    from study.config import load_protocol
+    from study.protocol import make_plan, plan_rng
     from study.storage import StudyStore
 
     proto = load_protocol("seed")

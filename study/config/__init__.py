@@ -15,7 +15,8 @@ from omegaconf.errors import OmegaConfBaseException
 from contracts.errors import ConfigError, require
 from study.config.schema import register_schemas
 
-__all__ = ["ConfigError", "require", "register_schemas", "to_object", "compose", "CONFIG_MODULE"]
+__all__ = ["ConfigError", "require", "register_schemas", "to_object", "compose", "load_protocol",
+           "CONFIG_MODULE"]
 
 #: Where the configuration tree lives, as a package (found from an installed package too).
 CONFIG_MODULE = "protocols"
@@ -82,3 +83,20 @@ def compose(config_name: str, overrides: list[str] | None = None) -> DictConfig:
     GlobalHydra.instance().clear()
     with initialize_config_module(config_module=CONFIG_MODULE, version_base="1.3"):
         return hydra_compose(config_name=config_name, overrides=list(overrides or []))
+
+
+def load_protocol(name: str = "seed", overrides: list[str] | None = None):
+    """A protocol of ``protocols/protocol/``, composed and validated.
+
+    Parameters
+    ----------
+    name : str
+        The protocol's file name without ``.yaml`` (``seed``, ``validity``).
+    overrides : list of str, optional
+        ``protocol.*`` overrides, e.g. ``["protocol.n_left_pegs=2"]``.
+
+    Returns
+    -------
+    study.protocol.ProtocolConfig
+    """
+    return to_object(compose("plan", [f"protocol={name}", *(overrides or [])])).protocol

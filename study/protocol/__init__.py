@@ -10,12 +10,4 @@ from study.protocol.schema import (CONDITIONS, PHASES, BlockConfig, ParticipantF
 __all__ = ["ask_consent", "ask_metadata", "CONDITIONS", "PHASES", "BlockConfig",
            "ParticipantField", "ProtocolConfig",
            "check_metadata", "check_participant_id", "condition_order", "make_plan",
-           "plan_lines", "plan_rng", "validate_plan", "williams_rows", "load_protocol"]
-
-
-def load_protocol(name: str = "seed", overrides: list[str] | None = None) -> ProtocolConfig:
-    """Compose ``protocols/protocol/<name>.yaml`` (with ``protocol.*`` overrides) and validate."""
-    from study.config import compose, to_object
-
-    cfg = compose("plan", [f"protocol={name}", *(overrides or [])])
-    return to_object(cfg).protocol
+           "plan_lines", "plan_rng", "validate_plan", "williams_rows"]

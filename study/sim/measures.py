@@ -8,7 +8,7 @@ from typing import Optional
 
 import numpy as np
 
-from study.closed_loop import DEFAULT_TOLERANCE_S, ClosedLoopMeasures
+from study.sim.activations import DEFAULT_TOLERANCE_S, ClosedLoopMeasures
 from study.sim.result import TrialResult
 
 

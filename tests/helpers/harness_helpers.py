@@ -29,7 +29,7 @@ def study_cli(*args: str, cwd=None, input: str | None = None, timeout: float = 6
 
 
 def seed_protocol():
-    from study.protocol import load_protocol
+    from study.config import load_protocol
 
     return load_protocol("seed")
 

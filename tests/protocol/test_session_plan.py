@@ -8,8 +8,8 @@ from collections import Counter
 import pytest
 from harness_helpers import seed_protocol
 
-from study.protocol import (condition_order, load_protocol, make_plan, plan_rng, validate_plan,
-                            williams_rows)
+from study.config import load_protocol
+from study.protocol import (condition_order, make_plan, plan_rng, validate_plan, williams_rows)
 
 
 @pytest.fixture(scope="module")
