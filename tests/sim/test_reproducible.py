@@ -1,6 +1,8 @@
 """Same seeds, same trials, bit for bit: the arrays and the manifest (its wall-clock fields aside)
 of a few recorded cases match digests kept in ``data/golden_trials.json``. The digests hold on the
-platform they were recorded on (MuJoCo, NumPy, Python, machine); elsewhere the test is skipped.
+platform they were recorded on (MuJoCo, NumPy, Python, machine, and the SIMD extensions NumPy found
+on its CPU, which choose the kernels of NumPy and OpenBLAS and so the last bits of their results);
+elsewhere the test is skipped.
 
 Regenerate (only when a change of the trials is intended):
 ``python tests/sim/test_reproducible.py``.
@@ -46,8 +48,10 @@ class KinematicSegmenter:
 
 
 def platform_key() -> dict:
+    simd = np.show_config(mode="dicts")["SIMD Extensions"]["found"]
     return {"mujoco": mujoco.__version__, "numpy": np.__version__,
-            "python": platform.python_version(), "machine": platform.machine()}
+            "python": platform.python_version(), "machine": platform.machine(),
+            "numpy_simd": sorted(simd)}
 
 
 def digest(record, steps: list | None = None) -> dict:
