@@ -263,3 +263,102 @@ def test_an_imported_study_is_read_only_for_study_tlx(exported, tmp_path):
                   "allow_piped_input=true", input="")
     assert r.returncode == 2 and "study ext was imported (study import): its records are " \
         "read-only" in r.stderr, r.stderr
+
+
+# -- NASA-TLX data as labs record them --------------------------------------------------------------
+#: The seed paper's Table IV: WWL per subject (no assistance, robot-assisted), recorded per block.
+SEED_TABLE_IV = {"A": (54.2, 30.5), "B": (77.4, 74.0), "C": (41.2, 24.8), "D": (37.9, 23.8)}
+#: Subject labels as the paper has them: a protocol may declare that pattern.
+SEED_IDS = "protocol.participant_id_pattern='^[A-D]$'"
+
+
+def _seed_study(tmp_path):
+    """The seed's four subjects as a lab would bring them: a trials table (three test trials per
+    condition) and a per-block WWL table holding Table IV's values as printed."""
+    trials, tlx = [], []
+    for p, (wwl_u, wwl_a) in SEED_TABLE_IV.items():
+        for block, condition, wwl in ((1, "unassisted", wwl_u), (2, "assisted", wwl_a)):
+            trials += [dict(study="ext", participant=p, session=1, block=block, phase="test",
+                            condition=condition, trial=t, attempt=1, peg_from=0, peg_to=1,
+                            outcome="success", reason="completed", completion_time_s=50.0 + t,
+                            synthetic=False, trial_file="") for t in (1, 2, 3)]
+            tlx.append(dict(study="ext", participant=p, block=block, condition=condition,
+                            wwl=wwl, entry=1, synthetic=False))
+    pd.DataFrame(trials).to_csv(tmp_path / "trials.csv", index=False)
+    pd.DataFrame(tlx).to_csv(tmp_path / "wwl.csv", index=False)
+    return tmp_path / "trials.csv", tmp_path / "wwl.csv"
+
+
+def test_a_per_block_wwl_form_imports_the_seeds_table_iv_as_printed(tmp_path):
+    from analysis.schema import describe_tlx_form, validate_tlx
+    from analysis.units import paired, tlx_values
+
+    trials, wwl = _seed_study(tmp_path)
+    here = tmp_path / "here"
+    # the manual's form needs the six ratings and weights behind each WWL: refused, one line
+    r = _import(here, f"trials={trials}", f"tlx={wwl}", SEED_IDS)
+    assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1, r.stderr
+    assert "wwl.csv line 1 (header): tlx: missing column(s) mental" in r.stderr
+    assert "nothing was imported" in r.stderr and not (here / "ext").exists()
+    r = _import(here, f"trials={trials}", f"tlx={wwl}", SEED_IDS, "protocol.tlx.record=score")
+    assert r.returncode == 0, r.stderr
+    assert "8 NASA-TLX form(s)" in r.stdout
+    with StudyStore.open(here, "ext", create=False) as st:
+        tlx = st.tlx_table()
+    assert set(tlx.tlx_form) == {"weighted-step5-score"}  # the stored data name the form
+    assert list(tlx.wwl) == [v for pair in SEED_TABLE_IV.values() for v in pair]
+    form = describe_tlx_form(tlx)
+    assert (form.form, form.workload_measure, form.record) == ("weighted-step5-score", "wwl",
+                                                               "score")
+    wide, left_out = paired(tlx_values(validate_tlx(tlx), "wwl"), measure="wwl")
+    assert left_out.empty and list(wide.participant) == ["A", "B", "C", "D"]
+    assert wide.unassisted.mean() == pytest.approx(52.675)  # 52.7 to one decimal
+    assert wide.assisted.mean() == pytest.approx(38.275)  # 38.3
+    assert (round(wide.unassisted.mean(), 1), round(wide.assisted.mean(), 1)) == (52.7, 38.3)
+
+
+@pytest.mark.parametrize("change, drop, protocol, words", [
+    ({"mental": 52}, [], [], "tlx row 1: mental 52 is not a multiple of 5; ratings are 0-100 in "
+                             "steps of 5"),
+    ({"mental": 52.5}, ["tlx_form"], ["protocol.tlx.resolution=step1"],
+     "tlx row 1: mental 52.5 is not a whole number; ratings are whole numbers 0-100"),
+    ({"tlx_form": "raw-step5-scales"}, [], [],
+     "tlx row 1: tlx_form 'raw-step5-scales' is not the protocol's NASA-TLX form "
+     "'weighted-step5-scales'"),
+    ({}, ["tlx_form", "wwl"], ["protocol.tlx.weighting=raw"],
+     "tlx row 1: w_mental 5 has no place in this form: the form raw-step5-scales has no "
+     "pairwise comparisons"),
+])
+def test_tlx_rows_are_validated_against_the_declared_form(exported, tmp_path, change, drop,
+                                                          protocol, words):
+    _, out = exported
+    tlx = pd.read_csv(out / "tlx.csv", keep_default_na=False, na_values=[""]).drop(columns=drop)
+    for col, value in change.items():
+        tlx[col] = tlx[col].astype(object)
+        tlx.loc[0, col] = value
+    if "w_mental" in words:
+        tlx.loc[0, "w_mental"] = 5  # a raw TLX row still carrying its weights
+    tlx.to_csv(tmp_path / "tlx.csv", index=False)
+    here = tmp_path / "here"
+    r = _import(here, f"trials={out / 'trials.csv'}", f"tlx={tmp_path / 'tlx.csv'}", *protocol)
+    assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1, r.stderr
+    assert words in r.stderr and "nothing was imported" in r.stderr, r.stderr
+    assert not (here / "ext" / "study.sqlite").exists()
+
+
+def test_a_step1_form_takes_whole_number_ratings_and_records_its_form(exported, tmp_path):
+    _, out = exported
+    tlx = pd.read_csv(out / "tlx.csv", keep_default_na=False, na_values=[""])
+    tlx = tlx.drop(columns=["tlx_form"])
+    tlx.loc[0, "mental"] += 2  # 2 off the 5-point grid
+    weights = tlx.loc[0, [f"w_{k}" for k in ("mental", "physical", "temporal", "performance",
+                                             "effort", "frustration")]].to_numpy(float)
+    tlx.loc[0, "wwl"] += 2 * weights[0] / 15
+    tlx.loc[0, "raw_tlx"] += 2 / 6
+    tlx.to_csv(tmp_path / "tlx.csv", index=False)
+    here = tmp_path / "here"
+    r = _import(here, f"trials={out / 'trials.csv'}", f"tlx={tmp_path / 'tlx.csv'}",
+                "protocol.tlx.resolution=step1")
+    assert r.returncode == 0, r.stderr
+    with StudyStore.open(here, "ext", create=False) as st:
+        assert set(st.tlx_table().tlx_form) == {"weighted-step1-scales"}
