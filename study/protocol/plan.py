@@ -15,8 +15,12 @@ independently per block, so conditions differ only in the assistance. ``peg_from
 of a left peg, ``peg_to`` of a right peg. Pairs are drawn without replacement from all
 ``n_left x n_right`` pairs (whole cycles first when a block has more trials than pairs).
 ``seed`` seeds the operator's noise for that trial; an aborted trial is run again with the same
-seed. Every draw comes from the Generator passed in, in a fixed order: the plan is a pure function
-of (protocol, participant index, Generator state).
+seed. With ``trial_seeds: per_condition`` the peg pairs and their order are the same as with
+``shared``, and every block then draws its own seeds (after all other draws), so two conditions
+differ in the assistance and in independent operator noise (with shared seeds a placebo trial
+and the unassisted trial of its pegs share the operator's noise, and differ only by learning).
+Every draw comes from the Generator passed in, in a fixed order: the plan is a pure function of
+(protocol, participant index, Generator state).
 
 Plan format (``plan_version`` 1)::
 
@@ -140,6 +144,10 @@ def make_plan(protocol: ProtocolConfig, participant_index: int, rng: np.random.G
             for i in idx:
                 block_sets[i] = _draw_trial_set(protocol.blocks[i].trials, protocol.n_left_pegs,
                                                 protocol.n_right_pegs, rng)
+    if protocol.same_trials_across_conditions and protocol.trial_seeds == "per_condition":
+        for trials in block_sets:   # last, so the peg pairs and their order stay as with shared
+            for spec, seed in zip(trials, rng.integers(0, SEED_HIGH, size=len(trials))):
+                spec["seed"] = int(seed)
 
     blocks = []
     seq = 0

@@ -5,7 +5,8 @@ condition, a number of trials, whether a NASA-TLX form follows it, and an option
 after it. The conditions are counterbalanced across participants (see :mod:`study.protocol.plan`):
 the blocks are written for participant index 0, and other participants get the conditions
 permuted by a row of a balanced Latin square (AB/BA for two conditions). Within a phase, blocks of
-different conditions get the same peg pairs and operator seeds, shuffled.
+different conditions get the same peg pairs and operator seeds, shuffled; ``trial_seeds:
+per_condition`` keeps the peg pairs and gives each block its own operator seeds.
 
 Participant metadata fields are defined here too (name, question, allowed values): the harness
 records only these, validated, under a pseudonymous ID; never a name.
@@ -26,6 +27,8 @@ from contracts.errors import ConfigError, require
 from contracts.tlx_form import RECORDS, RESOLUTIONS, WEIGHTINGS, TlxFormSpec
 
 COUNTERBALANCE: tuple[str, ...] = ("latin_square", "none")
+#: How a phase's conditions share operator noise seeds (see ``trial_seeds``).
+TRIAL_SEEDS: tuple[str, ...] = ("shared", "per_condition")
 
 #: Field names that would record who a person is; a protocol may not define them.
 FORBIDDEN_FIELDS = frozenset({"name", "first_name", "last_name", "surname", "full_name",
@@ -96,6 +99,10 @@ class ProtocolConfig:
     counterbalance: str = "latin_square"
     #: Within a phase, every condition gets the same peg pairs and seeds (shuffled).
     same_trials_across_conditions: bool = True
+    #: With same_trials_across_conditions: ``shared`` (the same operator noise seeds too) or
+    #: ``per_condition`` (the same peg pairs, each block its own operator noise seeds: what a
+    #: placebo against unassisted needs, which with shared seeds differ only by learning).
+    trial_seeds: str = "shared"
     #: Pegs on each side of the board (peg indices are 0 .. n-1); must match the apparatus.
     n_left_pegs: int = 3
     n_right_pegs: int = 3
@@ -121,6 +128,12 @@ class ProtocolConfig:
             require(b.rest_after_s >= 0, f"{key}.rest_after_s", b.rest_after_s, "must be >= 0")
         require(self.counterbalance in COUNTERBALANCE, "protocol.counterbalance",
                  self.counterbalance, f"allowed: {', '.join(COUNTERBALANCE)}")
+        require(self.trial_seeds in TRIAL_SEEDS, "protocol.trial_seeds", self.trial_seeds,
+                f"allowed: {', '.join(TRIAL_SEEDS)}")
+        require(self.trial_seeds == "shared" or self.same_trials_across_conditions,
+                "protocol.trial_seeds", self.trial_seeds,
+                "per_condition needs same_trials_across_conditions=true (otherwise every block "
+                "draws its own peg pairs and seeds)")
         require(1 <= self.n_left_pegs <= 16, "protocol.n_left_pegs", self.n_left_pegs,
                  "must be 1..16")
         require(1 <= self.n_right_pegs <= 16, "protocol.n_right_pegs", self.n_right_pegs,
