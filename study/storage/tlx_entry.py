@@ -47,8 +47,15 @@ def session_tlx_form(db: StudyDb, session_id: int) -> TlxFormSpec:
 
 
 def study_tlx_form(db: StudyDb) -> TlxFormSpec:
-    """The NASA-TLX form of the study: its first session's (every session follows the protocol
-    of the first), the default form while it has none."""
+    """The NASA-TLX form of the study: for an imported study its TLX table's (the form the
+    import validated it against), otherwise its first session's (every session follows the
+    protocol of the first); the default form while it has none."""
+    from study.storage import imports
+
+    if imports.has_import(db.conn):
+        from analysis.schema import tlx_form_of
+
+        return tlx_form_of(imports.imported_table(db.conn, "tlx"))
     first = db.conn.execute("SELECT id FROM sessions ORDER BY id LIMIT 1").fetchone()
     return DEFAULT_FORM if first is None else session_tlx_form(db, int(first[0]))
 

@@ -305,6 +305,7 @@ def test_a_per_block_wwl_form_imports_the_seeds_table_iv_as_printed(tmp_path):
     assert "8 NASA-TLX form(s)" in r.stdout
     with StudyStore.open(here, "ext", create=False) as st:
         tlx = st.tlx_table()
+        assert st.tlx_form_spec().id == "weighted-step5-score"
     assert set(tlx.tlx_form) == {"weighted-step5-score"}  # the stored data name the form
     assert list(tlx.wwl) == [v for pair in SEED_TABLE_IV.values() for v in pair]
     form = describe_tlx_form(tlx)
