@@ -45,8 +45,9 @@ class CorrectConfig:
     attempt: int = 1
     #: Entry of a double-entered paper form: 1 or 2 (target=tlx).
     entry: int = 1
-    #: The field to correct: a TLX scale (mental, ...) or pair (pick7), a trial column
-    #: (outcome, ...), or a participant metadata field.
+    #: The field to correct: a TLX scale (mental, ...) or pair (pick7), or the score of a
+    #: score-only TLX form (wwl, raw_tlx), a trial column (outcome, ...), or a participant
+    #: metadata field.
     field: Optional[str] = None
     #: The new value.
     value: Optional[str] = None
