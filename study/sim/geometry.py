@@ -1,7 +1,45 @@
-"""Small rotation helpers (numpy only), so the rest of the simulator reads as geometry."""
+"""Small rotation helpers (numpy only), so the rest of the simulator reads as geometry.
+
+They run every control step, so they avoid numpy's argument handling where it costs more than the
+arithmetic, and compute exactly what the numpy functions they stand for compute (bit for bit):
+:func:`norm` is ``np.linalg.norm`` of a float array, :func:`clamp` is ``np.clip`` of a scalar.
+"""
 from __future__ import annotations
 
 import numpy as np
+
+_I3 = np.eye(3)
+_I3.flags.writeable = False
+
+
+def norm(v: np.ndarray) -> np.floating:
+    """Euclidean norm of a float array (Frobenius for a matrix), as ``np.linalg.norm(v)``.
+
+    Parameters
+    ----------
+    v : ndarray
+        A float array.
+
+    Returns
+    -------
+    numpy.float64
+    """
+    x = v.ravel(order="K")
+    return np.sqrt(x.dot(x))
+
+
+def clamp(x: float, lo: float, hi: float) -> float:
+    """``x`` limited to ``[lo, hi]``, as ``np.clip`` of a scalar (NaN and signed zeros alike).
+
+    Parameters
+    ----------
+    x, lo, hi : float
+
+    Returns
+    -------
+    float
+    """
+    return min(max(x, lo), hi)
 
 
 def rot_x(a: float) -> np.ndarray:
@@ -22,7 +60,7 @@ def rot_z(a: float) -> np.ndarray:
 def mat_to_quat(R: np.ndarray) -> np.ndarray:
     """Rotation matrix -> unit quaternion (w, x, y, z) with w >= 0."""
     R = np.asarray(R, dtype=float)
-    t = np.trace(R)
+    t = R.trace()
     if t > 0:
         s = np.sqrt(t + 1.0) * 2
         q = np.array([0.25 * s, (R[2, 1] - R[1, 2]) / s, (R[0, 2] - R[2, 0]) / s,
@@ -39,7 +77,7 @@ def mat_to_quat(R: np.ndarray) -> np.ndarray:
         s = np.sqrt(1.0 + R[2, 2] - R[0, 0] - R[1, 1]) * 2
         q = np.array([(R[1, 0] - R[0, 1]) / s, (R[0, 2] + R[2, 0]) / s,
                       (R[1, 2] + R[2, 1]) / s, 0.25 * s])
-    q /= np.linalg.norm(q)
+    q /= norm(q)
     return q if q[0] >= 0 else -q
 
 
@@ -55,18 +93,18 @@ def quat_to_mat(q: np.ndarray) -> np.ndarray:
 def rotvec_to_mat(v: np.ndarray) -> np.ndarray:
     """Rodrigues: rotation by |v| about v."""
     v = np.asarray(v, dtype=float)
-    a = np.linalg.norm(v)
+    a = norm(v)
     if a < 1e-12:
         return np.eye(3)
     k = v / a
     K = np.array([[0, -k[2], k[1]], [k[2], 0, -k[0]], [-k[1], k[0], 0]])
-    return np.eye(3) + np.sin(a) * K + (1 - np.cos(a)) * (K @ K)
+    return _I3 + np.sin(a) * K + (1 - np.cos(a)) * (K @ K)
 
 
 def mat_to_rotvec(R: np.ndarray) -> np.ndarray:
     """Inverse of :func:`rotvec_to_mat` (angle in [0, pi])."""
     R = np.asarray(R, dtype=float)
-    c = np.clip((np.trace(R) - 1) / 2, -1.0, 1.0)
+    c = clamp((R.trace() - 1) / 2, -1.0, 1.0)
     a = np.arccos(c)
     if a < 1e-9:
         return 0.5 * np.array([R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]])
@@ -76,7 +114,7 @@ def mat_to_rotvec(R: np.ndarray) -> np.ndarray:
         k = np.sqrt(np.clip(np.diag(M), 0, None))
         i = int(np.argmax(k))
         k[:] = M[i] / k[i]
-        return a * k / np.linalg.norm(k)
+        return a * k / norm(k)
     w = np.array([R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]]) / (2 * np.sin(a))
     return a * w
 
@@ -90,8 +128,8 @@ def angle_between(a: np.ndarray, b: np.ndarray) -> float:
     """Angle between two vectors, rad."""
     a = np.asarray(a, float)
     b = np.asarray(b, float)
-    c = np.dot(a, b) / (np.linalg.norm(a) * np.linalg.norm(b) + 1e-15)
-    return float(np.arccos(np.clip(c, -1.0, 1.0)))
+    c = np.dot(a, b) / (norm(a) * norm(b) + 1e-15)
+    return float(np.arccos(clamp(c, -1.0, 1.0)))
 
 
 def frame_from_axes(opening: np.ndarray, approach: np.ndarray) -> np.ndarray:

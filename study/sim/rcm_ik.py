@@ -15,16 +15,29 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 
-from study.sim.geometry import rotation_error
+from study.sim.geometry import norm, rotation_error
 from study.sim.scene import ARM_JOINTS, GEN3_LIMITS, WRIST_JOINTS
 
 N_IK = len(ARM_JOINTS) + len(WRIST_JOINTS)  # 9 joints the IK moves
 
 
 def dls_pinv(J: np.ndarray, damping: float) -> np.ndarray:
-    """Damped least-squares pseudo-inverse J^T (J J^T + lambda^2 I)^-1."""
+    """Damped least-squares pseudo-inverse J^T (J J^T + lambda^2 I)^-1.
+
+    Parameters
+    ----------
+    J : ndarray
+        An (m, n) Jacobian.
+    damping : float
+        lambda.
+
+    Returns
+    -------
+    ndarray
+        (n, m).
+    """
     JJt = J @ J.T
-    JJt[np.diag_indices_from(JJt)] += damping ** 2
+    JJt.flat[::JJt.shape[0] + 1] += damping ** 2   # the diagonal
     return J.T @ np.linalg.inv(JJt)
 
 
@@ -50,33 +63,40 @@ class RcmKinematics:
             lo[7 + k], hi[7 + k] = model.joint(j).range
         self.lower, self.upper = lo, hi
         self._jp = np.zeros((3, model.nv))
-        self._jr = np.zeros((3, model.nv))
+        #: the tip Jacobian, position rows over rotation rows (mj_jac writes both halves)
+        self._jac = np.zeros((6, model.nv))
+        self._eye3 = np.eye(3)
+        # views into the scratch data, read after each :meth:`set`
+        d = self.data
+        self._qpos = d.qpos
+        self._top_xpos = d.site_xpos[self.shaft_top]
+        self._end_xpos = d.site_xpos[self.shaft_end]
+        self._tip_xpos = d.site_xpos[self.tip]
+        self._jaw_xmat = d.xmat[self.jaw_body].reshape(3, 3)
 
     def set(self, q: np.ndarray) -> None:
-        self.data.qpos[self.qadr] = q
+        self._qpos[self.qadr] = q
         mujoco.mj_kinematics(self.model, self.data)
         mujoco.mj_comPos(self.model, self.data)
 
     def rcm(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(e1, J1, a): RCM error vector, its Jacobian (3 x 9) and the shaft axis."""
-        top = self.data.site_xpos[self.shaft_top]
-        end = self.data.site_xpos[self.shaft_end]
-        a = end - top
-        a /= np.linalg.norm(a)
+        top = self._top_xpos
+        a = self._end_xpos - top
+        a /= norm(a)
         pc = top + a * np.dot(self.trocar - top, a)
-        P = np.eye(3) - np.outer(a, a)
+        P = self._eye3 - np.multiply(a[:, None], a[None, :])   # I - outer(a, a)
         e1 = P @ (self.trocar - pc)
         mujoco.mj_jac(self.model, self.data, self._jp, None, pc, self.shaft_body)
         return e1, P @ self._jp[:, self.dadr], a
 
     def tip_pose(self) -> tuple[np.ndarray, np.ndarray]:
-        return (self.data.site_xpos[self.tip].copy(),
-                self.data.xmat[self.jaw_body].reshape(3, 3).copy())
+        return self._tip_xpos.copy(), self._jaw_xmat.copy()
 
     def tip_jacobian(self) -> np.ndarray:
-        mujoco.mj_jac(self.model, self.data, self._jp, self._jr,
-                      self.data.site_xpos[self.tip], self.jaw_body)
-        return np.vstack([self._jp[:, self.dadr], self._jr[:, self.dadr]])
+        jac = self._jac
+        mujoco.mj_jac(self.model, self.data, jac[:3], jac[3:], self._tip_xpos, self.jaw_body)
+        return jac[:, self.dadr]
 
 
 class RcmIK:
@@ -93,6 +113,7 @@ class RcmIK:
         self.posture_gain = posture_gain
         self.q_posture = None if q_posture is None else np.asarray(q_posture, float)
         self.max_joint_speed = max_joint_speed
+        self._eyes: dict[int, np.ndarray] = {}
 
     def step(self, q: np.ndarray, p_des: np.ndarray, R_des: np.ndarray, v_ff: np.ndarray,
              w_ff: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
@@ -115,35 +136,49 @@ class RcmIK:
             # a joint at its limit is locked and the tasks re-solved with the others, so the
             # RCM (first priority) is kept by the joints that can still move
             active &= ~hit
-        q_next = np.clip(q + dq * dt, kin.lower, kin.upper)
+        q_next = q_next.clip(kin.lower, kin.upper)
         return q_next, (q_next - q) / dt
 
+    def _eye(self, n: int) -> np.ndarray:
+        eye = self._eyes.get(n)
+        if eye is None:
+            eye = self._eyes[n] = np.eye(n)
+            eye.flags.writeable = False
+        return eye
+
     def _solve(self, J1, J2, x1, x2, q, active) -> np.ndarray:
-        a = np.flatnonzero(active)
-        J1a, J2a = J1[:, a], J2[:, a]
-        n = len(a)
+        every = active.all()
+        if every:   # no joint locked (the common case): the whole Jacobians
+            J1a, J2a, n = J1, J2, N_IK
+        else:
+            a = np.flatnonzero(active)
+            J1a, J2a = J1[:, a], J2[:, a]
+            n = len(a)
         J1p = dls_pinv(J1a, self.damping)
-        N1 = np.eye(n) - J1p @ J1a
+        N1 = self._eye(n) - J1p @ J1a
         dq1 = J1p @ x1
         J2N1 = J2a @ N1
         dq2 = N1 @ (dls_pinv(J2N1, self.damping) @ (x2 - J2a @ dq1))
         if self.q_posture is not None and self.posture_gain > 0:
-            J12 = np.vstack([J1a, J2a])
-            N12 = np.eye(n) - dls_pinv(J12, self.damping) @ J12
-            dq2 += N12 @ (self.posture_gain * (self.q_posture[a] - q[a]))
+            J12 = np.concatenate((J1a, J2a))
+            N12 = self._eye(n) - dls_pinv(J12, self.damping) @ J12
+            dq_posture = self.q_posture - q if every else self.q_posture[a] - q[a]
+            dq2 += N12 @ (self.posture_gain * dq_posture)
         # joint speed limit: slow the secondary (tip) task first, so the RCM keeps priority
         lim = self.max_joint_speed
-        peak1 = np.max(np.abs(dq1)) if n else 0.0
+        peak1 = np.abs(dq1).max() if n else 0.0
         if peak1 >= lim:
             dqa = dq1 * (lim / peak1)
         else:
             dqa = dq1 + dq2
-            if np.max(np.abs(dqa)) > lim:
+            if np.abs(dqa).max() > lim:
                 lo, hi = 0.0, 1.0
                 for _ in range(20):  # largest scale of dq2 within the limit
                     mid = 0.5 * (lo + hi)
-                    lo, hi = (mid, hi) if np.max(np.abs(dq1 + mid * dq2)) <= lim else (lo, mid)
+                    lo, hi = (mid, hi) if np.abs(dq1 + mid * dq2).max() <= lim else (lo, mid)
                 dqa = dq1 + lo * dq2
+        if every:
+            return dqa
         dq = np.zeros(N_IK)
         dq[a] = dqa
         return dq
