@@ -50,7 +50,9 @@ def paired_figure(values: pd.DataFrame, measure: str | None = None, *, condition
     """Each participant's value per condition joined by a line (the seed's Fig. 6), with the
     condition means and 95% CIs over participants in black. ``values``: units.VALUE_COLUMNS."""
     v = values if measure is None else values[values["measure"] == measure]
-    measure = measure or (v["measure"].iloc[0] if len(v) else "")
+    if not len(v):
+        raise ValueError(f"no participant values of {measure or 'any measure'} to draw")
+    measure = measure or v["measure"].iloc[0]
     conditions = conditions or units.ordered_conditions(v["condition"])
     wide = v.pivot_table(index="participant", columns="condition", values="value", aggfunc="first")
     wide = wide.reindex(columns=conditions)
@@ -110,27 +112,52 @@ def tlx_figure(values: pd.DataFrame, *, conditions: list[str] | None = None) -> 
     return fig
 
 
+def learning_positions(trials: pd.DataFrame) -> pd.DataFrame:
+    """``trials`` with ``learning_x``: the trial's position in its condition counted from the
+    condition's first test trial (1, 2, ...), familiarisation trials at 0 and below.
+
+    Parameters
+    ----------
+    trials : DataFrame
+        The tidy trials table.
+
+    Returns
+    -------
+    DataFrame
+        A copy with ``condition_index`` (:func:`units.add_trial_indices`) and ``learning_x``.
+    """
+    df = units.add_trial_indices(trials) if "condition_index" not in trials.columns else trials.copy()
+    fam = (df["phase"] == PHASES[0]).groupby([df["participant"], df["condition"]]).transform("sum")
+    df["learning_x"] = df["condition_index"] - fam.astype(int)
+    return df
+
+
 def learning_curve_figure(trials: pd.DataFrame, measure: str = "completion_time_s") -> Figure:
     """Mean (and 95% CI over participants) of successful trials' ``measure`` at each position in
-    the condition's sequence of trials (``condition_index``, familiarisation included and shaded)."""
-    df = units.add_trial_indices(trials) if "condition_index" not in trials.columns else trials
+    the condition's sequence of trials: test trials at 1, 2, ..., the condition's familiarisation
+    trials (if it had any) at 0 and below, in the shaded band. A protocol that familiarises only
+    some conditions (validity: unassisted only) therefore never draws a test trial in the band.
+    Raises ``ValueError`` when no trial has a value."""
+    df = learning_positions(trials)
     ok = df[(df["outcome"] == "success") & df[measure].notna()]
+    if not len(ok):
+        raise ValueError(f"no successful trial with a value of {measure} to draw")
     fig = _figure(6.0, 3.6)
     ax = fig.add_subplot()
     fam = df[df["phase"] == PHASES[0]]
     if len(fam):
-        ax.axvspan(0.5, fam.groupby(["participant", "condition"])["condition_index"].max().median() + 0.5,
-                   color="0.92", zorder=0, label="familiarisation")
+        ax.axvspan(fam["learning_x"].min() - 0.5, 0.5, color="0.92", zorder=0, label="familiarisation")
     for i, c in enumerate(units.ordered_conditions(ok["condition"])):
         d = ok[ok["condition"] == c]
-        g = d.groupby("condition_index")[measure]
+        g = d.groupby("learning_x")[measure]
         idx = np.array(sorted(g.groups))
         m = g.mean().reindex(idx).to_numpy()
         ci = np.array([_ci(g.get_group(k).to_numpy()) for k in idx])
         ax.plot(idx, m, "-o", color=_colour(c, i), label=c, ms=4)
         ax.fill_between(idx, m - np.nan_to_num(ci), m + np.nan_to_num(ci), color=_colour(c, i), alpha=0.2)
     unit = units.measure_unit(measure)
-    ax.set_xlabel("trial in condition")
+    ax.set_xlabel("trial in condition (test trials 1, 2, ...; familiarisation at 0 and below)"
+                  if len(fam) else "test trial in condition")
     ax.set_ylabel(units.measure_label(measure) + (f" ({unit})" if unit else ""))
     ax.legend(frameon=False, fontsize=8)
     ax.set_title("Learning curves: mean and 95% CI over participants (successful trials)", fontsize=9)

@@ -8,11 +8,12 @@ from __future__ import annotations
 
 import base64
 import html
+import re
 from dataclasses import dataclass, field
 
 import pandas as pd
 
-from .tables import _cells, to_markdown
+from .tables import _cells, is_numeric_column, to_markdown
 
 
 @dataclass
@@ -75,38 +76,58 @@ def to_markdown_doc(blocks: list[Block]) -> str:
     return "\n".join(out)
 
 
+#: The page's style: tables fit a 1280 px window and an A4 page (text cells wrap, number cells
+#: do not; a table wider than the text scrolls on screen rather than being cut), and print
+#: without loss (smaller type, rows kept whole, headers repeated on each page).
 _STYLE = """
-body{font-family:system-ui,-apple-system,Segoe UI,Helvetica,Arial,sans-serif;max-width:60rem;margin:2rem auto;
+body{font-family:system-ui,-apple-system,Segoe UI,Helvetica,Arial,sans-serif;max-width:72rem;margin:2rem auto;
 padding:0 1rem;line-height:1.45;color:#222}
-table{border-collapse:collapse;margin:.5rem 0 1rem;font-size:.9rem}
-th,td{padding:.2rem .6rem;border-bottom:1px solid #ddd}
-thead th{border-bottom:2px solid #444;text-align:left}
-td.num{text-align:right;font-variant-numeric:tabular-nums}
+.table-wrap{max-width:100%;overflow-x:auto;margin:.5rem 0 1rem}
+table{border-collapse:collapse;font-size:.85rem}
+th,td{padding:.2rem .5rem;border-bottom:1px solid #ddd;vertical-align:top}
+td{overflow-wrap:anywhere}
+thead th{border-bottom:2px solid #444;text-align:left;white-space:nowrap}
+th.num,td.num{text-align:right;font-variant-numeric:tabular-nums;white-space:nowrap}
 caption{caption-side:top;text-align:left;font-style:italic;padding-bottom:.3rem}
 figure{margin:1rem 0} figure img{max-width:100%} figcaption{font-style:italic;font-size:.9rem}
-code{background:#f4f4f4;padding:0 .2rem} .files{font-size:.8rem;color:#555}
+code{background:#f4f4f4;padding:0 .2rem;overflow-wrap:anywhere} .files{font-size:.8rem;color:#555}
+@page{size:A4;margin:12mm}
+@media print{
+body{max-width:none;margin:0;padding:0;font-size:9pt}
+.table-wrap{overflow:visible}
+table{font-size:7pt;page-break-inside:auto} th,td{padding:.1rem .25rem}
+thead{display:table-header-group} tr,figure{break-inside:avoid}
+figure img{max-height:120mm}
+}
 """
 
 
+_ITALIC = re.compile(r"(?<![*\w])\*(?![*\s])([^*]+?)(?<!\s)\*(?![*\w])")
+
+
 def _inline(text: str) -> str:
-    """Escape text, keeping `code` spans and **bold** of the Markdown source."""
+    """Escape text, keeping `code` spans, **bold** and *italic* of the Markdown source."""
     parts = html.escape(text).split("`")
-    s = "".join(f"<code>{p}</code>" if i % 2 else p for i, p in enumerate(parts))
+    s = "".join(f"<code>{p}</code>" if i % 2 else _ITALIC.sub(r"<em>\1</em>", p) for i, p in enumerate(parts))
     bold = s.split("**")
     return "".join(f"<strong>{p}</strong>" if i % 2 else p for i, p in enumerate(bold))
 
 
+_NUM = ' class="num"'
+
+
 def _table_html(t: Table) -> str:
     df = t.df
-    num = [pd.api.types.is_numeric_dtype(df[c]) for c in df.columns]
-    rows = ["<table>"]
+    num = [is_numeric_column(df[c]) for c in df.columns]
+    rows = ["<div class=\"table-wrap\"><table>"]
     if t.caption:
         rows.append(f"<caption>{_inline(t.caption)}</caption>")
-    rows.append("<thead><tr>" + "".join(f"<th>{html.escape(str(c))}</th>" for c in df.columns) + "</tr></thead><tbody>")
+    head = "".join(f"<th{_NUM if n else ''}>{html.escape(str(c))}</th>" for c, n in zip(df.columns, num))
+    rows.append(f"<thead><tr>{head}</tr></thead><tbody>")
     for r in _cells(df, t.digits):
         rows.append("<tr>" + "".join(f"<td class=\"{'num' if n else ''}\">{html.escape(v)}</td>" for v, n in zip(r, num))
                     + "</tr>")
-    rows.append("</tbody></table>")
+    rows.append("</tbody></table></div>")
     if t.files:
         rows.append(f"<p class=\"files\">{_inline(_files_note(t.files))}</p>")
     return "\n".join(rows)

@@ -23,10 +23,14 @@ from typing import Iterable, Mapping
 import numpy as np
 import pandas as pd
 
-from . import figures, stats, tables, units
+from contracts.tlx_form import TlxFormSpec
+
+from . import figures, labels, methods, stats, tables, units
+from .brief import brief_sentences, families_sentence
 from .compare import Analysis, analyse
 from .render import Bullets, Heading, Image, Paragraph, Table, to_html_doc, to_markdown_doc
-from .schema import PRIMARY_COMPARISON, REFERENCE, TLX_SCALES, validate_tlx, validate_trials
+from .results_table import LATEX_HEADERS, other_tests_table, results_table
+from .schema import TLX_SCALES, validate_tlx, validate_trials
 
 MANIFEST = "manifest.json"
 #: ``study power``'s folder inside a report folder: not the report's, never replaced by it.
@@ -39,9 +43,9 @@ MAX_ROWS_INLINE = 40
 #: Provenance items shown first, in this order; other keys of ``provenance`` follow.
 PROVENANCE_KEYS = ("study", "protocol", "code_version", "segmenter_model")
 
-_STAT_SHOW = ["outcome", "comparison", "family", "test", "n", "mean_unassisted", "mean_assisted", "mean_diff",
-              "ci_low", "ci_high", "statistic", "df", "p", "p_holm", "effect_size", "effect_name"]
-_STAT_DIGITS = {"p": 4, "p_holm": 4, "statistic": 3, "effect_size": 3, "df": 0}
+#: Segmentation metrics of the report's Table I (the seed's columns); the others go in a second
+#: table, so that each prints within the page.
+TABLE_I_METRICS: tuple[str, ...] = ("accuracy", "edit", "f1_10", "f1_25", "f1_50")
 
 
 def _declared(exclusions) -> pd.DataFrame:
@@ -109,24 +113,34 @@ class _Writer:
             (root / sub).mkdir(parents=True, exist_ok=True)
 
     def csv(self, df: pd.DataFrame, name: str) -> str:
+        """Write ``data/<name>.csv`` (counts as integers); returns its path in the report."""
         rel = f"data/{name}.csv"
         if rel in self.files:
             raise RuntimeError(f"report bug: {rel} written twice")
-        tables.to_csv(df, self.root / rel)
+        tables.to_csv(labels.integer_counts(df), self.root / rel)
         self.files.append(rel)
         return rel
 
     def table(self, df: pd.DataFrame, name: str, caption: str, digits=2, inline: pd.DataFrame | None = None,
-              latex: bool = True, csv: bool = True) -> None:
-        """A table in the text, its CSV in data/ (``csv=False``: already written under ``name``)
-        and its LaTeX in tables/."""
-        files = [self.csv(df, name) if csv else f"data/{name}.csv"]
+              latex: bool = True, csv: bool = True, *, shown: pd.DataFrame | None = None,
+              headers: dict | None = None, data: str | None = None, latex_headers: dict | None = None) -> None:
+        """A table in the text, its CSV in data/ and its LaTeX in tables/.
+
+        ``df`` is the tidy table written to ``data/<name>.csv`` (``csv=False``: already written,
+        as ``data`` or ``data/<name>.csv``). ``shown`` is what a reader sees (default ``df``), in
+        full in the LaTeX and as ``inline`` (its first rows, default all) in the text; both are
+        relabelled (:func:`analysis.labels.present`, ``headers`` over its labels)."""
+        files = [self.csv(df, name) if csv else (data or f"data/{name}.csv")]
+        full = labels.present(df if shown is None else shown, headers)
+        text = full if inline is None else labels.present(inline, headers)
+        dg = labels.relabel_digits(digits, headers)
         if latex:
             rel = f"tables/{name}.tex"
-            (self.root / rel).write_text(tables.to_latex(df, caption=caption, label=f"tab:{name}", digits=digits))
+            (self.root / rel).write_text(tables.to_latex(full, caption=caption, label=f"tab:{name}", digits=dg,
+                                                         headers=latex_headers))
             self.files.append(rel)
             files.append(rel)
-        self.blocks.append(Table(df if inline is None else inline, caption, digits, files))
+        self.blocks.append(Table(text, caption, dg, files))
 
     def figure(self, fig, name: str, caption: str) -> None:
         png, pdf, data = figures.save_figure(fig, self.root / "figures" / name)
@@ -166,13 +180,26 @@ def _exclusion_blocks(w: _Writer, a: Analysis, declared_rows: pd.DataFrame) -> N
         w.csv(excl, "exclusions")
 
 
-def _participant_table(w: _Writer, df: pd.DataFrame, name: str, caption: str) -> None:
+def _participant_table(w: _Writer, df: pd.DataFrame, name: str, caption: str, empty: str) -> None:
+    """A per-participant table (seed Tables III and IV), or the sentence ``empty`` when no
+    participant has a value."""
+    if not (df["participant"] != tables.ALL).any():
+        w.add(Paragraph(empty))
+        return
     n_all = df.attrs.get("n_all", 0)
     cap = f"{caption}; All = mean of the {n_all} participant means with every condition"
-    inline = df if len(df) - 1 <= MAX_ROWS_INLINE else df[df["participant"] == tables.ALL]
-    if inline is not df:
+    inline = None if len(df) - 1 <= MAX_ROWS_INLINE else df[df["participant"] == tables.ALL]
+    if inline is not None:
         cap += f" ({len(df) - 1} participants: All row shown, every row in data/{name}.csv)"
     w.table(df, name, cap, inline=inline)
+
+
+def _summary_shown(summary: pd.DataFrame) -> pd.DataFrame:
+    """A summary table (measure, label, unit, condition, n, mean, sd) as a reader sees it: the
+    measure with its unit, the condition, n, M, SD."""
+    out = summary[["measure", "condition", "n", "mean", "sd"]].copy()
+    out["measure"] = out["measure"].map(labels.measure_heading)
+    return out
 
 
 def _stat_rows(a: Analysis, **where) -> pd.DataFrame:
@@ -182,31 +209,51 @@ def _stat_rows(a: Analysis, **where) -> pd.DataFrame:
     return s
 
 
-def _results_blocks(w: _Writer, a: Analysis) -> None:
+def _results_blocks(w: _Writer, a: Analysis, caveats: list[str]) -> None:
     w.add(Heading("Results in brief"))
     if not a.design["comparisons"]:
         held = (f"hold only the condition(s) {', '.join(a.design['conditions'])}" if a.design["conditions"]
                 else "are none")
         w.add(Paragraph(f"No paired comparison is possible: the {a.design['phase'] or ''} trials {held}. "
                         "Tables show what there is."))
+        if caveats:
+            w.add(Paragraph(" ".join(caveats)))
         return
-    items = []
-    prim = _stat_rows(a, family="primary")
-    for r in prim.itertuples(index=False):
-        items.append(stats.apa(r._asdict()))
-    for r in _stat_rows(a, test="mixedlm").itertuples(index=False):
-        items.append(stats.apa(r._asdict()))
-    for r in _stat_rows(a, test="wilcoxon", outcome=["completion_time_s", "wwl"],
-                        comparison=f"{PRIMARY_COMPARISON} - {REFERENCE}").itertuples(index=False):
-        items.append(stats.apa(r._asdict()))
-    n = a.design["n_primary"]
+    items = brief_sentences(a.statistics, a.design["comparisons"])
+    t_ct = _stat_rows(a, test="paired_t", outcome="completion_time_s")
+    n = a.design["n_primary"] or (int(t_ct["n"].max()) if len(t_ct) else 0)
     if n >= 2:
         dz = stats.sensitivity_power(n)
         items.append(f"Sensitivity: with n = {n} pairs, a two-sided paired t-test at alpha = .05 has 80% power only "
                      f"for |d_z| >= {dz:.2f}.")
-    w.add(Paragraph("Primary family (Holm-corrected): paired t-tests on completion time and WWL, "
-                    f"{PRIMARY_COMPARISON} minus {REFERENCE}; negative differences mean lower with assistance."),
-          Bullets(items or ["No primary test could be computed (see the exclusions)."]))
+    w.add(Paragraph(families_sentence(a.design["comparisons"]) + " Each sentence names its comparison."),
+          Bullets(items or ["No test could be computed (see the exclusions)."]))
+    if caveats:
+        w.add(Paragraph("**Synthetic participants.** " + " ".join(caveats)))
+
+
+def _accuracy_blocks(w: _Writer, acc: pd.DataFrame) -> None:
+    """Seed Table I (accuracy, edit, F1) and the transition scores, as M (SD) over sequences."""
+    w.csv(acc, "segmentation_per_sequence")
+    by = [c for c in ("method", "decoding", "split") if c in acc.columns] or ["split"]
+    table = tables.accuracy_table(acc, by=by)
+    metrics = [c[:-5] for c in table.columns if c.endswith("_mean")]
+    first = [m for m in TABLE_I_METRICS if m in metrics]
+    rest = [m for m in metrics if m not in first]
+    over = f"M (SD) over sequences per {' x '.join(by)}"
+    names = {m: labels.SEGMENTATION_LABELS.get(m, m) for m in metrics}
+    w.table(table, "segmentation_accuracy", shown=tables.mean_sd_table(table, first or metrics, names),
+            caption=f"Segmentation of held-out and training demonstrations (seed Table I): {over}")
+    if first and rest:
+        w.table(table, "segmentation_transitions", csv=False, data="data/segmentation_accuracy.csv",
+                shown=tables.mean_sd_table(table, rest, names),
+                caption=f"Transitions found within the evaluation's tolerance: {over}")
+
+
+def _closed_loop_shown(summary: pd.DataFrame) -> pd.DataFrame:
+    out = summary.copy()
+    out["metric"] = out["metric"].map(lambda m: labels.CLOSED_LOOP_LABELS.get(m, m))
+    return out
 
 
 def _segmentation_blocks(w: _Writer, seg: Mapping) -> None:
@@ -214,36 +261,39 @@ def _segmentation_blocks(w: _Writer, seg: Mapping) -> None:
     if seg.get("model"):
         w.add(Paragraph(f"Segmenter model: `{seg['model']}`."))
     if seg.get("accuracy") is not None and len(seg["accuracy"]):
-        acc = seg["accuracy"]
-        w.csv(acc, "segmentation_per_sequence")
-        by = [c for c in ("method", "decoding", "split") if c in acc.columns] or ["split"]
-        w.table(tables.accuracy_table(acc, by=by), "segmentation_accuracy",
-                "Segmentation of held-out and training demonstrations (seed Table I): mean and SD over "
-                f"sequences per {' x '.join(by)} (accuracy 0-1; edit and F1 0-100)", digits=3)
+        _accuracy_blocks(w, seg["accuracy"])
     if seg.get("closed_loop") is not None and len(seg["closed_loop"]):
         cl = seg["closed_loop"]
         w.csv(cl, "closed_loop_per_trial")
         num = [c for c in cl.columns if pd.api.types.is_numeric_dtype(cl[c]) and c not in ("trial", "block", "attempt")]
         summ = pd.DataFrame([dict(metric=c, n=int(cl[c].notna().sum()), mean=float(cl[c].mean()),
                                   sd=float(cl[c].std(ddof=1))) for c in num])
-        w.table(summ, "closed_loop", "Closed loop, over the study's assisted trials (times in s, accuracy 0-1)", digits=3)
+        w.table(summ, "closed_loop", "Closed loop, over the study's assisted trials: M and SD per trial "
+                "(n = trials with a value)", digits=3, shown=_closed_loop_shown(summ),
+                headers={"metric": "Measure", "n": "Trials"})
     left = seg.get("closed_loop_left_out")
     if left is not None and len(left):
         w.csv(left, "closed_loop_left_out")
         w.table(left, "closed_loop_left_out", "Trial files left out of the closed-loop measures, "
-                "and why (they failed the check against the SHA-256 their rows recorded)")
+                "and why (they failed the check against the SHA-256 their rows recorded)", csv=False)
     if seg.get("latency") is not None and len(seg["latency"]):
         lat = seg["latency"]
         w.csv(tables.latency_long(lat), "latency_per_frame")
         w.table(tables.latency_table(lat), "latency", "Online time per frame by module (ms; seed Table II), "
-                "streaming held-out demonstrations", digits=2)
-        w.figure(figures.latency_figure(lat), "latency", "Online segmentation time per frame, by module")
+                "streaming held-out demonstrations (study evaluate)", digits=2)
+        w.figure(figures.latency_figure(lat), "latency", "Online segmentation time per frame, by module, "
+                 "streaming held-out demonstrations")
     live = seg.get("live_latency")
     if live is not None and len(live):
         live = live.drop(columns=[c for c in ("trial_id",) if c in live.columns])
         w.csv(tables.latency_long(live), "live_latency_per_frame")
+        offline = seg.get("latency") is not None and len(seg["latency"])
         w.table(tables.latency_table(live), "live_latency", "Online time per frame by module (ms), in the "
-                "study's own assisted trials (the segmenter ran beside the simulation)", digits=2)
+                "study's own assisted trials (the segmenter ran beside the simulation)"
+                + ("" if offline else "; no offline evaluation (study evaluate) was found"), digits=2)
+        if not offline:
+            w.figure(figures.latency_figure(live), "live_latency", "Online segmentation time per frame, by "
+                     "module, in the study's own assisted trials")
     tl = seg.get("timeline")
     if tl is not None:
         w.figure(figures.segmentation_timeline(tl["truth"], tl["predicted"], tl["times"], list(tl["segments"]),
@@ -254,21 +304,52 @@ def _segmentation_blocks(w: _Writer, seg: Mapping) -> None:
 def write_report(out_dir: str | Path, trials: pd.DataFrame, tlx: pd.DataFrame | None,
                  provenance: Mapping, segmentation: Mapping | None = None,
                  exclusions: pd.DataFrame | Iterable[Mapping] | None = None, *, overwrite: bool = False,
-                 phase: str | None = "test", mixed: bool = True, power_section: list | None = None) -> Path:
+                 phase: str | None = "test", mixed: bool = True, power_section: list | None = None,
+                 protocol: Mapping | None = None, tlx_form: TlxFormSpec | Mapping | None = None,
+                 software: Mapping[str, str] | None = None) -> Path:
     """Write the report of a study into ``out_dir`` and return the path of ``report.md``.
 
-    ``trials``/``tlx``: tidy tables (schema.TRIAL_COLUMNS / TLX_COLUMNS; validated here, a bad row
-    raises ``SchemaError``); ``tlx`` may be None or empty. ``provenance``: at least ``protocol``,
-    ``code_version``, ``segmenter_model`` (shown as "not recorded" when absent); other keys are
-    listed too. ``segmentation`` (optional): ``model`` (str), ``accuracy`` (DataFrame, one row per
-    sequence: ``split`` + metric columns), ``latency`` (per-frame module times in s, wide or
-    ``module``/``time_s``), ``closed_loop`` (per assisted trial, e.g. ``accuracy``,
-    ``activation_delay_s``), ``timeline`` (dict of ``truth``, ``predicted``, ``times``, ``segments``
-    [, ``title``]). ``exclusions``: declared exclusions (``participant``, ``reason`` [, ``condition``,
-    ``block``, ``trial``]) removed before analysis and listed. ``overwrite``: replace the files of an
-    existing report; without it a non-empty ``out_dir`` raises ``FileExistsError`` (its ``power/``
-    folder, ``study power``'s, does not count and is kept). ``power_section``: blocks of that
-    analysis (``analysis.power_report.load_section``), shown after the sensitivity power.
+    Parameters
+    ----------
+    out_dir : path-like
+        The report folder. Without ``overwrite`` a non-empty folder raises ``FileExistsError``
+        (its ``power/`` folder, ``study power``'s, does not count and is kept).
+    trials, tlx : DataFrame
+        Tidy tables (``schema.TRIAL_COLUMNS`` / ``TLX_COLUMNS``; validated here, a bad row raises
+        ``SchemaError``); ``tlx`` may be None or empty.
+    provenance : mapping
+        At least ``protocol``, ``code_version``, ``segmenter_model`` (shown as "not recorded"
+        when absent); other keys are listed too.
+    segmentation : mapping, optional
+        ``model`` (str); ``accuracy`` (one row per sequence: ``split`` + metric columns);
+        ``latency`` (per-frame module times in s of the offline evaluation, wide or
+        ``module``/``time_s``); ``live_latency`` (the same, in the study's own assisted trials);
+        ``closed_loop`` (per assisted trial); ``closed_loop_left_out``; ``timeline`` (dict of
+        ``truth``, ``predicted``, ``times``, ``segments`` [, ``title``]).
+    exclusions : DataFrame or iterable of mappings, optional
+        Declared exclusions (``participant``, ``reason`` [, ``condition``, ``block``,
+        ``trial``]), removed before the analysis and listed.
+    overwrite : bool
+        Replace the files of an existing report.
+    phase : str or None
+        The phase analysed (None: every phase).
+    mixed : bool
+        Fit the mixed model.
+    power_section : list, optional
+        Blocks of ``study power``'s analysis (``analysis.power_report.load_section``), shown
+        after the sensitivity power.
+    protocol : mapping, optional
+        The study's protocol as its sessions stored it (blocks, counterbalancing, ``tlx``), for
+        the methods; without it the methods read the design from the trials table.
+    tlx_form : TlxFormSpec or mapping, optional
+        The study's NASA-TLX form (default: the protocol's ``tlx``, else the manual's form).
+    software : mapping, optional
+        Software name -> version for the methods (default: the versions installed here).
+
+    Returns
+    -------
+    Path
+        ``out_dir / "report.md"``.
     """
     out_dir = Path(out_dir)
     if out_dir.exists() and not out_dir.is_dir():
@@ -284,12 +365,15 @@ def write_report(out_dir: str | Path, trials: pd.DataFrame, tlx: pd.DataFrame | 
     a = analyse(trials, tlx, phase=phase, mixed=mixed)
     if len(declared_rows):
         a.exclusions = pd.concat([declared_rows, a.exclusions], ignore_index=True)
+    if tlx_form is None and protocol:
+        tlx_form = protocol.get("tlx")
+    context = dict(protocol=protocol, tlx_form=tlx_form, software=software, mixed=mixed)
 
     out_dir.parent.mkdir(parents=True, exist_ok=True)
     stage = Path(tempfile.mkdtemp(prefix=f".{out_dir.name}.", dir=out_dir.parent))
     try:
         w = _Writer(stage)
-        _build(w, a, trials, tlx, provenance, segmentation, declared_rows, people, power_section)
+        _build(w, a, trials, tlx, provenance, segmentation, declared_rows, people, power_section, context)
         study = str(provenance.get("study") or (trials["study"].iloc[0] if len(trials) else "study"))
         (stage / "report.md").write_text(to_markdown_doc(w.blocks))
         (stage / "report.html").write_text(to_html_doc(w.blocks, f"Study report: {study}"))
@@ -323,8 +407,9 @@ def _install(stage: Path, out_dir: Path, files: list[str]) -> None:
 
 
 def _build(w: _Writer, a: Analysis, trials, tlx, provenance: Mapping, segmentation, declared_rows, people: str,
-           power_section: list | None = None) -> None:
+           power_section: list | None = None, context: Mapping | None = None) -> None:
     d = a.design
+    context = context or {}
     study = provenance.get("study") or (trials["study"].iloc[0] if len(trials) else "")
     w.add(Heading(f"Study report: {study}", 1), Heading("Provenance"))
     prov = {k: provenance.get(k) for k in PROVENANCE_KEYS}
@@ -340,7 +425,21 @@ def _build(w: _Writer, a: Analysis, trials, tlx, provenance: Mapping, segmentati
                                                         for v in prov.values()]})
     w.table(prov_df, "provenance", "Provenance", latex=False)
     _exclusion_blocks(w, a, declared_rows)
-    _results_blocks(w, a)
+
+    caveats = methods.synthetic_caveats(trials, tlx, context.get("tlx_form"))
+    tlx_caveat = [c for c in caveats if "NASA-TLX" in c]
+    w.add(Heading("Methods"))
+    code_version = provenance.get("code_version")
+    for text in methods.methods_paragraphs(trials, conditions=d["conditions"], protocol=context.get("protocol"),
+                                           tlx_form=context.get("tlx_form"), has_tlx=tlx is not None,
+                                           mixed=context.get("mixed", True),
+                                           mixed_inference=_mixed_inference(a.statistics),
+                                           code_version=str(code_version) if code_version else None,
+                                           versions=context.get("software")):
+        w.add(Paragraph(text))
+    if caveats:
+        w.add(Paragraph("**Limits of synthetic participants.** " + " ".join(caveats)))
+    _results_blocks(w, a, caveats)
 
     # tidy sources
     w.csv(trials, "trials")
@@ -353,26 +452,37 @@ def _build(w: _Writer, a: Analysis, trials, tlx, provenance: Mapping, segmentati
     w.add(Heading("Completion time"))
     ct = tables.condition_table(a.values, measure="completion_time_s")
     _participant_table(w, ct, "completion_time", "Completion time (s), mean of successful test trials per "
-                                                 "participant (seed Table III)")
-    w.figure(figures.paired_figure(a.values, "completion_time_s"), "completion_time",
-             "Completion time by condition; lines join each participant's means (seed Fig. 6)")
-    w.figure(figures.learning_curve_figure(trials), "learning_curves", "Learning curves over trials by condition")
+                                                 "participant (seed Table III)",
+                       "No successful trial in the analysed phase, so no completion times: no table or "
+                       "figure (the success rates below say what happened).")
+    if (a.values["measure"] == "completion_time_s").any():
+        w.figure(figures.paired_figure(a.values, "completion_time_s"), "completion_time",
+                 "Completion time by condition; lines join each participant's means (seed Fig. 6)")
+    if ((trials["outcome"] == "success") & trials["completion_time_s"].notna()).any():
+        w.figure(figures.learning_curve_figure(trials), "learning_curves",
+                 "Learning curves: completion time by trial in each condition (test trials from 1; "
+                 "the condition's familiarisation trials, shaded, at 0 and below)")
 
     w.add(Heading("Success rate"))
     w.table(tables.success_table(trials, d["phase"]), "success_rate",
-            "Trials by outcome per condition; success_rate = successes / (successes + failures), 0-1; "
+            "Trials by outcome per condition; success rate = successes / (successes + failures); "
             "aborted trials are left out of the rate", digits=3)
 
     w.add(Heading("Workload (NASA-TLX)"))
     if tlx is None or not any(m in set(a.values["measure"]) for m in units.TLX_MEASURES):
         w.add(Paragraph("No NASA-TLX forms: no workload tables or tests."))
     else:
+        if tlx_caveat:
+            w.add(Paragraph("**Synthetic forms.** " + " ".join(tlx_caveat)))
         wwl = tables.condition_table(a.values, measure="wwl")
-        _participant_table(w, wwl, "wwl", "NASA-TLX weighted workload per participant (seed Table IV)")
-        w.table(tables.tlx_summary_table(tlx), "tlx_summary", "NASA-TLX per condition: mean and SD over participants")
+        _participant_table(w, wwl, "wwl", "NASA-TLX weighted workload per participant (seed Table IV)",
+                           "No NASA-TLX form has a weighted workload: no table.")
+        w.table(tables.tlx_summary_table(tlx), "tlx_summary", "NASA-TLX per condition: mean and SD over participants",
+                shown=_summary_shown(tables.tlx_summary_table(tlx)))
         for m in ["raw_tlx", *TLX_SCALES]:
             _participant_table(w, tables.condition_table(a.values, measure=m), f"tlx_{m}" if m != "raw_tlx" else m,
-                               f"{units.measure_label(m)} per participant")
+                               f"{units.measure_label(m)} per participant",
+                               f"No NASA-TLX form has a value of {units.measure_label(m)}: no table.")
         w.figure(figures.paired_figure(a.values, "wwl"), "wwl", "WWL by condition; lines join each participant")
         w.figure(figures.tlx_figure(a.values[a.values["measure"].isin(list(units.TLX_MEASURES))]), "tlx",
                  "WWL, raw TLX and subscales by condition")
@@ -380,24 +490,13 @@ def _build(w: _Writer, a: Analysis, trials, tlx, provenance: Mapping, segmentati
     sec = tables.secondary_table(trials, d["phase"])
     w.add(Heading("Secondary outcomes"))
     if len(sec):
-        w.table(sec, "secondary", "Secondary outcomes per condition: mean and SD of participant means", digits=3)
+        w.table(sec, "secondary", "Secondary outcomes per condition: mean and SD of participant means", digits=3,
+                shown=_summary_shown(sec))
     else:
         w.add(Paragraph("The trials table has no secondary outcome columns (drops, regrasps, "
                         "grasp_orientation_error_rad, path_length_m)."))
 
-    w.add(Heading("Statistics"))
-    w.add(Paragraph("One row per test (data/statistics.csv has every column, including notes). Differences are "
-                    "condition minus unassisted. Families for Holm: primary (t on completion time and WWL, "
-                    "assisted), secondary (other t-tests), nonparametric (Wilcoxon), assumption (Shapiro-Wilk), "
-                    "sensitivity (mixed model)."))
-    if len(a.statistics):
-        w.table(a.statistics[_STAT_SHOW], "statistics", "All tests", digits=_STAT_DIGITS, csv=False)
-        notes = a.statistics[a.statistics["note"].astype(str) != ""]
-        seen = list(dict.fromkeys(f"{r.test} on {r.outcome} ({r.comparison}): {r.note}" for r in notes.itertuples()))
-        if seen:
-            w.add(Paragraph("Notes on individual tests:"), Bullets(seen))
-    else:
-        w.add(Paragraph("No tests could be run."))
+    _statistics_blocks(w, a, caveats)
     w.add(Heading("Sensitivity power"))
     w.table(a.power, "power", csv=False, caption="Smallest d_z detectable with the stated power (two-sided paired t-test)", digits=3)
     if power_section:
@@ -405,5 +504,43 @@ def _build(w: _Writer, a: Analysis, trials, tlx, provenance: Mapping, segmentati
 
     if segmentation:
         _segmentation_blocks(w, segmentation)
+    w.add(Heading("References"), Bullets(list(methods.REFERENCES)))
     w.add(Heading("Files"), Paragraph("Every number above comes from the CSV tables in `data/`; LaTeX tables "
-                                      "(booktabs) are in `tables/`, figures (PNG, PDF) in `figures/`."))
+                                      "(booktabs; a document that inputs them needs "
+                                      + " and ".join(f"`\\usepackage{{{p}}}`" for p in tables.LATEX_PACKAGES)
+                                      + ") are in `tables/`, figures (PNG, PDF) in `figures/`."))
+
+
+def _mixed_inference(statistics: pd.DataFrame) -> str:
+    """How the mixed model's rows were tested: t with degrees of freedom where they carry a df,
+    else Wald z."""
+    rows = statistics[statistics["test"] == "mixedlm"]
+    return "between_within_t" if rows["df"].notna().any() else "wald_z"
+
+
+def _statistics_blocks(w: _Writer, a: Analysis, caveats: list[str]) -> None:
+    """The results table (paired t-tests, as journals print them), the other tests, the notes."""
+    w.add(Heading("Statistics"))
+    if not len(a.statistics):
+        w.add(Paragraph("No tests could be run."))
+        return
+    res = results_table(a.statistics, a.values)
+    w.add(Paragraph("Paired t-tests, one row per outcome" + (" and comparison" if "Comparison" in res.columns else "")
+                    + ". M (SD) are over the participants with both conditions (n = df + 1); differences are "
+                    "condition minus unassisted, with their 95% CI; Holm p is adjusted within the test's family "
+                    "(primary: completion time and WWL, assisted vs unassisted; secondary: the other t-tests). "
+                    "Every column of every test, with notes, is in `data/statistics.csv`."))
+    if caveats:
+        w.add(Paragraph("**Synthetic participants.** " + " ".join(caveats)))
+    w.table(a.statistics, "results", "Results: paired t-tests", csv=False, data="data/statistics.csv",
+            shown=res, latex_headers=LATEX_HEADERS)
+    other = other_tests_table(a.statistics)
+    if len(other):
+        w.table(a.statistics, "other_tests", "Wilcoxon signed-rank tests (effect size: matched-pairs rank-biserial "
+                "r), Shapiro-Wilk tests of the differences, and the linear mixed model of completion times "
+                "(estimate: the condition's fixed effect, s, with its 95% CI)", csv=False,
+                data="data/statistics.csv", shown=other, latex_headers=LATEX_HEADERS)
+    notes = a.statistics[a.statistics["note"].astype(str) != ""]
+    seen = list(dict.fromkeys(f"{r.test} on {r.outcome} ({r.comparison}): {r.note}" for r in notes.itertuples()))
+    if seen:
+        w.add(Paragraph("Notes on individual tests:"), Bullets(seen))

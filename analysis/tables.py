@@ -164,12 +164,59 @@ def latency_table(latency: pd.DataFrame) -> pd.DataFrame:
                          sd_ms=tot.std(ddof=1) if tot.size > 1 else np.nan, median_ms=float(np.median(tot)),
                          p95_ms=float(np.percentile(tot, 95))))
     else:
-        rows.append(dict(module="total", frames=np.nan, mean_ms=sum(r["mean_ms"] for r in rows),
+        rows.append(dict(module="total", frames=pd.NA, mean_ms=sum(r["mean_ms"] for r in rows),
                          sd_ms=np.nan, median_ms=np.nan, p95_ms=np.nan))
-    return pd.DataFrame(rows, columns=["module", "frames", "mean_ms", "sd_ms", "median_ms", "p95_ms"])
+    out = pd.DataFrame(rows, columns=["module", "frames", "mean_ms", "sd_ms", "median_ms", "p95_ms"])
+    out["frames"] = out["frames"].astype("Int64")
+    return out
+
+
+def mean_sd_table(table: pd.DataFrame, metrics: Sequence[str], labels: dict[str, str] | None = None,
+                  digits: int | dict = 3) -> pd.DataFrame:
+    """A table of ``<metric>_mean`` and ``<metric>_sd`` columns with one text column of "M (SD)"
+    per metric, as journals print it (the caption says M (SD)); other columns are kept in front.
+
+    Parameters
+    ----------
+    table : DataFrame
+        E.g. :func:`accuracy_table`'s.
+    metrics : sequence of str
+        The metrics to show, in order (those without a ``_mean`` column are skipped).
+    labels : dict, optional
+        Metric -> header; default: the metric's name.
+    digits : int or dict
+        Decimals (per metric when a dict; 3 otherwise).
+
+    Returns
+    -------
+    DataFrame
+    """
+    labels = labels or {}
+    shown = [m for m in metrics if f"{m}_mean" in table.columns]
+    keys = [c for c in table.columns if not any(c in (f"{m}_mean", f"{m}_sd") for m in shown)
+            and not c.endswith(("_mean", "_sd"))]
+    out = table[keys].copy()
+    for m in shown:
+        d = digits.get(m, 3) if isinstance(digits, dict) else digits
+        mean = table[f"{m}_mean"].to_numpy(float)
+        sd = table[f"{m}_sd"].to_numpy(float) if f"{m}_sd" in table.columns else np.full(len(table), np.nan)
+        out[labels.get(m, m)] = [
+            "" if not np.isfinite(a) else f"{a:.{d}f}" + (f" ({b:.{d}f})" if np.isfinite(b) else "")
+            for a, b in zip(mean, sd)]
+    return out
 
 
 # ----------------------------------------------------------------------------- renderers
+
+def is_numeric_column(series: pd.Series) -> bool:
+    """Whether a column is set right-aligned: numbers, or text cells that are numbers
+    (``-8.13 [-10.99, -5.27]``, ``< .001``, ``57.99 (3.10)``)."""
+    if pd.api.types.is_numeric_dtype(series) and not pd.api.types.is_bool_dtype(series):
+        return True
+    s = series.dropna().astype(str)
+    s = s[s != ""]
+    return len(s) > 0 and bool(s.str.match(r"[-<.\d]").all())
+
 
 def _cell(v, digits: int) -> str:
     if v is None or (isinstance(v, float) and math.isnan(v)) or v is pd.NA:
@@ -196,41 +243,69 @@ def to_markdown(df: pd.DataFrame, digits: int | dict = 2) -> str:
     head = [str(c) for c in df.columns]
     body = _cells(df, digits)
     esc = lambda s: s.replace("|", "\\|")
-    align = ["---:" if pd.api.types.is_numeric_dtype(df[c]) else ":---" for c in df.columns]
+    align = ["---:" if is_numeric_column(df[c]) else ":---" for c in df.columns]
     lines = ["| " + " | ".join(esc(h) for h in head) + " |", "| " + " | ".join(align) + " |"]
     lines += ["| " + " | ".join(esc(x) for x in r) + " |" for r in body]
     return "\n".join(lines) + "\n"
 
 
 _LATEX_SPECIAL = {"\\": r"\textbackslash{}", "&": r"\&", "%": r"\%", "$": r"\$", "#": r"\#", "_": r"\_",
-                  "{": r"\{", "}": r"\}", "~": r"\textasciitilde{}", "^": r"\textasciicircum{}"}
+                  "{": r"\{", "}": r"\}", "~": r"\textasciitilde{}", "^": r"\textasciicircum{}",
+                  # the default (OT1) font encoding has no <, > or | in text: set them as math
+                  "<": r"$<$", ">": r"$>$", "|": r"$|$"}
 
 
 def latex_escape(s: str) -> str:
     return "".join(_LATEX_SPECIAL.get(ch, ch) for ch in str(s))
 
 
+#: What a document that inputs the report's tables needs in its preamble.
+LATEX_PACKAGES: tuple[str, ...] = ("booktabs", "graphicx")
+
+
+
+
 def to_latex(df: pd.DataFrame, caption: str | None = None, label: str | None = None,
-             digits: int | dict = 2) -> str:
-    """A booktabs table (``\\toprule``/``\\midrule``/``\\bottomrule``; needs ``\\usepackage{booktabs}``),
-    wrapped in a ``table`` float when a caption or label is given. An "All" row gets a rule above."""
-    spec = "".join("r" if pd.api.types.is_numeric_dtype(df[c]) else "l" for c in df.columns)
-    lines = [rf"\begin{{tabular}}{{{spec}}}", r"\toprule",
-             " & ".join(latex_escape(c) for c in df.columns) + r" \\", r"\midrule"]
+             digits: int | dict = 2, headers: dict[str, str] | None = None) -> str:
+    """A booktabs table (``\\toprule``/``\\midrule``/``\\bottomrule``) that fits the text
+    width: a tabular wider than ``\\linewidth`` is scaled down to it (``\\resizebox``), a
+    narrower one is left at its size. The including document needs ``\\usepackage{booktabs}``
+    and ``\\usepackage{graphicx}`` (:data:`LATEX_PACKAGES`). It is wrapped in a ``table`` float
+    when a caption or label is given. An "All" row gets a rule above.
+
+    Parameters
+    ----------
+    df : DataFrame
+    caption, label : str, optional
+    digits : int or dict
+        Decimals (per column when a dict).
+    headers : dict, optional
+        Column -> header as LaTeX source (e.g. ``{"d_z": "$d_z$"}``); other headers are escaped.
+
+    Returns
+    -------
+    str
+    """
+    headers = headers or {}
+    spec = "".join("r" if is_numeric_column(df[c]) else "l" for c in df.columns)
+    head = " & ".join(headers.get(c, latex_escape(c)) for c in df.columns)
+    lines = [r"\resizebox{\ifdim\width>\linewidth\linewidth\else\width\fi}{!}{%",
+             rf"\begin{{tabular}}{{@{{}}{spec}@{{}}}}", r"\toprule", head + r" \\", r"\midrule"]
     for row in _cells(df, digits):
         if row and row[0] == ALL:
             lines.append(r"\midrule")
         lines.append(" & ".join(latex_escape(x) for x in row) + r" \\")
-    lines += [r"\bottomrule", r"\end{tabular}"]
+    lines += [r"\bottomrule", r"\end{tabular}}"]
     body = "\n".join(lines)
+    note = "% needs \\usepackage{" + ",".join(LATEX_PACKAGES) + "}\n"
     if caption is None and label is None:
-        return body + "\n"
-    parts = [r"\begin{table}[t]", r"\centering"]
+        return note + body + "\n"
+    parts = [r"\begin{table}[tbp]", r"\centering"]
     if caption:
         parts.append(rf"\caption{{{latex_escape(caption)}}}")
     if label:
         parts.append(rf"\label{{{label}}}")
-    return "\n".join(parts + [body, r"\end{table}"]) + "\n"
+    return note + "\n".join(parts + [body, r"\end{table}"]) + "\n"
 
 
 def to_csv(df: pd.DataFrame, path: str | Path) -> Path:

@@ -4,7 +4,8 @@ number came from).
 
 Reads the study's records (trials, NASA-TLX forms), the segmenter's latest ``study evaluate``
 results (``<study>/evaluation/``) and the closed-loop segmentation of the study's own assisted
-trials. An existing report is replaced only with ``overwrite=true``. When ``study power`` has
+trials, and the protocol the study's first session stored (for the report's methods). An
+existing report is replaced only with ``overwrite=true``. When ``study power`` has
 written ``power/`` into the report folder, its section (sample size by simulation) is included.
 """
 from __future__ import annotations
@@ -80,10 +81,8 @@ def segmentation_inputs(folder: Path, trials: pd.DataFrame,
         seg["closed_loop_left_out"] = left_out
     if len(cl):
         seg["closed_loop"] = cl
-        if "latency" in seg:  # offline (evaluation) and live (this study's trials) side by side
-            seg["live_latency"] = live_latency
-        else:
-            seg["latency"] = live_latency.drop(columns=["trial_id"])
+        # the live per-frame times of this study's trials, beside the offline evaluation's if any
+        seg["live_latency"] = live_latency
     return seg or None
 
 
@@ -98,6 +97,7 @@ def run(cfg: ReportConfig) -> Path:
         trials = store.trials_table()
         tlx = store.tlx_table()
         sessions = store.sessions()
+        protocol = _stored_protocol(store, sessions)
         imported = store.import_info()
         folder = store.folder
         stored = stored_measures(store)
@@ -134,11 +134,20 @@ def run(cfg: ReportConfig) -> Path:
         path = write_report(out, trials, tlx, provenance, segmentation=seg,
                             overwrite=cfg.overwrite,
                             phase=None if cfg.include_familiarisation else "test",
-                            power_section=_power_section(out))
+                            power_section=_power_section(out), protocol=protocol)
     except FileExistsError as exc:
         raise UserError(f"{exc} (study report ... overwrite=true)") from None
     print(f"report written: {path} (and {path.with_suffix('.html').name}, figures, tables)")
     return path
+
+
+def _stored_protocol(store, sessions) -> Optional[dict]:
+    """The protocol the study's first session stored with its config (blocks, counterbalancing,
+    NASA-TLX form), for the report's methods; None when the sessions stored none."""
+    if not sessions:
+        return None
+    protocol = store.session_config(sessions[0].id).get("protocol")
+    return protocol if isinstance(protocol, dict) and protocol.get("blocks") else None
 
 
 def _power_section(out: Path):
