@@ -1,28 +1,35 @@
 # The two commands of the README: `make main` (set up, then run the whole pipeline) and
 # `make test` (set up, then run the whole test suite). `make setup` alone builds .venv/ (and, as root on
-# Debian, installs Xvfb and xdotool for the window tests).
+# Debian, installs the system packages the tests use).
 PYTHON ?= python3
 VENV   := .venv
 BIN    := $(VENV)/bin
 export MUJOCO_GL ?= egl
 export PYOPENGL_PLATFORM ?= egl
 
-# Debian packages for the tests that open the participant's window on a real X server.
-SYSTEM_PACKAGES := xvfb xdotool
+# Debian packages the tests use: Xvfb and xdotool (the participant's window on a real X server);
+# Chromium and poppler-utils (the HTML report printed to PDF, its text read back); pdflatex with
+# booktabs (the report's LaTeX tables compiled: texlive-latex-recommended is the smallest set that
+# has booktabs).
+SYSTEM_PACKAGES := xvfb xdotool chromium poppler-utils texlive-latex-base texlive-latex-recommended
+# The programs they provide, which `system-packages` checks for (and booktabs.sty).
+SYSTEM_PROGRAMS := Xvfb xdotool chromium pdftotext pdflatex
 
 .PHONY: setup system-packages main test bench clean-venv
 
 setup: system-packages $(VENV)/.installed
 
 system-packages:
-	@if ! command -v Xvfb >/dev/null || ! command -v xdotool >/dev/null; then \
+	@missing=""; for p in $(SYSTEM_PROGRAMS); do command -v $$p >/dev/null || missing="$$missing $$p"; done; \
+	if ! kpsewhich booktabs.sty >/dev/null 2>&1; then missing="$$missing booktabs.sty"; fi; \
+	if [ -n "$$missing" ]; then \
 	  if [ "$$(id -u)" = 0 ] && command -v apt-get >/dev/null; then \
 	    echo "installing Debian packages: $(SYSTEM_PACKAGES)"; \
 	    apt-get update -qq && DEBIAN_FRONTEND=noninteractive \
 	      apt-get install -y -qq --no-install-recommends $(SYSTEM_PACKAGES) >/dev/null; \
 	  else \
-	    echo "note: Xvfb or xdotool missing (Debian: apt-get install $(SYSTEM_PACKAGES));" \
-	         "the real-X window tests will be skipped"; \
+	    echo "note: missing$$missing (Debian: apt-get install $(SYSTEM_PACKAGES));" \
+	         "the real-X window tests and the report's print and LaTeX tests will be skipped"; \
 	  fi; \
 	fi
 
