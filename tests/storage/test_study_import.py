@@ -332,6 +332,8 @@ def test_a_per_block_wwl_form_imports_the_seeds_table_iv_as_printed(tmp_path):
 ])
 def test_tlx_rows_are_validated_against_the_declared_form(exported, tmp_path, change, drop,
                                                           protocol, words):
+    from study.errors import UserError
+
     _, out = exported
     tlx = pd.read_csv(out / "tlx.csv", keep_default_na=False, na_values=[""]).drop(columns=drop)
     for col, value in change.items():
@@ -341,9 +343,10 @@ def test_tlx_rows_are_validated_against_the_declared_form(exported, tmp_path, ch
         tlx.loc[0, "w_mental"] = 5  # a raw TLX row still carrying its weights
     tlx.to_csv(tmp_path / "tlx.csv", index=False)
     here = tmp_path / "here"
-    r = _import(here, f"trials={out / 'trials.csv'}", f"tlx={tmp_path / 'tlx.csv'}", *protocol)
-    assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1, r.stderr
-    assert words in r.stderr and "nothing was imported" in r.stderr, r.stderr
+    with pytest.raises(UserError) as info:
+        _import_in_process(here, f"trials={out / 'trials.csv'}", f"tlx={tmp_path / 'tlx.csv'}",
+                           *protocol)
+    assert words in str(info.value) and "nothing was imported" in str(info.value)
     assert not (here / "ext" / "study.sqlite").exists()
 
 
@@ -352,14 +355,20 @@ def test_a_step1_form_takes_whole_number_ratings_and_records_its_form(exported, 
     tlx = pd.read_csv(out / "tlx.csv", keep_default_na=False, na_values=[""])
     tlx = tlx.drop(columns=["tlx_form"])
     tlx.loc[0, "mental"] += 2  # 2 off the 5-point grid
-    weights = tlx.loc[0, [f"w_{k}" for k in ("mental", "physical", "temporal", "performance",
-                                             "effort", "frustration")]].to_numpy(float)
-    tlx.loc[0, "wwl"] += 2 * weights[0] / 15
+    tlx.loc[0, "wwl"] += 2 * tlx.loc[0, "w_mental"] / 15
     tlx.loc[0, "raw_tlx"] += 2 / 6
     tlx.to_csv(tmp_path / "tlx.csv", index=False)
     here = tmp_path / "here"
-    r = _import(here, f"trials={out / 'trials.csv'}", f"tlx={tmp_path / 'tlx.csv'}",
-                "protocol.tlx.resolution=step1")
-    assert r.returncode == 0, r.stderr
+    _import_in_process(here, f"trials={out / 'trials.csv'}", f"tlx={tmp_path / 'tlx.csv'}",
+                       "protocol.tlx.resolution=step1")
     with StudyStore.open(here, "ext", create=False) as st:
         assert set(st.tlx_table().tlx_form) == {"weighted-step1-scales"}
+
+
+def _import_in_process(root, *args):
+    """`study import` as the dispatcher runs it, in this process (composed, validated, run)."""
+    from study.config import compose, to_object
+    from study.verbs.import_records import run
+
+    return run(to_object(compose("import", [f"storage.root={root}", "study=ext", *args]),
+                         "import"))

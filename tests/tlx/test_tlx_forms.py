@@ -290,14 +290,15 @@ def test_a_study_recorded_before_forms_were_declared_opens_as_the_default_form(t
 
 def test_study_tlx_validates_against_the_studys_form_and_keeps_what_is_recorded(tmp_path):
     root = tmp_path / "studies"
+    sheet = tmp_path / "sheet1.yaml"
+    sheet.write_text(paper_form_yaml(TlxForm({**RATINGS, "mental": 52}, (), RAW1)))
     with StudyStore.open(root, "s1") as store:
         s = start(store, "P01", RAW1, synthetic=False)
         run_session(store, s.id)
+        store.add_tlx(s.id, 3, read_paper_form(sheet, spec=store.tlx_form_spec(s.id)),
+                      source="file", entry=1, entered_by="AB")
+        assert "form: raw-step1-scales" in template(store.tlx_form_spec())
     args = ("tlx", f"storage.root={root}", "study=s1", "participant=P01")
-    sheet = tmp_path / "sheet1.yaml"
-    sheet.write_text(paper_form_yaml(TlxForm({**RATINGS, "mental": 52}, (), RAW1)))
-    r = study_cli(*args, "block=3", f"file={sheet}", "entry=1", "entered_by=AB")
-    assert r.returncode == 0, r.stderr
     off = tmp_path / "sheet2.yaml"
     off.write_text(sheet.read_text().replace("mental: 52", "mental: 52.5"))
     r = study_cli(*args, "block=3", f"file={off}", "entry=2", "entered_by=CD")
@@ -309,8 +310,6 @@ def test_study_tlx_validates_against_the_studys_form_and_keeps_what_is_recorded(
                   input="\n".join(["52.5", "52", "20", "50", "30", "60", "40", "y"]) + "\n")
     assert r.returncode == 0, r.stderr
     assert "Pair 1" not in r.stdout and "saved: P01 block 4, raw TLX 42.00" in r.stdout
-    r = study_cli(*args[:3], "template=true")
-    assert r.returncode == 0 and "form: raw-step1-scales" in r.stdout
     with StudyStore.open(root, "s1", create=False) as store:
         (entry1,) = store.tlx_forms(s.id, 3)  # the refused entry 2 took nothing away
         assert (entry1["entry"], entry1["status"], entry1["mental"]) == (1, "pending", 52)
