@@ -188,22 +188,23 @@ class MixedPilot:
     note: str = ""
 
 
-def primary_pairs(trials: pd.DataFrame, tlx: pd.DataFrame | None, phase: str | None = "test"):
+def primary_pairs(trials: pd.DataFrame, tlx: pd.DataFrame | None, phase: str | None = "test",
+                  comparison: str = PRIMARY_COMPARISON):
     """The report's analysis of the pilot (no mixed model) and its primary outcomes' pairs.
 
     Returns
     -------
     analysis : analysis.compare.Analysis
     pairs : dict
-        outcome -> wide table (``participant``, unassisted, assisted) of participants with both
-        conditions, for each primary outcome with any value.
+        outcome -> wide table (``participant``, unassisted, ``comparison``) of participants with
+        both conditions, for each primary outcome with any value.
     """
     a = analyse(trials, tlx, phase=phase, mixed=False)
     pairs = {}
     for m in PRIMARY_MEASURES:
         v = a.values[a.values["measure"] == m]
         if len(v):
-            pairs[m] = units.paired(v, PRIMARY_COMPARISON, REFERENCE, m)[0]
+            pairs[m] = units.paired(v, comparison, REFERENCE, m)[0]
     return a, pairs
 
 
@@ -214,7 +215,8 @@ def _trials_per_condition(trials: pd.DataFrame, phase: str | None) -> int:
 
 
 def paired_pilots(trials: pd.DataFrame, tlx: pd.DataFrame | None, *,
-                  phase: str | None = "test") -> dict[str, PairedPilot]:
+                  phase: str | None = "test",
+                  comparison: str = PRIMARY_COMPARISON) -> dict[str, PairedPilot]:
     """The paired differences of every primary outcome the pilot has, read as the report reads
     them (Holm's primary family holds them all).
 
@@ -224,6 +226,9 @@ def paired_pilots(trials: pd.DataFrame, tlx: pd.DataFrame | None, *,
         Validated tidy tables (``tlx`` may be None).
     phase : str or None
         ``test`` (the report's default) or None for every phase.
+    comparison : str
+        The condition compared with unassisted (the primary comparison, ``assisted``, by
+        default).
 
     Returns
     -------
@@ -236,12 +241,13 @@ def paired_pilots(trials: pd.DataFrame, tlx: pd.DataFrame | None, *,
         No primary outcome; fewer than 2 participants with both conditions; differences without
         variance.
     """
-    a, pairs = primary_pairs(trials, tlx, phase)
+    a, pairs = primary_pairs(trials, tlx, phase, comparison)
     if not pairs:
         raise PowerInputError("the pilot has none of the primary outcomes "
                               f"({', '.join(PRIMARY_MEASURES)})")
     tpc = _trials_per_condition(trials, phase)
-    return {m: _paired_pilot(a.statistics, pairs[m], m, tpc) for m in PRIMARY_MEASURES if m in pairs}
+    return {m: _paired_pilot(a.statistics, pairs[m], m, tpc, comparison)
+            for m in PRIMARY_MEASURES if m in pairs}
 
 
 def check_outcomes(outcomes: Sequence[str] | None, pilots: dict[str, PairedPilot]) -> list[str]:
@@ -266,15 +272,15 @@ def check_outcomes(outcomes: Sequence[str] | None, pilots: dict[str, PairedPilot
 
 
 def _paired_pilot(statistics: pd.DataFrame, wide: pd.DataFrame, outcome: str,
-                  tpc: int) -> PairedPilot:
+                  tpc: int, comparison: str = PRIMARY_COMPARISON) -> PairedPilot:
     n = len(wide)
     if n < 2:
         raise PowerInputError(f"the pilot has {n} participant(s) with both {REFERENCE} and "
-                              f"{PRIMARY_COMPARISON} {outcome} values: at least 2 are needed")
-    label = f"{PRIMARY_COMPARISON} - {REFERENCE}"
+                              f"{comparison} {outcome} values: at least 2 are needed")
+    label = f"{comparison} - {REFERENCE}"
     row = statistics[(statistics["test"] == "paired_t") & (statistics["outcome"] == outcome)
                      & (statistics["comparison"] == label)].iloc[0]
-    diffs = pd.Series(wide[PRIMARY_COMPARISON].to_numpy() - wide[REFERENCE].to_numpy(),
+    diffs = pd.Series(wide[comparison].to_numpy() - wide[REFERENCE].to_numpy(),
                       index=wide["participant"].to_numpy(), name=outcome)
     sd = float(diffs.std(ddof=1))
     if not np.isfinite(row["statistic"]) or sd == 0:
@@ -314,7 +320,8 @@ def mixed_trials(trials: pd.DataFrame, phase: str | None = "test") -> pd.DataFra
     return ok
 
 
-def mixed_pilot(trials: pd.DataFrame, phase: str | None = "test") -> MixedPilot:
+def mixed_pilot(trials: pd.DataFrame, phase: str | None = "test",
+                comparison: str = PRIMARY_COMPARISON) -> MixedPilot:
     """Fit the report's mixed model to the pilot: the report's row (:func:`stats.mixed_model`)
     and the variance components and other fixed effects of the same REML fit.
 
@@ -325,11 +332,11 @@ def mixed_pilot(trials: pd.DataFrame, phase: str | None = "test") -> MixedPilot:
     """
     ok = mixed_trials(trials, phase)
     comparisons = [c for c in units.ordered_conditions(ok["condition"]) if c != REFERENCE]
-    if PRIMARY_COMPARISON not in comparisons:
-        raise PowerInputError(f"the pilot has no successful {PRIMARY_COMPARISON} {phase or ''} "
+    if comparison not in comparisons:
+        raise PowerInputError(f"the pilot has no successful {comparison} {phase or ''} "
                               "trials: the mixed model cannot be fitted")
     row = stats.mixed_model(ok, outcome=_MIXED_OUTCOME, comparisons=comparisons)
-    row = row[row["comparison"] == f"{PRIMARY_COMPARISON} - {REFERENCE}"].iloc[0]
+    row = row[row["comparison"] == f"{comparison} - {REFERENCE}"].iloc[0]
     if not np.isfinite(row["mean_diff"]):
         raise PowerInputError(f"the report's mixed model cannot be fitted to the pilot: {row['note']}")
     fit = _statsmodels_fit(ok)
@@ -756,7 +763,8 @@ def power_study(trials: pd.DataFrame, tlx: pd.DataFrame | None, *, phase: str | 
                 replicates: int = 5000, mixed: bool = True, mixed_ns: Sequence[int] = DEFAULT_MIXED_N,
                 trials_per_condition: Sequence[int] = DEFAULT_TRIALS, mixed_replicates: int = 200,
                 effect=None, alpha: float = 0.05, seed: int = 0,
-                progress: Optional[Callable[[str, int, int], None]] = None) -> PowerResult:
+                progress: Optional[Callable[[str, int, int], None]] = None,
+                comparison: str = PRIMARY_COMPARISON) -> PowerResult:
     """Power of the report's primary analysis for new studies simulated from a pilot.
 
     Parameters
@@ -785,6 +793,9 @@ def power_study(trials: pd.DataFrame, tlx: pd.DataFrame | None, *, phase: str | 
         Every cell's generator derives from it (reproducible, independent of the grid's order).
     progress : callable, optional
         ``progress(stage, k, n)`` after each step of a stage.
+    comparison : str
+        The condition compared with unassisted (the report's primary comparison, ``assisted``,
+        by default; ``study calibrate`` predicts the power of other conditions too).
 
     Returns
     -------
@@ -798,11 +809,11 @@ def power_study(trials: pd.DataFrame, tlx: pd.DataFrame | None, *, phase: str | 
     """
     check_grid(ns, replicates, mixed_ns, trials_per_condition, mixed_replicates, alpha)
     effect = effect if isinstance(effect, Effect) or effect is None else parse_effect(effect)
-    pilots = paired_pilots(trials, tlx, phase=phase)
+    pilots = paired_pilots(trials, tlx, phase=phase, comparison=comparison)
     wanted = check_outcomes(outcomes, pilots)
     given = given_effects(effect, pilots, wanted)
     corr, corr_note = pilot_correlation(pilots)
-    mp = mixed_pilot(trials, phase) if mixed and _MIXED_OUTCOME in wanted else None
+    mp = mixed_pilot(trials, phase, comparison) if mixed and _MIXED_OUTCOME in wanted else None
 
     rows, stage_no = [], 0
     for source in EFFECT_SOURCES:

@@ -239,21 +239,43 @@ def power_table(ns, power: float = 0.8, alpha: float = 0.05) -> pd.DataFrame:
                          "min_d_z": [sensitivity_power(n, power, alpha) for n in ns]})
 
 
+#: Inference of the mixed model's fixed effects: ``between_within_t`` (t with the between-within
+#: degrees of freedom N - n - p_within: trials, participants, fixed effects that vary within a
+#: participant) or ``wald_z`` (the normal reference).
+MIXED_INFERENCE: tuple[str, ...] = ("between_within_t", "wald_z")
+
+
+def between_within_df(trials: int, participants: int, within_effects: int) -> int:
+    """Between-within degrees of freedom of a within-participant fixed effect: the residual
+    degrees of freedom of the model with a fixed effect per participant."""
+    return int(trials) - int(participants) - int(within_effects)
+
+
 def mixed_model(trials: pd.DataFrame, *, outcome: str = "completion_time_s", family: str = "sensitivity",
                 reference: str = REFERENCE, comparisons: list[str] | None = None,
-                confidence: float = 0.95) -> pd.DataFrame:
+                confidence: float = 0.95, inference: str = "wald_z") -> pd.DataFrame:
     """Linear mixed model on trial-level values: ``outcome ~ C(condition) + session_index +
     C(order)`` with a random intercept per participant (statsmodels MixedLM, REML), as a
     sensitivity analysis to the paired tests. One row per non-reference condition: ``mean_diff``
-    is that condition's fixed effect (adjusted for practice and order), with its Wald CI and z
-    (``statistic``; ``df`` empty: Wald inference only). ``n`` counts participants; the note gives
-    trials and any convergence problem. ``trials`` must hold only the trials to model (e.g.
-    successful test trials) with ``participant``, ``condition``, ``session_index`` and ``order``.
+    is that condition's fixed effect (adjusted for practice and order), with its CI, statistic
+    and p by ``inference``:
+
+    - ``wald_z``: Wald z (``statistic``) against the normal, ``df`` empty;
+    - ``between_within_t``: the same ratio as t with the between-within degrees of freedom
+      (``df`` = trials - participants - fixed effects that vary within participants, i.e. the
+      condition effects and the practice term), and the CI from that t.
+
+    ``n`` counts participants; the note gives trials, the reference distribution and any
+    convergence problem. ``trials`` must hold only the trials to model (e.g. successful test
+    trials) with ``participant``, ``condition``, ``session_index`` and ``order``.
 
     Convergence warnings are reported in the note; if every optimiser fails, the rows carry NaN and
     the reason instead of raising.
     """
     import statsmodels.formula.api as smf
+
+    if inference not in MIXED_INFERENCE:
+        raise ValueError(f"inference={inference!r} is invalid: allowed: {', '.join(MIXED_INFERENCE)}")
 
     df = trials[["participant", "condition", "session_index", "order", outcome]].dropna().copy()
     df = df.rename(columns={outcome: "y"})
@@ -306,16 +328,29 @@ def mixed_model(trials: pd.DataFrame, *, outcome: str = "completion_time_s", fam
         return _frame([_row(**b, note="; ".join(["model failed"] + errors + notes)) for b in rows_base])
     if caught:
         notes.append(f"{fit_method}: " + "; ".join(caught))
-    notes.insert(0, f"{len(df)} trials, {n_groups} participants; {formula}; Wald z")
-    ci = fit.conf_int(alpha=1 - confidence)
+    prefix = f"C(condition, Treatment({reference!r}))[T."
+    within = sum(1 for k in fit.params.index if k.startswith(prefix)) + ("session_index_c" in terms)
+    dof = between_within_df(len(df), n_groups, within)
+    reference_text = "Wald z" if inference == "wald_z" else f"t({dof}), between-within df"
+    notes.insert(0, f"{len(df)} trials, {n_groups} participants; {formula}; {reference_text}")
     rows = []
     for b, c in zip(rows_base, comparisons):
-        name = f"C(condition, Treatment({reference!r}))[T.{c}]"
+        name = f"{prefix}{c}]"
         if name not in fit.params.index:
             rows.append(_row(**b, note="; ".join(notes + [f"no trials in {c}"])))
             continue
-        rows.append(_row(**b, mean_diff=fit.params[name], ci_low=ci.loc[name, 0], ci_high=ci.loc[name, 1],
-                         statistic=fit.tvalues[name], p=fit.pvalues[name], note="; ".join(notes)))
+        est, se = float(fit.params[name]), float(fit.bse[name])
+        ratio = est / se if se > 0 else np.nan
+        if inference == "wald_z":
+            q, p, df_col = sps.norm.ppf(0.5 + confidence / 2), 2 * sps.norm.sf(abs(ratio)), np.nan
+        elif dof >= 1:
+            q, p, df_col = sps.t.ppf(0.5 + confidence / 2, dof), 2 * sps.t.sf(abs(ratio), dof), dof
+        else:
+            rows.append(_row(**b, mean_diff=est, note="; ".join(
+                notes + [f"no degrees of freedom left ({dof}): no t"])))
+            continue
+        rows.append(_row(**b, mean_diff=est, ci_low=est - q * se, ci_high=est + q * se,
+                         statistic=ratio, df=df_col, p=p, note="; ".join(notes)))
     return _frame(rows)
 
 
@@ -366,7 +401,9 @@ def apa(row, label: str | None = None, unit: str | None = None) -> str:
     if test == "mixedlm":
         if not np.isfinite(r["mean_diff"]):
             return f"{label}: mixed model not available{note}."
+        ratio = (f"t({int(r['df'])}) = {_num(r['statistic'])}" if np.isfinite(r.get("df", np.nan))
+                 else f"z = {_num(r['statistic'])}")
         return (f"{label} (linear mixed model, random intercept per participant): {comp} vs {ref} "
                 f"b = {_num(r['mean_diff'])}{u}, 95% CI [{_num(r['ci_low'])}, {_num(r['ci_high'])}], "
-                f"z = {_num(r['statistic'])}, {_fmt_p(r['p'])}, {n} participants{note}.")
+                f"{ratio}, {_fmt_p(r['p'])}, {n} participants{note}.")
     return f"{label}: {test} statistic = {_num(r['statistic'])}, {_fmt_p(r['p'])}, n = {n}{note}."

@@ -1,0 +1,210 @@
+"""The calibration of the primary analysis on planted populations: the vectorised tests equal the
+report's own, studies are drawn as the design assigns participants, the intervals account for
+studies sharing members, the between-within t holds alpha where the Wald z does not, and a
+planted effect is found."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pandas as pd
+import pytest
+from calibrate_testdata import planted_population
+
+from analysis import calibrate as cal
+from analysis import power as pw
+from analysis import reml, stats
+from analysis.population import (Population, disjoint_studies, draw_studies, largest_study,
+                                 population_from_tables, slot_counts)
+
+
+@pytest.fixture(scope="module")
+def unbalanced():
+    """24 members, 3 conditions, every 7th trial failed (unequal trial counts)."""
+    trials, tlx = planted_population(24, fail_every=7, seed=3)
+    return trials, tlx, population_from_tables(trials, tlx)
+
+
+def test_the_population_holds_each_members_pairs_and_order(unbalanced):
+    trials, tlx, pop = unbalanced
+    assert pop.size == 24 and pop.conditions == ["assisted_oracle", "placebo"]
+    assert pop.outcomes == ["completion_time_s", "wwl"]
+    assert pop.group_sizes().tolist() == [4] * 6
+    assert pop.orders[0] == "unassisted>placebo>assisted_oracle"
+    ok = trials[(trials.outcome == "success") & (trials.participant == "P00002")]
+    means = ok.groupby("condition").completion_time_s.mean()
+    d = pop.differences[("placebo", "completion_time_s")][1]
+    assert d == pytest.approx(means["placebo"] - means["unassisted"])
+
+
+def test_the_vectorised_mixed_model_equals_the_reports_on_unbalanced_studies(unbalanced):
+    trials, _, pop = unbalanced
+    studies = draw_studies(pop, 6, 3, np.random.default_rng(1))
+    check = cal.check_mixed(pop, trials, studies)
+    assert check["max_abs_diff_estimate"] < 1e-6 and check["max_abs_diff_p"] < 1e-6
+    # and the between-within t, with the report's degrees of freedom
+    fits = reml.fit_studies(pop.mixed, studies)
+    ok = pw.mixed_trials(trials)
+    for r, members in enumerate(studies):
+        sub = ok[ok.participant.isin(pop.members[members])]
+        row = stats.mixed_model(sub, comparisons=pop.conditions, inference="between_within_t")
+        assert row["df"].iloc[0] == fits.df_between_within[r] == len(sub) - 6 - 3
+        tests = cal.mixed_tests(pop, studies[r:r + 1])
+        for c in pop.conditions:
+            got = row[row.comparison == f"{c} - unassisted"].iloc[0]
+            assert tests[(c, "between_within_t")].p[0] == pytest.approx(got.p, abs=1e-6)
+            assert tests[(c, "between_within_t")].ci_low[0] == pytest.approx(got.ci_low, abs=1e-5)
+
+
+def test_paired_t_and_holm_equal_the_reports_tests(unbalanced):
+    from statsmodels.stats.multitest import multipletests
+
+    _, _, pop = unbalanced
+    studies = draw_studies(pop, 5, 4, np.random.default_rng(2))
+    d = pop.differences[("assisted_oracle", "completion_time_s")]
+    fast = cal.paired_t(d, studies)
+    for r, members in enumerate(studies):
+        x = d[members]
+        x = x[~np.isnan(x)]
+        row = stats.paired_ttest(np.zeros_like(x), x).iloc[0]
+        assert fast.p[r] == pytest.approx(row.p) and fast.ci_low[r] == pytest.approx(row.ci_low)
+    p = np.array([[0.01, 0.04], [0.03, np.nan], [0.2, 0.001]])
+    got = cal.holm_pairs(p)
+    assert got[0] == pytest.approx(multipletests([0.01, 0.04], method="holm")[1])
+    assert got[1, 0] == 0.03 and np.isnan(got[1, 1])   # a NaN does not count in the family
+    assert got[2] == pytest.approx(multipletests([0.2, 0.001], method="holm")[1])
+
+
+def test_studies_are_counterbalanced_with_no_member_twice(unbalanced):
+    _, _, pop = unbalanced
+    studies = draw_studies(pop, 9, 200, np.random.default_rng(0))
+    assert studies.shape == (200, 9)
+    assert all(len(set(s)) == 9 for s in studies)
+    assert (pop.group[studies] == np.arange(9) % 6).all()   # k-th participant: order row k
+    assert slot_counts(9, 6).tolist() == [2, 2, 2, 1, 1, 1]
+    assert largest_study(pop) == 24
+    split = disjoint_studies(pop, 4, np.random.default_rng(0))
+    assert split.shape == (4, 4) and len(set(split.ravel())) == 16
+    with pytest.raises(ValueError, match="needs 5 members of each condition order"):
+        draw_studies(pop, 25, 2, np.random.default_rng(0))
+
+
+def test_the_population_interval_holds_a_known_rate_where_the_binomial_does_not():
+    """Planted populations of 40 members whose differences are normal with mean 0: the t-test's
+    rate is exactly alpha over the superpopulation. Studies of 4 drawn from one population share
+    members, so the rate varies between populations far more than the binomial interval of 300
+    replicates allows; the jackknife interval holds alpha in about 95% of populations or more."""
+    held, held_binomial, eff = 0, 0, []
+    runs = 60
+    for k in range(runs):
+        rng = np.random.default_rng([k, 11])
+        d = rng.standard_normal(40)
+        pop = Population(np.arange(40), np.arange(40) % 4, list("abcd"), ["placebo"], ["x"],
+                         {("placebo", "x"): d}, None)
+        studies = draw_studies(pop, 4, 300, rng)
+        hits = np.nan_to_num(cal.paired_t(d, studies).p, nan=1.0) < 0.05
+        row = cal.rate_row(hits, studies, 40, np.zeros(0, bool), 0.05)
+        held += row["ci_low"] <= 0.05 <= row["ci_high"]
+        held_binomial += row["binomial_low"] <= 0.05 <= row["binomial_high"]
+        eff.append(row["effective_replicates"])
+    assert held / runs >= 0.9
+    assert held_binomial < held
+    assert np.median(eff) < 300
+
+
+def test_between_within_t_holds_alpha_where_the_wald_z_does_not():
+    """Planted random-intercept data, 4 participants x 3 trials per condition, 4000 studies:
+    the Wald z rejects a true null more often than alpha, the t with the between-within degrees
+    of freedom does not."""
+    planted = pw.MixedPilot(estimate=0, ci_low=np.nan, ci_high=np.nan, p=np.nan, intercept=60.0,
+                            session=-0.2, order=1.5, tau2=36.0, sigma2=16.0, n_fam=0,
+                            trials_per_condition=3, participants=4)
+    design = pw.mixed_design(4, 3)
+    R = 4000
+    y = pw.simulate_mixed(planted, 0.0, design, R, np.random.default_rng(5))
+    beta, se = pw.reml_random_intercept(y, design.X)
+    ratio = np.abs(beta[:, 1] / se[:, 1])
+    df = stats.between_within_df(24, 4, 2)
+    wald = (2 * sps_norm_sf(ratio) < 0.05).sum()
+    bw = (2 * sps_t_sf(ratio, df) < 0.05).sum()
+    assert pw.power_ci(wald, R)[1] > 0.05
+    lo, hi = cal.nominal_range(0.05, R)
+    assert lo <= bw / R <= hi
+
+
+def sps_norm_sf(x):
+    from scipy import stats as sps
+
+    return sps.norm.sf(x)
+
+
+def sps_t_sf(x, df):
+    from scipy import stats as sps
+
+    return sps.t.sf(x, df)
+
+
+def test_the_reports_mixed_model_offers_both_references():
+    trials, _ = planted_population(8, seed=4)
+    ok = pw.mixed_trials(trials)
+    z = stats.mixed_model(ok, comparisons=["placebo"], inference="wald_z").iloc[0]
+    t = stats.mixed_model(ok, comparisons=["placebo"], inference="between_within_t").iloc[0]
+    assert z.mean_diff == pytest.approx(t.mean_diff) and z.statistic == pytest.approx(t.statistic)
+    assert np.isnan(z.df) and t.df == 8 * 9 - 8 - 3 and t.p > z.p
+    assert "Wald z" in z.note and f"t({int(t.df)}), between-within df" in t.note
+    assert f"t({int(t.df)}) = " in stats.apa(t) and "z = " in stats.apa(z)
+    with pytest.raises(ValueError, match="inference='kr' is invalid"):
+        stats.mixed_model(ok, inference="kr")
+
+
+def test_calibrate_study_finds_alpha_for_placebo_and_power_for_a_planted_effect():
+    trials, tlx = planted_population(48, effects={"unassisted": 0.0, "placebo": 0.0,
+                                                  "assisted_oracle": -6.0}, seed=7)
+    res = cal.calibrate_study(trials, tlx, ns=[4, 12], replicates=400, pilots=1,
+                              power_replicates=200)
+    t = res.table
+    assert tuple(t.columns) == cal.CALIBRATE_COLUMNS
+    assert set(t.contrast) == {"placebo - unassisted", "assisted_oracle - unassisted"}
+    assert set(t.outcome) == {"completion_time_s", "wwl", cal.FAMILY}
+    ti = t[t.role == "type_i"]
+    # within_nominal is set for tests at level alpha only (not each test under Holm)
+    assert ti.within_nominal.notna().sum() == 2 * 5
+    assert ti[ti.correction == "holm"].groupby("outcome").within_nominal.apply(
+        lambda s: s.isna().all()).loc[["completion_time_s", "wwl"]].all()
+    assert ((t.ci_low <= t.rate) & (t.rate <= t.ci_high)).all()
+    assert ((t.binomial_low <= t.rate) & (t.rate <= t.binomial_high)).all()
+    big = t[(t.contrast == "assisted_oracle - unassisted") & (t.test == "paired_t")
+            & (t.outcome == "completion_time_s") & (t.correction == "none")]
+    assert big[big.n == 12].rate.iloc[0] > 0.9
+    c = res.comparison
+    assert tuple(c.columns) == cal.COMPARISON_COLUMNS
+    assert set(c.contrast) == {"assisted_oracle - unassisted"} and (c.pilots == 1).all()
+    assert set(c.n) == {4, 12} and set(c.correction) == {"none", "holm"}
+    assert res.summary["mixed_check"]["max_abs_diff_p"] < 1e-6
+    again = cal.calibrate_study(trials, tlx, ns=[4, 12], replicates=400, pilots=0)
+    pd.testing.assert_frame_equal(t, again.table)   # reproducible from the seed
+    assert len(again.comparison) == 0
+
+
+@pytest.mark.parametrize("kwargs, says", [
+    (dict(ns=[1]), "n=[1] is invalid: every value must be an integer >= 2"),
+    (dict(ns=[4, 30]), "a counterbalanced study holds at most 24; run more participants or drop "
+                       "n=30"),
+    (dict(replicates=0), "replicates=0 is invalid"),
+    (dict(pilot_n=50), "pilot_n=50 is invalid: must be 2..24"),
+])
+def test_bad_input_is_one_line(unbalanced, kwargs, says):
+    trials, tlx, _ = unbalanced
+    with pytest.raises(cal.CalibrateInputError) as e:
+        cal.calibrate_study(trials, tlx, **{"ns": [4], "replicates": 10, **kwargs})
+    assert says in str(e.value) and "\n" not in str(e.value)
+
+
+def test_a_population_without_a_contrast_is_refused():
+    trials, tlx = planted_population(6, seed=1)
+    only = trials[trials.condition == "unassisted"]
+    with pytest.raises(cal.CalibrateInputError, match="only unassisted test trials"):
+        cal.calibrate_study(only, None, ns=[2], replicates=10)
+    with pytest.raises(cal.CalibrateInputError, match="no unassisted test trials"):
+        cal.calibrate_study(trials[trials.condition != "unassisted"], None, ns=[2], replicates=10)
+    assert math.isclose(cal.nominal_range(0.05, 1000)[0], 0.037)
