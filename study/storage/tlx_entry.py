@@ -52,10 +52,11 @@ def study_tlx_form(db: StudyDb) -> TlxFormSpec:
     protocol of the first); the default form while it has none."""
     from study.storage import imports
 
-    if imports.has_import(db.conn):
-        from analysis.schema import tlx_form_of
-
-        return tlx_form_of(imports.imported_table(db.conn, "tlx"))
+    if imports.has_import(db.conn):  # its rows were validated to be of one form
+        t = imports.imported_table(db.conn, "tlx")
+        if t is None or not len(t) or "tlx_form" not in t.columns:
+            return DEFAULT_FORM
+        return TlxFormSpec.from_id(t["tlx_form"].iloc[0])
     first = db.conn.execute("SELECT id FROM sessions ORDER BY id LIMIT 1").fetchone()
     return DEFAULT_FORM if first is None else session_tlx_form(db, int(first[0]))
 
