@@ -50,6 +50,8 @@ VERBS: dict[str, Verb] = {
     "report": Verb("study.verbs.report", "write the study's report (tables, statistics, figures)"),
     "power": Verb("study.verbs.power",
                   "sample size from a pilot: simulated power of the report's primary tests"),
+    "calibrate": Verb("study.verbs.calibrate",
+                      "type-I error and power of the primary analysis on a simulated population"),
     "main": Verb("study.verbs.main", "the whole pipeline on the embedded defaults"),
     "plan": Verb("study.verbs.plan", "show a participant's counterbalanced session plan"),
     "tlx": Verb("study.verbs.tlx", "take a NASA-TLX form (at the prompt, or from a paper form)"),

@@ -101,5 +101,5 @@ SCHEMA_MODULES: tuple[str, ...] = (
     "study.verbs.status", "study.verbs.export", "study.verbs.import_records", "study.verbs.correct",
     "study.verbs.verify", "study.verbs.run",
     "study.verbs.report", "study.verbs.power", "study.verbs.fit", "study.verbs.evaluate", "segmenter.config",
-    "study.verbs.main",
+    "study.verbs.main", "study.verbs.calibrate",
 )
