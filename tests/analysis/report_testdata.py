@@ -3,9 +3,12 @@ square, familiarisation of unassisted only), a study whose every trial failed, a
 segmentation inputs a report takes. A plain module with a unique name (not conftest)."""
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pandas as pd
 
+from analysis.report import write_report
 from analysis.schema import TLX_SCALES, TLX_WEIGHTS, tlx_scores
 
 #: The validity protocol's test orders for participant indices 0-3 (a balanced Latin square).
@@ -86,3 +89,17 @@ def segmentation_inputs(rng: np.random.Generator | None = None) -> dict:
                 live_latency=live, closed_loop=closed,
                 timeline=dict(truth=truth, predicted=np.roll(truth, 2), times=np.arange(truth.size) / 10,
                               segments=[f"s{i}" for i in range(9)]))
+
+
+VALIDITY_PROVENANCE = dict(study="v", protocol="validity", code_version="0123abc", segmenter_model="segmenter.pt")
+
+
+def validity_report(tmp_path_factory) -> Path:
+    """The report of :func:`validity_study` (four participants, with :func:`segmentation_inputs`
+    and the stored protocol), written once per test session and shared by the modules that read
+    it (they never change it)."""
+    out = tmp_path_factory.getbasetemp() / "validity-report"
+    if not (out / "report.md").exists():
+        t, f = validity_study(4)
+        write_report(out, t, f, VALIDITY_PROVENANCE, segmentation_inputs(), protocol=VALIDITY_PROTOCOL)
+    return out

@@ -11,6 +11,7 @@ import numpy as np
 from analysis import figures
 from analysis.report import write_report
 from analysis.schema import validate_trials
+from analysis_testdata import seed_trials
 from report_testdata import segmentation_inputs, validity_study
 
 
@@ -37,16 +38,13 @@ def test_learning_curves_keep_test_trials_out_of_the_familiarisation_band():
 
 
 def test_live_latency_without_an_evaluation_is_captioned_as_the_studys_trials(tmp_path):
-    t, f = validity_study(2)
     seg = segmentation_inputs()
     live_only = {k: seg[k] for k in ("closed_loop", "live_latency")}
-    md = write_report(tmp_path / "live", t, f, {}, live_only, mixed=False).read_text()
+    md = write_report(tmp_path / "live", seed_trials(), None, {}, live_only, mixed=False).read_text()
     assert "streaming held-out demonstrations" not in md
     assert "in the study's own assisted trials (the segmenter ran beside the simulation); no offline " \
            "evaluation (study evaluate) was found" in md
     assert "figures/live_latency.png" in md and "data/latency.csv" not in md
-    both = write_report(tmp_path / "both", t, f, {}, seg, mixed=False).read_text()
-    assert "streaming held-out demonstrations (study evaluate)" in both and "study's own assisted trials" in both
 
 
 def test_a_study_where_every_trial_failed_says_so_without_empty_tables_or_warnings(tmp_path):
@@ -60,3 +58,8 @@ def test_a_study_where_every_trial_failed_says_so_without_empty_tables_or_warnin
     assert not (tmp_path / "r" / "figures" / "completion_time.png").exists()
     assert not (tmp_path / "r" / "figures" / "learning_curves.png").exists()
     assert "| unassisted | 4 | 12 | 0 | 12 | 0 | 0.000 |" in md  # the success table says what happened
+    # the brief's mixed-model lines, not available, still name their comparisons
+    brief = md[md.index("## Results in brief"): md.index("## Completion time")]
+    mixed = [line for line in brief.splitlines() if line.startswith("- ") and "mixed model" in line]
+    assert [m[2:].split(",")[0] for m in mixed] == ["assisted_oracle vs unassisted", "placebo vs unassisted",
+                                                    "wrong_target vs unassisted"]

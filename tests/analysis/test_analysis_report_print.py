@@ -13,13 +13,10 @@ import subprocess
 import pandas as pd
 import pytest
 
-from analysis.report import write_report
 from analysis.results_table import results_table
 from analysis.tables import LATEX_PACKAGES
-from report_testdata import VALIDITY_PROTOCOL, segmentation_inputs, validity_study
+from report_testdata import validity_report
 from report_tools import chromium, pdf_text, print_to_pdf, require_latex_package, require_tools, squeeze
-
-PROV = dict(study="v", protocol="validity", code_version="0123abc", segmenter_model="segmenter.pt")
 
 #: Appended to a copy of the page: records, after layout, the tables that do not fit the text
 #: column or the window (their captions), and the window's width.
@@ -35,9 +32,7 @@ document.body.setAttribute('data-width', String(vw));})();</script></body>"""
 @pytest.fixture(scope="module")
 def report(tmp_path_factory):
     """A validity study's report (four conditions: the widest results table), with segmentation."""
-    out = tmp_path_factory.mktemp("print") / "report"
-    t, f = validity_study(4)
-    write_report(out, t, f, PROV, segmentation_inputs(), protocol=VALIDITY_PROTOCOL)
+    out = validity_report(tmp_path_factory)
     stats = pd.read_csv(out / "data" / "statistics.csv", keep_default_na=False, na_values=[""])
     values = pd.read_csv(out / "data" / "participant_values.csv")
     return out, results_table(stats, values)

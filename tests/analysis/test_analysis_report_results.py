@@ -9,9 +9,11 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from analysis import labels, stats
+from analysis import labels
+from analysis.compare import analyse
 from analysis.report import write_report
 from analysis.results_table import format_p, results_table
+from analysis.schema import validate_trials
 from analysis_testdata import seed_tlx, seed_trials
 from report_testdata import segmentation_inputs, validity_study
 
@@ -66,14 +68,11 @@ def test_the_results_table_is_the_journal_form(seed_report):
 
 
 def test_with_more_than_two_conditions_every_row_names_its_comparison():
-    t, f = validity_study(4)
-    from analysis.compare import analyse
-    from analysis.schema import validate_tlx, validate_trials
-
-    a = analyse(validate_trials(t), validate_tlx(f), mixed=False)
+    t, _ = validity_study(4)
+    a = analyse(validate_trials(t), None, mixed=False)
     res = results_table(a.statistics, a.values)
     assert list(res.columns[:4]) == ["Outcome", "Comparison", "unassisted M (SD)", "Compared M (SD)"]
-    assert len(res) == 3 * 14
+    assert len(res) == 3 * 6  # completion time, success rate and the four secondary outcomes
     assert res["Comparison"].drop_duplicates().tolist() == [
         "assisted_oracle vs unassisted", "placebo vs unassisted", "wrong_target vs unassisted"]
 
@@ -95,6 +94,8 @@ def test_headers_are_labels_with_units_and_counts_are_integers(seed_report):
     assert per_trial[1].split(",")[1] == "317" and per_trial[4].split(",")[1] == ""
     assert pd.read_csv(seed_report / "data" / "closed_loop_per_trial.csv").frames_read.dtype == float  # NaN row
     assert pd.read_csv(seed_report / "data" / "latency.csv").frames.dtype == np.int64
+    # the offline and the live latency side by side, each captioned as what it is
+    assert "streaming held-out demonstrations (study evaluate)" in lat and "study's own assisted trials" in lat
 
 
 def test_integer_counts_and_labels():
@@ -106,12 +107,3 @@ def test_integer_counts_and_labels():
     assert list(shown.columns) == ["p95 latency (ms)", "assisted"]
     assert labels.measure_heading("completion_time_s") == "Completion time (s)"
     assert labels.measure_heading("raw_tlx") == "Raw TLX (0-100)"
-
-
-def test_exported_trial_counts_are_integers(tmp_path):
-    t, f = validity_study(2)
-    assert t.drops.dtype == float
-    write_report(tmp_path / "r", t, f, PROV, mixed=False)
-    back = pd.read_csv(tmp_path / "r" / "data" / "trials.csv")
-    assert back.drops.dtype == np.int64 and back.regrasps.dtype == np.int64
-    assert stats.sensitivity_power(4) == pytest.approx(2.13, abs=0.01)

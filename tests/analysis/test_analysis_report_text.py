@@ -12,7 +12,7 @@ from analysis import methods
 from analysis.report import write_report
 from analysis_testdata import seed_tlx, seed_trials
 from contracts.tlx_form import TlxFormSpec
-from report_testdata import VALIDITY_PROTOCOL, validity_study
+from report_testdata import validity_report, validity_study
 
 COMPARISONS = ("assisted_oracle vs unassisted", "placebo vs unassisted", "wrong_target vs unassisted")
 
@@ -29,9 +29,14 @@ def _bullets(text: str) -> list[str]:
 
 @pytest.fixture(scope="module")
 def validity_md(tmp_path_factory):
-    out = tmp_path_factory.mktemp("validity") / "r"
-    t, f = validity_study(4)
-    return write_report(out, t, f, dict(study="v", code_version="0123abc"), protocol=VALIDITY_PROTOCOL).read_text()
+    return (validity_report(tmp_path_factory) / "report.md").read_text()
+
+
+@pytest.fixture(scope="module")
+def people_md(tmp_path_factory):
+    """The seed's four people (two conditions), without the mixed model."""
+    out = tmp_path_factory.mktemp("people") / "r"
+    return write_report(out, seed_trials(), seed_tlx(), {}, mixed=False).read_text()
 
 
 def test_every_sentence_of_the_brief_names_its_comparison(validity_md):
@@ -48,17 +53,9 @@ def test_every_sentence_of_the_brief_names_its_comparison(validity_md):
     assert "no assisted condition, so its primary family is empty" in _section(validity_md, "Results in brief")
 
 
-def test_a_study_of_two_conditions_names_its_comparison_too(tmp_path):
-    md = write_report(tmp_path / "r", seed_trials(), seed_tlx(), {}, mixed=False).read_text()
-    tests = [i for i in _bullets(_section(md, "Results in brief")) if not i.startswith("Sensitivity")]
+def test_a_study_of_two_conditions_names_its_comparison_too(people_md):
+    tests = [i for i in _bullets(_section(people_md, "Results in brief")) if not i.startswith("Sensitivity")]
     assert len(tests) == 4 and all(i.startswith("assisted vs unassisted, ") for i in tests)
-
-
-def test_when_every_trial_failed_the_mixed_model_lines_still_name_their_comparison(tmp_path):
-    t, f = validity_study(4, fail_all=True)
-    md = write_report(tmp_path / "r", t, f, {}).read_text()
-    mixed = [i for i in _bullets(_section(md, "Results in brief")) if "mixed model" in i]
-    assert [m.split(",")[0] for m in mixed] == list(COMPARISONS)
 
 
 def test_the_methods_give_protocol_tlx_tests_and_software(validity_md):
@@ -97,13 +94,12 @@ def test_the_nasa_tlx_sentence_takes_the_studys_form():
         methods.nasa_tlx_sentence("weighted")
 
 
-def test_the_limits_of_synthetic_participants_stand_where_the_results_are(validity_md, tmp_path):
+def test_the_limits_of_synthetic_participants_stand_where_the_results_are(validity_md, people_md):
     caveat = methods.SYNTHETIC_TLX_CAVEAT.format(workload="WWL")
     assert caveat.startswith("The synthetic NASA-TLX responses are the output of a response model of the "
                              "trial's observables (mostly its orientation corrections)")
     for section in ("Results in brief", "Workload (NASA-TLX)", "Statistics"):
         assert caveat in _section(validity_md, section), section
     assert "Every participant is synthetic" in _section(validity_md, "Results in brief")
-    people = write_report(tmp_path / "people", seed_trials(), seed_tlx(), {}, mixed=False).read_text()
-    assert "synthetic" not in people.replace("synthetic participants", "")
+    assert "synthetic" not in people_md
     assert methods.synthetic_caveats(seed_trials(), seed_tlx()) == []
