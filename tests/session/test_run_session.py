@@ -1,4 +1,7 @@
-"""`study run` as a user runs it: real subprocesses, a real SQLite store, SIGKILL mid-trial."""
+"""`study run` as a user runs it: real subprocesses, the real simulator, a real SQLite store,
+SIGKILL mid-trial, two processes on one session, participants in parallel. The session's rules
+one by one (order, counterbalancing, files, forms, resume) are tested in-process in
+test_runner.py."""
 import os
 import signal
 import sqlite3
@@ -9,7 +12,6 @@ import time
 import pytest
 
 from study.storage import StudyStore
-from study.trialfile import read_trial
 
 STUDY = [sys.executable, "-m", "study.cli"]
 SMALL = ["protocol.blocks=[{phase:test,condition:unassisted,trials:2,tlx:true},"
@@ -33,30 +35,6 @@ def _n_trials(db):
             return c.execute("SELECT COUNT(*) FROM trials").fetchone()[0]
     except sqlite3.Error:
         return 0
-
-
-def test_session_runs_counterbalanced_and_refuses_a_rerun(tmp_path):
-    for pid in ("P01", "P02"):
-        r = _run(["run", "study=s", f"participant={pid}", *SMALL], tmp_path)
-        assert r.returncode == 0, r.stderr
-        assert "trial 4 of 4" in r.stdout
-    with StudyStore.open(tmp_path / "studies", "s", create=False) as store:
-        trials = store.trials_table()
-        tlx = store.tlx_table()
-    assert len(trials) == 8 and set(trials.outcome) == {"success"}
-    first = trials.sort_values("seq").groupby("participant").condition.first().to_dict()
-    assert first == {"P01": "unassisted", "P02": "assisted_oracle"}  # AB / BA
-    # same peg pairs and seeds in both conditions, within a participant
-    for _, g in trials.groupby("participant"):
-        sets = {c: sorted(zip(d.peg_from, d.peg_to, d.seed)) for c, d in g.groupby("condition")}
-        assert sets["unassisted"] == sets["assisted_oracle"]
-    assert len(tlx) == 4 and tlx.synthetic.all()
-    # every trial file is there and matches its record
-    for f in trials.trial_file:
-        m = read_trial(tmp_path / "studies" / "s" / f).manifest
-        assert m["outcome"]["kind"] == "success"
-    r = _run(["run", "study=s", "participant=P01", *SMALL], tmp_path)
-    assert r.returncode == 2 and "already finished session 1" in r.stderr
 
 
 def test_sigkill_mid_trial_then_resume_loses_and_duplicates_nothing(tmp_path):
@@ -115,14 +93,6 @@ def test_a_live_session_cannot_be_taken_over_by_a_resume(tmp_path):
     with StudyStore.open(tmp_path / "studies", "L", create=False) as store:
         trials = store.trials_table()
     assert len(trials) == 4 and set(trials.outcome) == {"success"}
-
-
-def test_resume_of_a_participant_never_enrolled_enrols_nobody(tmp_path):
-    r = _run(["run", "study=N", "participant=P05", "resume=true", *SMALL], tmp_path)
-    assert r.returncode == 2
-    assert "participant P05 has no session to resume in study N (never enrolled)" in r.stderr
-    with StudyStore.open(tmp_path / "studies", "N", create=True) as store:
-        assert store.get_participant("P05") is None
 
 
 def test_missing_model_is_one_clear_line_and_records_nothing(tmp_path):

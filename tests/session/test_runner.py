@@ -98,7 +98,9 @@ def test_a_synthetic_session_records_every_trial_with_its_file_and_measures(tmp_
     for row in trials.itertuples():
         path = tmp_path / "s" / row.trial_file
         assert file_sha256(path) == row.file_sha256
-        assert read_trial(path).manifest["software"] == {"test": "fake_result"}
+        manifest = read_trial(path).manifest
+        assert manifest["software"] == {"test": "fake_result"}
+        assert manifest["outcome"]["kind"] == row.outcome == "success"
         assert row.orientation_corrections == 2            # stored at trial end, from the result
     assert len(tlx) == 2 and tlx.synthetic.all()           # the model's forms, one per block
     assert "trial 4 of 4" in out.getvalue() and "session 1 finished" in out.getvalue()
