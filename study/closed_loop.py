@@ -30,12 +30,9 @@ import json
 from pathlib import Path
 from typing import TYPE_CHECKING, Mapping, Optional
 
-import numpy as np
-
 from contracts.files import EVALUATION_DIR
 from contracts.files import EvaluationFiles as EF
-from study.sim.activations import (DEFAULT_TOLERANCE_S, ENGAGING, TARGETED,  # noqa: F401
-                                    ClosedLoopMeasures, activation_measures)
+from study.sim.activations import DEFAULT_TOLERANCE_S, ClosedLoopMeasures
 from study.trialfile import read_manifest, read_trial
 
 if TYPE_CHECKING:  # pandas is imported where a table is built

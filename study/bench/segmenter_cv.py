@@ -61,7 +61,7 @@ def main(argv=None) -> int:
     from segmenter.methods import METHODS, resolve_methods
     from segmenter.metrics import frame_accuracy
     from segmenter.splits import configured_folds
-    from study.closed_loop import activation_measures
+    from study.sim.activations import activation_measures
     from study.demodata import load_demonstrations
 
     torch.set_num_threads(a.threads)

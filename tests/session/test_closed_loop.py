@@ -1,7 +1,7 @@
 """Closed-loop activation measures on hand-made label streams (study.closed_loop)."""
 import numpy as np
 
-from study.closed_loop import activation_measures
+from study.sim.activations import activation_measures
 
 # 0 reach_left, 1 grasp_left, 2 transport_right, 3 place_right, 4 return_centre, 5 reach_right
 

@@ -12,7 +12,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "helpers"))
 from harness_helpers import enroll_and_start, make_record  # noqa: E402
 
 from contracts.outcomes import SUCCESS  # noqa: E402
-from study.closed_loop import ClosedLoopMeasures, stored_measures, study_closed_loop  # noqa: E402
+from study.closed_loop import stored_measures, study_closed_loop  # noqa: E402
+from study.sim.activations import ClosedLoopMeasures  # noqa: E402
 from study.storage import StudyStore  # noqa: E402
 from study.trialfile import write_and_verify  # noqa: E402
 
