@@ -13,9 +13,11 @@ One study is the population. Two steps:
    skill drawn from the study's skill spread (``skill_sd``). A member already complete is
    skipped and one interrupted is resumed (the attempt in progress recorded as aborted and run
    again), so the same command continues an interrupted population. ``hydra/launcher=slurm``
-   runs one job per member on a cluster (``protocols/hydra/launcher/slurm.yaml``; 10,000
-   members are ``participant=range(1,10001)``), ``hydra/launcher=submitit_local`` the same
-   through submitit as local processes.
+   runs the jobs on a cluster (``protocols/hydra/launcher/slurm.yaml``),
+   ``hydra/launcher=submitit_local`` the same through submitit as local processes.
+   ``members_per_job=M`` makes a job run members K .. K + M - 1 in turn: 10,000 members are
+   ``participant=range(1,10001,100) members_per_job=100``, 100 jobs (the command line checks
+   every job's config before launching, a fraction of a second each).
 2. **The calibration**: ``study calibrate study=cal`` draws ``replicates`` studies of each ``n``
    from the complete members (counterbalanced as the design assigns participants, no one twice in
    a study), analyses each with the report's primary analysis (paired t-tests on completion time
@@ -32,7 +34,7 @@ protocol without it needs none.
 from __future__ import annotations
 
 import sys
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any, List, Optional
 
@@ -56,6 +58,9 @@ class CalibrateConfig:
     #: Run this population member (1..999999, ID P00001 for 1) into the study instead of
     #: calibrating; ``--multirun participant=range(1,N+1)`` runs a population of N.
     participant: Optional[int] = None
+    #: Members per job: ``participant=K`` runs members K .. K + members_per_job - 1 in turn
+    #: (``participant=range(1,10001,100) members_per_job=100``: 10,000 members in 100 jobs).
+    members_per_job: int = 1
     protocol: ProtocolConfig = MISSING
     apparatus: ApparatusConfig = MISSING
     operator: Any = MISSING
@@ -94,6 +99,9 @@ class CalibrateConfig:
         require_study(self.study)
         require(self.participant is None or 1 <= self.participant <= MAX_MEMBER, "participant",
                 self.participant, f"a population member number 1..{MAX_MEMBER}")
+        last = (self.participant or 1) + self.members_per_job - 1
+        require(self.members_per_job >= 1 and last <= MAX_MEMBER, "members_per_job",
+                self.members_per_job, f"must be >= 1, the job's last member at most {MAX_MEMBER}")
         require(0 <= self.skill_sd <= 1, "skill_sd", self.skill_sd, "must be in [0, 1]")
         require(getattr(self.operator, "kind", "") == "synthetic", "operator",
                 getattr(self.operator, "kind", self.operator),
@@ -119,7 +127,9 @@ def member_id(number: int) -> str:
 
 def run(cfg: CalibrateConfig):
     if cfg.participant is not None:
-        return run_member(cfg)
+        first = cfg.participant
+        return [run_member(replace(cfg, participant=k))
+                for k in range(first, first + cfg.members_per_job)]
     return calibrate_population(cfg)
 
 

@@ -105,6 +105,7 @@ def test_calibrate_writes_the_tables_figure_and_section(population_root, tmp_pat
     (["pilot_n=1"], "pilot_n=1 is invalid"),
     (["operator=keyboard"], "operator='keyboard' is invalid: allowed: synthetic"),
     (["participant=0"], "participant=0 is invalid"),
+    (["participant=999999", "members_per_job=2"], "members_per_job=2 is invalid"),
     (["study=nosuch"], "study 'nosuch' has no records"),
 ])
 def test_bad_input_is_one_line_and_writes_nothing(population_root, tmp_path, args, says):

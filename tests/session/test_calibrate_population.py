@@ -85,8 +85,8 @@ def test_a_population_resumes_an_interrupted_member_and_runs_the_rest_through_su
     for _, g in final.groupby("participant"):
         assert g.peg_from.nunique() == 1 and g.peg_to.nunique() == 1 and g.seed.nunique() == 2
 
-    # run again: both complete, both skipped, nothing recorded
-    again = _run(["calibrate", "--multirun", "study=pop", "participant=1,2", TINY], tmp_path)
+    # run again, both members in one job: both complete, both skipped, nothing recorded
+    again = _run(["calibrate", "study=pop", "participant=1", "members_per_job=2", TINY], tmp_path)
     assert again.returncode == 0, again.stderr[-3000:]
     assert "pop: P00001 is complete: skipped" in again.stdout
     assert "pop: P00002 is complete: skipped" in again.stdout
