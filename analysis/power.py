@@ -7,7 +7,8 @@ From a pilot's tidy tables this module fits exactly the models the report uses
   condition minus unassisted, one value per participant per condition) and their correlation
   across participants, for the paired t-test with Holm over the primary family;
 - the trial-level linear mixed model of :func:`analysis.stats.mixed_model` (condition, centred
-  session index, condition order, random intercept per participant, REML, Wald z).
+  session index, condition order, random intercept per participant, REML, the between-within
+  t).
 
 It then simulates new studies from the fitted models for a grid of participant counts (and, for
 the mixed model, test trials per condition) and applies the report's tests to each:
@@ -159,7 +160,7 @@ class MixedPilot:
     Attributes
     ----------
     estimate, ci_low, ci_high, p : float
-        The assisted fixed effect, its Wald 95% CI and p (the report's row).
+        The assisted fixed effect, its 95% CI and p (the report's row).
     intercept, session, order : float
         The other fixed effects (session: per trial of practice; order: the second order level
         against the first; 0 where the report dropped the term).
@@ -598,11 +599,17 @@ def reml_random_intercept(y: np.ndarray, X: np.ndarray, *, grid: int = 64,
     return beta, np.sqrt(np.einsum("rpp->rp", cov))
 
 
-def mixed_p(y: np.ndarray, design: MixedDesign) -> np.ndarray:
-    """Wald z p-values of the assisted effect for every replicate (two-sided)."""
+def mixed_p(y: np.ndarray, design: MixedDesign,
+            inference: str = stats.DEFAULT_MIXED_INFERENCE) -> np.ndarray:
+    """Two-sided p-values of the assisted effect for every replicate, by the report's inference
+    (:func:`analysis.stats.mixed_model`): the between-within t (``N - n - 2`` degrees of
+    freedom: the assisted effect and practice vary within participants) or the Wald z."""
     beta, se = reml_random_intercept(y, design.X)
-    z = beta[:, 1] / se[:, 1]
-    return 2.0 * sps.norm.sf(np.abs(z))
+    ratio = np.abs(beta[:, 1] / se[:, 1])
+    if inference == "wald_z":
+        return 2.0 * sps.norm.sf(ratio)
+    dof = stats.between_within_df(design.n * 2 * design.k, design.n, 2)
+    return 2.0 * sps.t.sf(ratio, max(dof, 1))
 
 
 def check_mixed(pilot: MixedPilot, effect: float, design: MixedDesign, rng: np.random.Generator,
@@ -610,8 +617,8 @@ def check_mixed(pilot: MixedPilot, effect: float, design: MixedDesign, rng: np.r
     """The vectorised fit against :func:`analysis.stats.mixed_model` itself on a few simulated
     studies: the largest absolute differences of the estimate and of p."""
     y = simulate_mixed(pilot, effect, design, replicates, rng)
-    beta, se = reml_random_intercept(y, design.X)
-    p_fast = 2.0 * sps.norm.sf(np.abs(beta[:, 1] / se[:, 1]))
+    beta, _ = reml_random_intercept(y, design.X)
+    p_fast = mixed_p(y, design)
     d_b, d_p = 0.0, 0.0
     for r in range(replicates):
         df = design.frame.assign(completion_time_s=y[r].ravel())
@@ -897,7 +904,7 @@ def assumption_notes(pilots: dict[str, PairedPilot], mp: Optional[MixedPilot], a
                      "source stays at its pilot estimate.")
     if mp is not None:
         notes.append("Mixed model: every trial succeeds; orders alternate between participants; "
-                     "the pilot's variance components are taken as known. Its p is a Wald z, "
-                     "which with few participants is anticonservative (the type-I rate at an effect "
-                     "of 0 can exceed alpha).")
+                     "the pilot's variance components are taken as known. Its p is the report's: "
+                     "the t with between-within degrees of freedom (a Wald z rejected a true null "
+                     "at about .065 with 4 participants x 3 trials per condition).")
     return notes

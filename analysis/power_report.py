@@ -90,7 +90,7 @@ def _pilot_items(pilot: dict) -> list[str]:
                      f"{_num(pilot['correlation'])} ({pilot['correlation_note']}).")
     mx = pilot.get("mixed")
     if mx:
-        items.append(f"Mixed model (completion time): b = {_num(mx['estimate'])} s (Wald 95% CI "
+        items.append(f"Mixed model (completion time): b = {_num(mx['estimate'])} s (95% CI "
                      f"[{_num(mx['ci_low'])}, {_num(mx['ci_high'])}]), random-intercept SD "
                      f"{_num(np.sqrt(mx['tau2']))} s, residual SD {_num(np.sqrt(mx['sigma2']))} s, practice "
                      f"{_num(mx['session'], 3)} s per trial, {mx['n_fam']} familiarisation trials before the test "

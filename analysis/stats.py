@@ -239,10 +239,13 @@ def power_table(ns, power: float = 0.8, alpha: float = 0.05) -> pd.DataFrame:
                          "min_d_z": [sensitivity_power(n, power, alpha) for n in ns]})
 
 
-#: Inference of the mixed model's fixed effects: ``between_within_t`` (t with the between-within
-#: degrees of freedom N - n - p_within: trials, participants, fixed effects that vary within a
-#: participant) or ``wald_z`` (the normal reference).
+#: Inference of the mixed model's fixed effects: ``between_within_t`` (the default: t with the
+#: between-within degrees of freedom N - n - p_within: trials, participants, fixed effects that
+#: vary within a participant) or ``wald_z`` (the normal reference). On planted random-intercept
+#: data with 4 participants x 3 trials per condition the Wald z rejected a true null at .065
+#: (20,000 studies) and the between-within t at .051 (docs/calibrate.md).
 MIXED_INFERENCE: tuple[str, ...] = ("between_within_t", "wald_z")
+DEFAULT_MIXED_INFERENCE = MIXED_INFERENCE[0]
 
 
 def between_within_df(trials: int, participants: int, within_effects: int) -> int:
@@ -253,17 +256,18 @@ def between_within_df(trials: int, participants: int, within_effects: int) -> in
 
 def mixed_model(trials: pd.DataFrame, *, outcome: str = "completion_time_s", family: str = "sensitivity",
                 reference: str = REFERENCE, comparisons: list[str] | None = None,
-                confidence: float = 0.95, inference: str = "wald_z") -> pd.DataFrame:
+                confidence: float = 0.95, inference: str = DEFAULT_MIXED_INFERENCE) -> pd.DataFrame:
     """Linear mixed model on trial-level values: ``outcome ~ C(condition) + session_index +
     C(order)`` with a random intercept per participant (statsmodels MixedLM, REML), as a
     sensitivity analysis to the paired tests. One row per non-reference condition: ``mean_diff``
     is that condition's fixed effect (adjusted for practice and order), with its CI, statistic
     and p by ``inference``:
 
-    - ``wald_z``: Wald z (``statistic``) against the normal, ``df`` empty;
-    - ``between_within_t``: the same ratio as t with the between-within degrees of freedom
-      (``df`` = trials - participants - fixed effects that vary within participants, i.e. the
-      condition effects and the practice term), and the CI from that t.
+    - ``between_within_t`` (default): the estimate over its standard error as t with the
+      between-within degrees of freedom (``df`` = trials - participants - fixed effects that
+      vary within participants, i.e. the condition effects and the practice term), and the CI
+      from that t;
+    - ``wald_z``: the same ratio as a Wald z against the normal, ``df`` empty.
 
     ``n`` counts participants; the note gives trials, the reference distribution and any
     convergence problem. ``trials`` must hold only the trials to model (e.g. successful test

@@ -202,7 +202,8 @@ def test_mixed_model_equals_ols_when_design_is_identical_across_participants():
                          df["session_index"] - df["session_index"].mean()])
     beta = np.linalg.lstsq(X, df["completion_time_s"].to_numpy(), rcond=None)[0]
     assert r.mean_diff == pytest.approx(beta[1], abs=1e-5)
-    assert r.test == "mixedlm" and r.family == "sensitivity" and r.n == 8 and np.isnan(r.df)
+    assert r.test == "mixedlm" and r.family == "sensitivity" and r.n == 8
+    assert r.df == len(df) - 8 - 2  # between-within: trials - participants - within effects
     assert r.ci_low < r.mean_diff < r.ci_high
     assert "order term dropped" in r.note
     assert tuple(stats.mixed_model(df).columns) == STATISTICS_COLUMNS + STATISTICS_EXTRA_COLUMNS

@@ -132,10 +132,10 @@ def test_the_mixed_pilot_recovers_planted_components():
     assert fit.session == pytest.approx(-0.2, abs=0.15)
 
 
-def _mixed_power(pilot, effect, n, k, replicates, seed):
+def _mixed_power(pilot, effect, n, k, replicates, seed, inference="between_within_t"):
     design = pw.mixed_design(n, k, pilot.n_fam)
     y = pw.simulate_mixed(pilot, effect, design, replicates, np.random.default_rng(seed))
-    return float((pw.mixed_p(y, design) < 0.05).mean())
+    return float((pw.mixed_p(y, design, inference) < 0.05).mean())
 
 
 def test_mixed_power_recovers_planted_effects():
@@ -155,10 +155,11 @@ def test_mixed_power_recovers_planted_effects():
 
 def test_wald_z_is_anticonservative_with_few_participants():
     """At 4 participants and 3 trials per condition the Wald z rejects a true null more often
-    than alpha (about 7% at alpha = 5%): the report's mixed model is a sensitivity analysis."""
+    than alpha (about 7% at alpha = 5%), which is why the report's mixed model uses the
+    between-within t (tests/analysis/test_calibrate.py)."""
     pilot = pw.mixed_pilot(_planted_trials())
     replicates = 4000
-    rate = _mixed_power(pilot, 0.0, 4, 3, replicates, 5)
+    rate = _mixed_power(pilot, 0.0, 4, 3, replicates, 5, inference="wald_z")
     low = pw.power_ci(int(rate * replicates), replicates)[1]
     assert low > 0.05
 
