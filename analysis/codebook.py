@@ -83,15 +83,15 @@ TRIALS: tuple[Column, ...] = (
     Column("ended_at", "string", "when the attempt's row was recorded", allowed=_UTC),
     Column("participant_index", "int64", "the participant's counterbalancing index",
            allowed=">= 0, unique in a study"),
-    Column("drops", "float64", "times the held tube ended off every peg and out of the jaws",
+    Column("drops", "Int64", "times the held tube ended off every peg and out of the jaws",
            unit="count", allowed="whole number >= 0, or empty"),
-    Column("regrasps", "float64", "the synthetic operator's regrasps after a failed grasp and "
+    Column("regrasps", "Int64", "the synthetic operator's regrasps after a failed grasp and "
            "pick-ups after a failed seat (0 for a person's device, which does not count them)",
            unit="count", allowed="whole number >= 0, or empty"),
-    Column("orientation_corrections", "float64", "the synthetic operator's orientation "
+    Column("orientation_corrections", "Int64", "the synthetic operator's orientation "
            "corrections (0 for a person's device)", unit="count",
            allowed="whole number >= 0, or empty"),
-    Column("grasp_failures", "float64", "jaw closings that did not capture the tube",
+    Column("grasp_failures", "Int64", "jaw closings that did not capture the tube",
            unit="count", allowed="whole number >= 0, or empty"),
     Column("grasp_orientation_error_rad", "float64", "mean angle between the jaws' approach "
            "axis and the tube axis over the trial's valid grasps", unit="rad",
@@ -238,7 +238,8 @@ def data_dictionary() -> str:
             "`studies/NAME/export/` as CSV and Parquet; `study import` requires the columns "
             "marked required and checks them (`analysis/schema.py`); other columns are kept as "
             "they are. Columns are extended, never renamed. Types are those of the Parquet "
-            "files; in CSV an empty cell is a missing value. The optional trial columns that "
+            "files (`Int64`: a whole number that may be missing); in CSV an empty cell is a missing "
+            "value. The optional trial columns that "
             "`study import` checks when present are "
             + ", ".join(f"`{c}`" for c in TRIAL_OPTIONAL_COLUMNS) + ". The tlx columns marked "
             "required are those of the default NASA-TLX form; a protocol that declares another "

@@ -41,9 +41,12 @@ def trials_table(db: StudyDb):
     metrics = [json.loads(m) if m else {} for m in df.pop("metrics_json")]
     for key in TRIAL_METRIC_COLUMNS:
         df[key] = [m.get(key) for m in metrics]
+    counts = tuple(k for k in TRIAL_METRIC_COLUMNS if TRIAL_METRICS[k] == "count")
     return _typed(df, ints=("session", "block", "trial", "attempt", "peg_from", "peg_to",
                             "seq", "seed", "participant_index"),
-                  floats=("completion_time_s",) + TRIAL_METRIC_COLUMNS, bools=("synthetic",))
+                  floats=("completion_time_s",) + tuple(k for k in TRIAL_METRIC_COLUMNS
+                                                        if k not in counts),
+                  counts=counts, bools=("synthetic",))
 
 
 def tlx_table(db: StudyDb, *, include_unconfirmed: bool = False):
@@ -106,9 +109,13 @@ def participants_table(db: StudyDb):
     return pd.DataFrame(rows, columns=cols + sorted({k for r in rows for k in r} - set(cols)))
 
 
-def _typed(df, *, ints=(), floats=(), bools=()):
+def _typed(df, *, ints=(), floats=(), bools=(), counts=()):
+    """Columns as their codebook types; ``counts`` are whole numbers that may be missing (a
+    trial without measures): pandas' nullable Int64."""
     for c in ints:
         df[c] = df[c].astype("int64")
+    for c in counts:
+        df[c] = df[c].astype("Int64")
     for c in floats:
         df[c] = df[c].astype("float64")
     for c in bools:

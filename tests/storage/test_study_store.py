@@ -317,6 +317,11 @@ def test_status_and_export(store, tmp_path):
     pq = pd.read_parquet(out / "trials.parquet")
     assert list(pq.columns) == list(trials.columns) and pq["synthetic"].dtype == bool
     assert (pq["completion_time_s"] > 0).all()
+    # counts are whole numbers in both formats (nullable: a trial may have no measures)
+    assert str(pq["orientation_corrections"].dtype) == "Int64"
+    text = (out / "trials.csv").read_text().splitlines()
+    col = text[0].split(",").index("orientation_corrections")
+    assert all("." not in line.split(",")[col] for line in text[1:])
     tlx = pd.read_parquet(out / "tlx.parquet")
     assert list(tlx.columns[:len(TLX_COLUMNS)]) == TLX_COLUMNS and len(tlx) == 0
     assert len(pd.read_csv(out / "participants.csv")) == 2
