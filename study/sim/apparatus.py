@@ -20,7 +20,7 @@ import numpy as np  # noqa: E402
 
 from study.sim.config import ApparatusConfig  # noqa: E402
 from study.sim.geometry import (  # noqa: E402
-    angle_between, frame_from_axes, mat_to_quat, rotation_error, rotvec_to_mat,
+    angle_between, clamp, frame_from_axes, mat_to_quat, norm, rotation_error, rotvec_to_mat,
 )
 from study.sim.rcm_ik import RcmIK, RcmKinematics, solve_home  # noqa: E402
 from study.sim.scene import (  # noqa: E402
@@ -83,6 +83,8 @@ class Apparatus:
         self._act_jaw = np.array([m.actuator(f"act_{j}").id for j in JAW_JOINTS])
         self._kv_kp = np.array([m.actuator_gainprm[a, 0] for a in self._act_arm])
         self._kv = -np.array([m.actuator_biasprm[a, 2] for a in self._act_arm])
+        #: the servo's velocity feedforward gain kv / kp per joint
+        self._ff_gain = self._kv / self._kv_kp
         self._tube_qadr = m.joint("tube").qposadr[0]
         self._tube_dadr = m.joint("tube").dofadr[0]
         self._tube_body = m.body("tube").id
@@ -92,6 +94,10 @@ class Apparatus:
         self._shaft_end = m.site("shaft_end").id
         self._weld = m.equality("grasp").id
         self._camera = m.camera("endoscope").id
+        self._views(self.data)
+        self._divergence = np.array([int(w) for w in _DIVERGENCE_WARNINGS])
+        rc = cfg.robot
+        self._workspace = (np.asarray(rc.workspace_min, float), np.asarray(rc.workspace_max, float))
         self.dt = 1.0 / cfg.control_hz
         self.substeps = cfg.substeps
         b = cfg.board
@@ -106,6 +112,18 @@ class Apparatus:
         self._renderer: mujoco.Renderer | None = None
         self._renderer_size: tuple[int, int] | None = None
         self.reset(self.pegs["left"][0])
+
+    def _views(self, d: mujoco.MjData) -> None:
+        """Views into ``d`` of what every control step reads (MuJoCo updates them in place)."""
+        self._qpos = d.qpos
+        self._jaw_q = tuple(int(a) for a in self._jaw_qadr)
+        self._tip_xpos = d.site_xpos[self._tip_site]
+        self._top_xpos = d.site_xpos[self._shaft_top]
+        self._end_xpos = d.site_xpos[self._shaft_end]
+        self._jaw_xmat = d.xmat[self._jaw_body].reshape(3, 3)
+        self._tube_xpos = d.xpos[self._tube_body]
+        self._tube_xmat = d.xmat[self._tube_body].reshape(3, 3)
+        self._warnings = d.warning.number
 
     # --- lifecycle -------------------------------------------------------------------------
     def reset(self, tube_peg: PegRef) -> None:
@@ -148,23 +166,26 @@ class Apparatus:
     # --- state ---------------------------------------------------------------------------
     @property
     def tip_position(self) -> np.ndarray:
-        return self.data.site_xpos[self._tip_site].copy()
+        return self._tip_xpos.copy()
 
     @property
     def tip_rotation(self) -> np.ndarray:
-        return self.data.xmat[self._jaw_body].reshape(3, 3).copy()
+        return self._jaw_xmat.copy()
 
     @property
     def grip(self) -> float:
-        return float(np.mean(self.data.qpos[self._jaw_qadr]))
+        """The jaws' mean angle, rad (summed from 0.0 as ``np.mean`` sums)."""
+        q = self._qpos
+        a, b = self._jaw_q
+        return float((0.0 + q[a] + q[b]) / 2)
 
     @property
     def tube_position(self) -> np.ndarray:
-        return self.data.xpos[self._tube_body].copy()
+        return self._tube_xpos.copy()
 
     @property
     def tube_rotation(self) -> np.ndarray:
-        return self.data.xmat[self._tube_body].reshape(3, 3).copy()
+        return self._tube_xmat.copy()
 
     @property
     def tube_axis(self) -> np.ndarray:
@@ -185,28 +206,29 @@ class Apparatus:
 
     def rcm_error(self) -> float:
         """Distance of the *measured* shaft line from the trocar point, m."""
-        d = self.data
-        top = d.site_xpos[self._shaft_top]
-        end = d.site_xpos[self._shaft_end]
-        a = (end - top) / np.linalg.norm(end - top)
+        top = self._top_xpos
+        shaft = self._end_xpos - top
+        a = shaft / norm(shaft)
         v = self.trocar - top
-        return float(np.linalg.norm(v - a * np.dot(v, a)))
+        return float(norm(v - a * np.dot(v, a)))
 
     def tip_error(self) -> float:
-        return float(np.linalg.norm(self.p_des - self.tip_position))
+        return float(norm(self.p_des - self._tip_xpos))
 
     def kinematics(self) -> np.ndarray:
         """The 14-d kinematic sample of the trial file (tip pos, lin vel, ang vel, quat, grip)."""
-        return np.concatenate([self.tip_position, self.tip_velocity, self.tip_angular_velocity,
-                               mat_to_quat(self.tip_rotation), [self.grip]])
+        return np.concatenate([self._tip_xpos, self.tip_velocity, self.tip_angular_velocity,
+                               mat_to_quat(self._jaw_xmat), [self.grip]])
 
     # --- grasp -----------------------------------------------------------------------------
-    def grasp_check(self) -> tuple[bool, float, float, float]:
-        """Whether closing jaws now would capture the tube: (valid, distance to the grasp rim,
-        approach angle error, opening angle error)."""
-        g = self.cfg.grasp
+    def grasp_distance(self) -> float:
+        """Distance of the jaw centre from the tube's grasp rim line, m."""
+        return self._rim_offset()[0]
+
+    def _rim_offset(self) -> tuple[float, np.ndarray, float, np.ndarray]:
+        """(distance to the grasp rim line, the jaw centre's radial offset from the tube axis,
+        its length, the tube axis pointing up)."""
         tip = self.tip_position
-        R = self.tip_rotation
         c = self.tube_position
         ax = self.tube_axis
         if ax[2] < 0:
@@ -214,11 +236,19 @@ class Apparatus:
         rel = tip - c
         h = float(np.dot(rel, ax))
         radial = rel - h * ax
-        r = float(np.linalg.norm(radial))
-        u = radial / r if r > 1e-9 else np.array([1.0, 0.0, 0.0])
+        r = float(norm(radial))
         # the rim line: wall mid-radius, just below the top of the tube
         rim_h = self.tube_half_len - 0.003
         dist = float(np.hypot(r - self.tube_r_mid, max(0.0, abs(h - rim_h) - 0.0025)))
+        return dist, radial, r, ax
+
+    def grasp_check(self) -> tuple[bool, float, float, float]:
+        """Whether closing jaws now would capture the tube: (valid, distance to the grasp rim,
+        approach angle error, opening angle error)."""
+        g = self.cfg.grasp
+        R = self.tip_rotation
+        dist, radial, r, ax = self._rim_offset()
+        u = radial / r if r > 1e-9 else np.array([1.0, 0.0, 0.0])
         approach_err = angle_between(R[:, 2], -ax)
         opening_err = angle_between(R[:, 0], u)
         opening_err = min(opening_err, np.pi - opening_err)  # jaws are symmetric
@@ -276,14 +306,14 @@ class Apparatus:
         rc = self.cfg.robot
         dt = self.dt
         v = np.asarray(linear_velocity, float)
-        speed = np.linalg.norm(v)
+        speed = norm(v)
         if speed > rc.max_tip_speed:
             v = v * (rc.max_tip_speed / speed)
         w = np.asarray(angular_velocity, float)
-        wn = np.linalg.norm(w)
+        wn = norm(w)
         if wn > rc.max_angular_speed:
             w = w * (rc.max_angular_speed / wn)
-        p_new = np.clip(self.p_des + v * dt, rc.workspace_min, rc.workspace_max)
+        p_new = (self.p_des + v * dt).clip(*self._workspace)
         v = (p_new - self.p_des) / dt
         self.p_des = p_new
         if orientation_override is not None:
@@ -294,12 +324,11 @@ class Apparatus:
         self.R_des = R_new
         self.q_des, self.qdot_des = self.ik.step(self.q_des, self.p_des, self.R_des, v, w, dt)
         d = self.data
-        d.ctrl[self._act_arm] = self.q_des + (self._kv / self._kv_kp) * self.qdot_des
-        self.grip_target = float(np.clip(grip, 0.0, GRIP_MAX_RAD))
+        d.ctrl[self._act_arm] = self.q_des + self._ff_gain * self.qdot_des
+        self.grip_target = float(clamp(grip, 0.0, GRIP_MAX_RAD))
         d.ctrl[self._act_jaw] = self.grip_target
         mujoco.mj_step(self.model, d, nstep=self.substeps)
-        if not np.all(np.isfinite(d.qpos)) or any(
-                d.warning[w].number > 0 for w in _DIVERGENCE_WARNINGS):
+        if not np.isfinite(self._qpos).all() or self._warnings[self._divergence].any():
             raise UnstablePhysics("physics diverged (bad accelerations or non-finite state)")
         self.time += dt
         tip = self.tip_position

@@ -2,7 +2,8 @@
 
 They run every control step, so they avoid numpy's argument handling where it costs more than the
 arithmetic, and compute exactly what the numpy functions they stand for compute (bit for bit):
-:func:`norm` is ``np.linalg.norm`` of a float array, :func:`clamp` is ``np.clip`` of a scalar.
+:func:`norm` is ``np.linalg.norm`` of a float array, :func:`clamp` is ``np.clip`` of a scalar and
+:func:`trace` is ``np.trace`` of a 3x3 matrix.
 """
 from __future__ import annotations
 
@@ -42,6 +43,21 @@ def clamp(x: float, lo: float, hi: float) -> float:
     return min(max(x, lo), hi)
 
 
+def trace(R: np.ndarray) -> np.floating:
+    """Trace of a 3x3 matrix, summed as ``np.trace`` sums (from 0.0, in order).
+
+    Parameters
+    ----------
+    R : ndarray
+        (3, 3).
+
+    Returns
+    -------
+    numpy.float64
+    """
+    return 0.0 + R[0, 0] + R[1, 1] + R[2, 2]
+
+
 def rot_x(a: float) -> np.ndarray:
     c, s = np.cos(a), np.sin(a)
     return np.array([[1, 0, 0], [0, c, -s], [0, s, c]])
@@ -60,7 +76,7 @@ def rot_z(a: float) -> np.ndarray:
 def mat_to_quat(R: np.ndarray) -> np.ndarray:
     """Rotation matrix -> unit quaternion (w, x, y, z) with w >= 0."""
     R = np.asarray(R, dtype=float)
-    t = R.trace()
+    t = trace(R)
     if t > 0:
         s = np.sqrt(t + 1.0) * 2
         q = np.array([0.25 * s, (R[2, 1] - R[1, 2]) / s, (R[0, 2] - R[2, 0]) / s,
@@ -97,14 +113,16 @@ def rotvec_to_mat(v: np.ndarray) -> np.ndarray:
     if a < 1e-12:
         return np.eye(3)
     k = v / a
-    K = np.array([[0, -k[2], k[1]], [k[2], 0, -k[0]], [-k[1], k[0], 0]])
+    K = np.zeros((3, 3))   # the cross-product matrix of k
+    K[0, 1], K[0, 2], K[1, 2] = -k[2], k[1], -k[0]
+    K[1, 0], K[2, 0], K[2, 1] = k[2], -k[1], k[0]
     return _I3 + np.sin(a) * K + (1 - np.cos(a)) * (K @ K)
 
 
 def mat_to_rotvec(R: np.ndarray) -> np.ndarray:
     """Inverse of :func:`rotvec_to_mat` (angle in [0, pi])."""
     R = np.asarray(R, dtype=float)
-    c = clamp((R.trace() - 1) / 2, -1.0, 1.0)
+    c = clamp((trace(R) - 1) / 2, -1.0, 1.0)
     a = np.arccos(c)
     if a < 1e-9:
         return 0.5 * np.array([R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]])

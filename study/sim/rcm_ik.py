@@ -14,11 +14,20 @@ from __future__ import annotations
 
 import mujoco
 import numpy as np
+from numpy.linalg import _umath_linalg
 
 from study.sim.geometry import norm, rotation_error
 from study.sim.scene import ARM_JOINTS, GEN3_LIMITS, WRIST_JOINTS
 
 N_IK = len(ARM_JOINTS) + len(WRIST_JOINTS)  # 9 joints the IK moves
+_ALL_ACTIVE = np.ones(N_IK, bool)
+_peak = np.maximum.reduce      # x.max() of a vector, without the method's argument handling
+
+
+def _inverse(a: np.ndarray) -> np.ndarray:
+    """``np.linalg.inv`` of a float64 matrix: the same LAPACK routine, without the wrapper's
+    checks and error-state context (``J J^T + lambda^2 I`` is positive definite, never singular)."""
+    return _umath_linalg.inv(a, signature="d->d")
 
 
 def dls_pinv(J: np.ndarray, damping: float) -> np.ndarray:
@@ -38,7 +47,7 @@ def dls_pinv(J: np.ndarray, damping: float) -> np.ndarray:
     """
     JJt = J @ J.T
     JJt.flat[::JJt.shape[0] + 1] += damping ** 2   # the diagonal
-    return J.T @ np.linalg.inv(JJt)
+    return J.T @ _inverse(JJt)
 
 
 class RcmKinematics:
@@ -126,7 +135,7 @@ class RcmIK:
         x1 = self.rcm_gain * e1
         x2 = np.concatenate([v_ff + self.pose_gain * (p_des - p),
                              w_ff + self.pose_gain * rotation_error(R_des, R)])
-        active = np.ones(N_IK, bool)
+        active = _ALL_ACTIVE.copy()
         for _ in range(4):
             dq = self._solve(J1, J2, x1, x2, q, active)
             q_next = q + dq * dt
@@ -147,7 +156,7 @@ class RcmIK:
         return eye
 
     def _solve(self, J1, J2, x1, x2, q, active) -> np.ndarray:
-        every = active.all()
+        every = np.logical_and.reduce(active)
         if every:   # no joint locked (the common case): the whole Jacobians
             J1a, J2a, n = J1, J2, N_IK
         else:
@@ -166,16 +175,16 @@ class RcmIK:
             dq2 += N12 @ (self.posture_gain * dq_posture)
         # joint speed limit: slow the secondary (tip) task first, so the RCM keeps priority
         lim = self.max_joint_speed
-        peak1 = np.abs(dq1).max() if n else 0.0
+        peak1 = _peak(np.abs(dq1)) if n else 0.0
         if peak1 >= lim:
             dqa = dq1 * (lim / peak1)
         else:
             dqa = dq1 + dq2
-            if np.abs(dqa).max() > lim:
+            if _peak(np.abs(dqa)) > lim:
                 lo, hi = 0.0, 1.0
                 for _ in range(20):  # largest scale of dq2 within the limit
                     mid = 0.5 * (lo + hi)
-                    lo, hi = (mid, hi) if np.abs(dq1 + mid * dq2).max() <= lim else (lo, mid)
+                    lo, hi = (mid, hi) if _peak(np.abs(dq1 + mid * dq2)) <= lim else (lo, mid)
                 dqa = dq1 + lo * dq2
         if every:
             return dqa

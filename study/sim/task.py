@@ -42,6 +42,7 @@ import numpy as np
 from contracts.labels import CARRY_SEGMENTS, REACH_FOR
 from contracts.outcomes import SUCCESS, Outcome
 from study.sim.apparatus import Apparatus, PegRef
+from study.sim.geometry import norm
 
 
 @dataclass
@@ -64,9 +65,22 @@ class PickAndPlaceTask:
         b = apparatus.cfg.board
         self._clearance = b.tube_inner_radius_m - b.peg_radius_m + 0.0005
         self._grip_open = apparatus.cfg.grasp.release_rad
+        self._seat_tilt = np.deg2rad(self.cfg.seat_tilt_deg)
         self.state = TaskState()
         self._loose_since: Optional[float] = None
         self._held = False
+        #: the predicate that ends each segment
+        self._advance = {
+            0: self.near_tube,
+            1: self.lifted,
+            2: lambda: self.over(self.target),
+            3: lambda: self.released_on(self.target),
+            4: self.at_centre,
+            5: self.near_tube,
+            6: self.lifted,
+            7: lambda: self.over(self.origin),
+            8: lambda: self.released_on(self.origin),
+        }
 
     # --- predicates ---------------------------------------------------------------------------
     def seated_on(self, peg: PegRef) -> bool:
@@ -76,14 +90,14 @@ class PickAndPlaceTask:
         c = ap.tube_position
         horiz = np.hypot(c[0] - peg.position[0], c[1] - peg.position[1])
         return (horiz <= self._clearance
-                and ap.tube_tilt() <= np.deg2rad(self.cfg.seat_tilt_deg)
+                and ap.tube_tilt() <= self._seat_tilt
                 and ap.tube_bottom_height() <= self.cfg.seat_height_m)
 
     def seated_anywhere(self) -> bool:
         return any(self.seated_on(p) for side in self.ap.pegs.values() for p in side)
 
     def near_tube(self) -> bool:
-        return self.ap.grasp_check()[1] <= self.cfg.grasp_zone_m
+        return self.ap.grasp_distance() <= self.cfg.grasp_zone_m
 
     def lifted(self) -> bool:
         return self.ap.grasped and self.ap.tube_bottom_height() >= self.cfg.lift_m
@@ -97,8 +111,7 @@ class PickAndPlaceTask:
         return self.seated_on(peg) and self.ap.grip >= self._grip_open
 
     def at_centre(self) -> bool:
-        return np.linalg.norm(self.ap.tip_position - self.ap.view_centre) <= \
-            self.cfg.return_radius_m
+        return norm(self.ap.tip_position - self.ap.view_centre) <= self.cfg.return_radius_m
 
     def tube_lost(self) -> bool:
         c = self.ap.tube_position
@@ -134,18 +147,7 @@ class PickAndPlaceTask:
                 return events
         else:
             self._loose_since = None
-        advance = {
-            0: self.near_tube,
-            1: self.lifted,
-            2: lambda: self.over(self.target),
-            3: lambda: self.released_on(self.target),
-            4: self.at_centre,
-            5: self.near_tube,
-            6: self.lifted,
-            7: lambda: self.over(self.origin),
-            8: lambda: self.released_on(self.origin),
-        }[seg]
-        if advance():
+        if self._advance[seg]():
             if seg == 8:
                 s.done = True
                 s.transitions.append((t, 8, -1))

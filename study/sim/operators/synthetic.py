@@ -23,13 +23,14 @@ harder next time. Everything random comes from the generator given to :meth:`res
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 from typing import Iterator, Optional
 
 import numpy as np
 
 from contracts.interfaces import Command, Perception
 from study.sim.geometry import (
-    angle_between, frame_from_axes, mat_to_rotvec, rot_z, rotvec_to_mat,
+    angle_between, frame_from_axes, mat_to_rotvec, norm, rot_z, rotvec_to_mat,
 )
 from study.sim.operators.config import SyntheticOperatorConfig
 
@@ -51,15 +52,61 @@ class TaskKnowledge:
     control_dt: float
 
 
-@dataclass
 class _Seen:
-    t: float
-    tip: np.ndarray
-    R: np.ndarray
-    grip: float
-    tube: np.ndarray
-    tube_axis: np.ndarray
-    tool_rate: float  # perceived angular speed of the tool, rad/s
+    """What the operator perceives at one control step: the poses through the perceptual noise
+    drawn for this step. Each is worked out when the operator first looks at it (within a
+    submovement it mostly does not), from this step's perception and noise.
+
+    Parameters
+    ----------
+    p : Perception
+        This step's perception.
+    prev_R : ndarray or None
+        The tool rotation perceived the step before (None at the first step).
+    pos_sd, rot_sd : float
+        Perceptual noise scales, m and rad.
+    noise : tuple of ndarray
+        This step's unit noise of the tool rotation, the tube axis, the tip and the tube position.
+    dt : float
+        The control period, s.
+    """
+
+    def __init__(self, p: Perception, prev_R: Optional[np.ndarray], pos_sd: float,
+                 rot_sd: float, noise: tuple, dt: float) -> None:
+        self.t = p.t
+        self.grip = p.grip
+        self._p = p
+        self._prev_R = prev_R
+        self._pos_sd = pos_sd
+        self._rot_sd = rot_sd
+        self._noise = noise
+        self._dt = dt
+
+    @cached_property
+    def tip(self) -> np.ndarray:
+        return self._p.tool_position + self._pos_sd * self._noise[2]
+
+    @cached_property
+    def R(self) -> np.ndarray:
+        return rotvec_to_mat(self._rot_sd * self._noise[0]) @ self._p.tool_rotation
+
+    @cached_property
+    def tube(self) -> np.ndarray:
+        return self._p.tube_position + self._pos_sd * self._noise[3]
+
+    @cached_property
+    def tube_axis(self) -> np.ndarray:
+        axis = self._p.tube_rotation[:, 2]
+        axis = axis if axis[2] >= 0 else -axis
+        axis_seen = rotvec_to_mat(self._rot_sd * self._noise[1]) @ axis
+        return axis_seen / norm(axis_seen)
+
+    @cached_property
+    def tool_rate(self) -> float:
+        """Perceived angular speed of the tool, rad/s."""
+        if self._prev_R is None:
+            return 0.0
+        return float(norm(mat_to_rotvec(self._p.tool_rotation @ self._prev_R.T))) / self._dt
 
 
 def _minjerk_rate(s: float) -> float:
@@ -72,12 +119,13 @@ class _OU:
 
     def __init__(self, rng: np.random.Generator, dim: int, tau: float, dt: float) -> None:
         self.rng = rng
-        self.a = np.exp(-dt / tau)
-        self.b = np.sqrt(1.0 - self.a ** 2)
+        self.dim = dim
+        self.a = float(np.exp(-dt / tau))
+        self.b = float(np.sqrt(1.0 - self.a ** 2))
         self.x = rng.standard_normal(dim)
 
     def __call__(self) -> np.ndarray:
-        self.x = self.a * self.x + self.b * self.rng.standard_normal(self.x.shape[0])
+        self.x = self.a * self.x + self.b * self.rng.standard_normal(self.dim)
         return self.x
 
 
@@ -102,6 +150,9 @@ class SyntheticOperator:
         self.time_scale = learn / c.skill
         self.noise_scale = learn / c.skill
         self.threshold = np.deg2rad(c.rot_threshold_deg) / np.sqrt(c.skill)
+        self._pos_sd = c.perception_pos_sd_m * self.noise_scale
+        self._rot_sd = np.deg2rad(c.perception_rot_sd_deg) * self.noise_scale
+        self._drift_gain = np.deg2rad(c.rot_drift_deg_per_sqrt_m) * self.noise_scale
         self._pos_noise = {"tip": _OU(rng, 3, 0.4, self.dt), "tube": _OU(rng, 3, 0.4, self.dt)}
         self._rot_noise = {"tool": _OU(rng, 3, 0.6, self.dt), "tube": _OU(rng, 3, 0.6, self.dt)}
         self._motor = _OU(rng, 3, 0.08, self.dt)
@@ -119,26 +170,12 @@ class SyntheticOperator:
 
     # --- perception ---------------------------------------------------------------------------
     def _perceive(self, p: Perception) -> None:
-        c = self.cfg
-        pos_sd = c.perception_pos_sd_m * self.noise_scale
-        rot_sd = np.deg2rad(c.perception_rot_sd_deg) * self.noise_scale
-        R_seen = rotvec_to_mat(rot_sd * self._rot_noise["tool"]()) @ p.tool_rotation
-        axis = p.tube_rotation[:, 2]
-        axis = axis if axis[2] >= 0 else -axis
-        axis_seen = rotvec_to_mat(rot_sd * self._rot_noise["tube"]()) @ axis
-        rate = 0.0
-        if self._prev_R is not None:
-            rate = float(np.linalg.norm(mat_to_rotvec(p.tool_rotation @ self._prev_R.T))) / self.dt
+        # the noise processes advance every step, in this order, whether or not the operator
+        # looks (:class:`_Seen` works out what it sees when it does)
+        noise = (self._rot_noise["tool"](), self._rot_noise["tube"](), self._pos_noise["tip"](),
+                 self._pos_noise["tube"]())
+        self.seen = _Seen(p, self._prev_R, self._pos_sd, self._rot_sd, noise, self.dt)
         self._prev_R = p.tool_rotation.copy()
-        self.seen = _Seen(
-            t=p.t,
-            tip=p.tool_position + pos_sd * self._pos_noise["tip"](),
-            R=R_seen,
-            grip=p.grip,
-            tube=p.tube_position + pos_sd * self._pos_noise["tube"](),
-            tube_axis=axis_seen / np.linalg.norm(axis_seen),
-            tool_rate=rate,
-        )
 
     # --- primitives ---------------------------------------------------------------------------
     def _cmd(self, v=None, w=None) -> Command:
@@ -218,17 +255,16 @@ class SyntheticOperator:
                 if n_tr and k < n_tr:
                     s = (k + 0.5) / n_tr
                     v = disp * _minjerk_rate(s) / (n_tr * self.dt)
-                    v = v + np.linalg.norm(v) * c.motor_noise * self.noise_scale * self._motor()
+                    v = v + norm(v) * c.motor_noise * self.noise_scale * self._motor()
                 w = np.zeros(3)
                 if n_rot and k < n_rot:
                     s = (k + 0.5) / n_rot
                     w = rot * _minjerk_rate(s) / (n_rot * self.dt)
-                    w = w + np.linalg.norm(w) * c.motor_noise * self.noise_scale * self._motor()
-                speed = float(np.linalg.norm(v))
+                    w = w + norm(w) * c.motor_noise * self.noise_scale * self._motor()
+                speed = float(norm(v))
                 if speed > 0:
                     # the hand's orientation wanders as it moves: variance grows with path length
-                    k_drift = np.deg2rad(c.rot_drift_deg_per_sqrt_m) * self.noise_scale
-                    w = w + k_drift * np.sqrt(speed / (2 * 0.5)) * self._drift()
+                    w = w + self._drift_gain * np.sqrt(speed / (2 * 0.5)) * self._drift()
                 yield self._cmd(v, w)
             if need_rot and rot_goal is not None:
                 # did the correction take? if not (something resisted), push harder next time
