@@ -47,10 +47,11 @@ class Analysis:
     design: dict = field(default_factory=dict)
 
 
-def family_of(test: str, measure: str, comparison: str) -> str:
-    """The Holm family of a test (see the module table)."""
+def family_of(test: str, measure: str, comparison: str,
+              primary: tuple[str, ...] = PRIMARY_MEASURES) -> str:
+    """The Holm family of a test (see the module table); ``primary`` are the primary outcomes."""
     if test == "paired_t":
-        return "primary" if (measure in PRIMARY_MEASURES and comparison == PRIMARY_COMPARISON) else "secondary"
+        return "primary" if (measure in primary and comparison == PRIMARY_COMPARISON) else "secondary"
     return {"wilcoxon": "nonparametric", "shapiro": "assumption", "mixedlm": "sensitivity"}.get(test, "secondary")
 
 
@@ -73,9 +74,15 @@ def _collapse(excl: pd.DataFrame) -> pd.DataFrame:
 
 
 def analyse(trials: pd.DataFrame, tlx: pd.DataFrame | None = None, *, phase: str | None = "test",
-            mixed: bool = True, alpha: float = 0.05, power: float = 0.8) -> Analysis:
+            mixed: bool = True, alpha: float = 0.05, power: float = 0.8,
+            workload: str = "wwl") -> Analysis:
     """Run the analysis plan on validated tidy tables (see :mod:`analysis.schema`). ``phase=None``
-    includes familiarisation trials. Missing data never raises: it is excluded and recorded."""
+    includes familiarisation trials. Missing data never raises: it is excluded and recorded.
+    ``workload`` is the primary workload outcome: ``wwl`` for a weighted NASA-TLX form,
+    ``raw_tlx`` for a raw one (``contracts.tlx_form.TlxFormDescription.workload_measure``)."""
+    if workload not in ("wwl", "raw_tlx"):
+        raise ValueError(f"workload={workload!r}: allowed wwl (weighted NASA-TLX) or raw_tlx (raw TLX)")
+    primary_outcomes = ("completion_time_s", workload)
     trials = units.add_trial_indices(trials)
     n_fam = int((trials["phase"] != phase).sum()) if phase is not None else 0
     used = trials if phase is None else trials[trials["phase"] == phase]
@@ -95,7 +102,8 @@ def analyse(trials: pd.DataFrame, tlx: pd.DataFrame | None = None, *, phase: str
         excl_parts.append(units.exclusions_frame([dict(participant=p, measure="tlx",
                                                        reason="no NASA-TLX form") for p in no_tlx]))
         with_forms = sorted(set(forms["participant"]))  # the others are recorded above, once
-        measures += [(m, units.tlx_values(forms, m, collapse=False), with_forms) for m in TLX_MEASURES]
+        measures += [(m, units.tlx_values(forms, m, collapse=False), with_forms)
+                     for m in units.tlx_measures_present(tlx)]
     else:
         excl_parts.append(units.exclusions_frame([dict(participant="(all)", measure="tlx",
                                                        reason="no NASA-TLX forms in the study")]))
@@ -108,7 +116,7 @@ def analyse(trials: pd.DataFrame, tlx: pd.DataFrame | None = None, *, phase: str
             pair_excl.append(ex)
             a, b = wide[REFERENCE].to_numpy(), wide[comp].to_numpy()
             kw = dict(outcome=measure, comparison=comp, reference=REFERENCE)
-            rows.append(stats.paired_ttest(a, b, family=family_of("paired_t", measure, comp), **kw))
+            rows.append(stats.paired_ttest(a, b, family=family_of("paired_t", measure, comp, primary_outcomes), **kw))
             rows.append(stats.wilcoxon(a, b, family=family_of("wilcoxon", measure, comp), alpha=alpha, **kw))
             rows.append(stats.shapiro(a, b, family=family_of("shapiro", measure, comp), **kw))
     if mixed and comparisons:

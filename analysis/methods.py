@@ -60,7 +60,9 @@ SYNTHETIC_TLX_CAVEAT = (
     "workload.")
 
 
-def _form(form) -> TlxFormSpec:
+def as_tlx_form(form) -> TlxFormSpec:
+    """A NASA-TLX form from what a caller has: a spec, a stored mapping, or None (the manual's
+    form)."""
     if form is None:
         return DEFAULT_FORM
     if isinstance(form, TlxFormSpec):
@@ -87,7 +89,7 @@ def nasa_tlx_sentence(form: TlxFormSpec | Mapping | None = None) -> str:
         The procedure in a few sentences, citing Hart & Staveland (1988) and the NASA TLX
         manual (1986).
     """
-    spec = _form(form)
+    spec = as_tlx_form(form)
     text = spec.description().sentence
     if spec.has_picks:
         text += (" The 15 pairs of subscales were shown in a random order with random sides, "
@@ -348,7 +350,7 @@ def synthetic_caveats(trials: pd.DataFrame, tlx: pd.DataFrame | None,
         col = "model_output" if "model_output" in tlx.columns else "synthetic"
         k = int(_flag(tlx[col]).sum())
         if k:
-            workload = _form(tlx_form).workload_name.split(" (")[-1].rstrip(")")
+            workload = as_tlx_form(tlx_form).workload_name.split(" (")[-1].rstrip(")")
             lead = "" if k == len(tlx) else f"{k} of the {len(tlx)} NASA-TLX forms are synthetic. "
             out.append(lead + SYNTHETIC_TLX_CAVEAT.format(workload=workload))
     return out

@@ -30,7 +30,7 @@ from .brief import brief_sentences, families_sentence
 from .compare import Analysis, analyse
 from .render import Bullets, Heading, Image, Paragraph, Table, to_html_doc, to_markdown_doc
 from .results_table import LATEX_HEADERS, other_tests_table, results_table
-from .schema import TLX_SCALES, validate_tlx, validate_trials
+from .schema import TLX_SCALES, tlx_form_of, validate_tlx, validate_trials
 
 MANIFEST = "manifest.json"
 #: ``study power``'s folder inside a report folder: not the report's, never replaced by it.
@@ -219,7 +219,8 @@ def _results_blocks(w: _Writer, a: Analysis, caveats: list[str]) -> None:
         if caveats:
             w.add(Paragraph(" ".join(caveats)))
         return
-    items = brief_sentences(a.statistics, a.design["comparisons"])
+    items = brief_sentences(a.statistics, a.design["comparisons"],
+                            measures=("completion_time_s", a.design.get("workload", "wwl")))
     t_ct = _stat_rows(a, test="paired_t", outcome="completion_time_s")
     n = a.design["n_primary"] or (int(t_ct["n"].max()) if len(t_ct) else 0)
     if n >= 2:
@@ -362,11 +363,15 @@ def write_report(out_dir: str | Path, trials: pd.DataFrame, tlx: pd.DataFrame | 
     declared = _declared(exclusions)
     people = _people(trials)
     trials, tlx, declared_rows = _apply_declared(trials, tlx, declared)
-    a = analyse(trials, tlx, phase=phase, mixed=mixed)
-    if len(declared_rows):
-        a.exclusions = pd.concat([declared_rows, a.exclusions], ignore_index=True)
     if tlx_form is None and protocol:
         tlx_form = protocol.get("tlx")
+    if tlx_form is None and tlx is not None:   # an imported study: the form its rows name
+        tlx_form = tlx_form_of(tlx)
+    workload = methods.as_tlx_form(tlx_form).workload_measure
+    a = analyse(trials, tlx, phase=phase, mixed=mixed, workload=workload)
+    a.design["workload"] = workload
+    if len(declared_rows):
+        a.exclusions = pd.concat([declared_rows, a.exclusions], ignore_index=True)
     context = dict(protocol=protocol, tlx_form=tlx_form, software=software, mixed=mixed)
 
     out_dir.parent.mkdir(parents=True, exist_ok=True)
@@ -474,18 +479,27 @@ def _build(w: _Writer, a: Analysis, trials, tlx, provenance: Mapping, segmentati
     else:
         if tlx_caveat:
             w.add(Paragraph("**Synthetic forms.** " + " ".join(tlx_caveat)))
-        wwl = tables.condition_table(a.values, measure="wwl")
-        _participant_table(w, wwl, "wwl", "NASA-TLX weighted workload per participant (seed Table IV)",
-                           "No NASA-TLX form has a weighted workload: no table.")
+        form = methods.as_tlx_form(context.get("tlx_form"))
+        w.add(Paragraph(f"The workload figures are the {form.description().workload_name} of each "
+                        f"block's form (NASA-TLX form `{form.id}`; Methods describes it)."))
+        main = a.design.get("workload", "wwl")
+        if main == "wwl":
+            _participant_table(w, tables.condition_table(a.values, measure="wwl"), "wwl",
+                               "NASA-TLX weighted workload per participant (seed Table IV)",
+                               "No NASA-TLX form has a weighted workload: no table.")
         w.table(tables.tlx_summary_table(tlx), "tlx_summary", "NASA-TLX per condition: mean and SD over participants",
                 shown=_summary_shown(tables.tlx_summary_table(tlx)))
-        for m in ["raw_tlx", *TLX_SCALES]:
+        for m in [m for m in ["raw_tlx", *TLX_SCALES] if m in units.tlx_measures_present(tlx)]:
             _participant_table(w, tables.condition_table(a.values, measure=m), f"tlx_{m}" if m != "raw_tlx" else m,
                                f"{units.measure_label(m)} per participant",
                                f"No NASA-TLX form has a value of {units.measure_label(m)}: no table.")
-        w.figure(figures.paired_figure(a.values, "wwl"), "wwl", "WWL by condition; lines join each participant")
-        w.figure(figures.tlx_figure(a.values[a.values["measure"].isin(list(units.TLX_MEASURES))]), "tlx",
-                 "WWL, raw TLX and subscales by condition")
+        if (a.values["measure"] == main).any():
+            w.figure(figures.paired_figure(a.values, main), main,
+                     f"{'WWL' if main == 'wwl' else 'Raw TLX'} by condition; lines join each participant")
+        if form.per_scale:
+            w.figure(figures.tlx_figure(a.values[a.values["measure"].isin(list(units.TLX_MEASURES))]), "tlx",
+                     "WWL, raw TLX and subscales by condition" if form.weighted
+                     else "Raw TLX and subscales by condition")
 
     sec = tables.secondary_table(trials, d["phase"])
     w.add(Heading("Secondary outcomes"))

@@ -107,10 +107,12 @@ def secondary_table(trials: pd.DataFrame, phase: str | None = "test") -> pd.Data
 
 
 def tlx_summary_table(tlx: pd.DataFrame) -> pd.DataFrame:
-    """WWL, raw TLX and each subscale per condition (mean, SD over participants)."""
+    """WWL, raw TLX and each subscale per condition (mean, SD over participants): those the
+    table's NASA-TLX form records."""
     forms, _ = units.tlx_forms(tlx)
-    vals = [units.tlx_values(forms, m, collapse=False) for m in units.TLX_MEASURES]
-    return summary_table(pd.concat(vals, ignore_index=True), list(units.TLX_MEASURES))
+    present = units.tlx_measures_present(tlx) or list(units.TLX_MEASURES)
+    vals = [units.tlx_values(forms, m, collapse=False) for m in present]
+    return summary_table(pd.concat(vals, ignore_index=True), present)
 
 
 #: Per-sequence columns that are bookkeeping, not segmentation metrics.

@@ -198,3 +198,11 @@ def paired(values: pd.DataFrame, comparison: str = "assisted", reference: str = 
     complete = wide.dropna().reset_index()
     complete.columns.name = None
     return complete, exclusions_frame(rows)
+
+
+def tlx_measures_present(tlx: pd.DataFrame | None) -> list[str]:
+    """The NASA-TLX measures (WWL, raw TLX, subscales) that a TLX table holds any value of: a
+    form that records only each block's WWL, or the raw TLX without weights, has no others."""
+    if tlx is None or len(tlx) == 0:
+        return []
+    return [m for m in TLX_MEASURES if m in tlx.columns and pd.to_numeric(tlx[m], errors="coerce").notna().any()]
