@@ -75,9 +75,12 @@ def test_head_of_a_pipe():
 def _interrupt(args: list[str], cwd, started: str, *, group: bool = False):
     """Start ``study ARGS``, wait for the line ``started`` on stdout, then Ctrl-C it (SIGINT to
     the process, or to its whole process group as a terminal does)."""
+    # a terminal's Ctrl-C: SIGINT is not ignored in the child even where the test runner was
+    # started in the background (where a shell ignores SIGINT for it and its children)
     proc = subprocess.Popen([sys.executable, "-m", "study.cli", *args], cwd=cwd, env=env(),
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                            start_new_session=group)
+                            start_new_session=group,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     try:
         line = proc.stdout.readline()
         assert started in line, (line, proc.stderr.read() if proc.poll() is not None else "")
