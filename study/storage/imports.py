@@ -63,7 +63,7 @@ def column_types(df) -> list[list[str]]:
 
 def _restore_types(df, types: list[list[str]]):
     for name, dtype in types:
-        if dtype in ("float64", "int64", "bool"):
+        if dtype in ("float64", "int64", "Int64", "bool"):
             try:
                 df[name] = df[name].astype(dtype)
             except (TypeError, ValueError):  # e.g. a null in an int column: keep what JSON gave
