@@ -32,6 +32,9 @@ _DIVERGENCE_WARNINGS = (mujoco.mjtWarning.mjWARN_BADQPOS, mujoco.mjtWarning.mjWA
                         mujoco.mjtWarning.mjWARN_BADQACC)
 
 
+_all, _any = np.logical_and.reduce, np.logical_or.reduce   # x.all(), x.any() of a vector
+
+
 class UnstablePhysics(RuntimeError):
     """The physics diverged (NaN state or a MuJoCo warning); the trial fails with this reason."""
 
@@ -79,6 +82,7 @@ class Apparatus:
         self._qadr = np.array([m.joint(j).qposadr[0] for j in ARM_JOINTS + WRIST_JOINTS])
         self._dadr = np.array([m.joint(j).dofadr[0] for j in ARM_JOINTS + WRIST_JOINTS])
         self._jaw_qadr = np.array([m.joint(j).qposadr[0] for j in JAW_JOINTS])
+        self._jaw_q = tuple(int(a) for a in self._jaw_qadr)
         self._act_arm = np.array([m.actuator(f"act_{j}").id for j in ARM_JOINTS + WRIST_JOINTS])
         self._act_jaw = np.array([m.actuator(f"act_{j}").id for j in JAW_JOINTS])
         self._kv_kp = np.array([m.actuator_gainprm[a, 0] for a in self._act_arm])
@@ -116,7 +120,6 @@ class Apparatus:
     def _views(self, d: mujoco.MjData) -> None:
         """Views into ``d`` of what every control step reads (MuJoCo updates them in place)."""
         self._qpos = d.qpos
-        self._jaw_q = tuple(int(a) for a in self._jaw_qadr)
         self._tip_xpos = d.site_xpos[self._tip_site]
         self._top_xpos = d.site_xpos[self._shaft_top]
         self._end_xpos = d.site_xpos[self._shaft_end]
@@ -328,7 +331,7 @@ class Apparatus:
         self.grip_target = float(clamp(grip, 0.0, GRIP_MAX_RAD))
         d.ctrl[self._act_jaw] = self.grip_target
         mujoco.mj_step(self.model, d, nstep=self.substeps)
-        if not np.isfinite(self._qpos).all() or self._warnings[self._divergence].any():
+        if not _all(np.isfinite(self._qpos)) or _any(self._warnings[self._divergence]):
             raise UnstablePhysics("physics diverged (bad accelerations or non-finite state)")
         self.time += dt
         tip = self.tip_position

@@ -21,7 +21,8 @@ from study.sim.scene import ARM_JOINTS, GEN3_LIMITS, WRIST_JOINTS
 
 N_IK = len(ARM_JOINTS) + len(WRIST_JOINTS)  # 9 joints the IK moves
 _ALL_ACTIVE = np.ones(N_IK, bool)
-_peak = np.maximum.reduce      # x.max() of a vector, without the method's argument handling
+# x.max(), x.all() and x.any() of a vector, without the methods' argument handling
+_peak, _all, _any = np.maximum.reduce, np.logical_and.reduce, np.logical_or.reduce
 
 
 def _inverse(a: np.ndarray) -> np.ndarray:
@@ -140,7 +141,7 @@ class RcmIK:
             dq = self._solve(J1, J2, x1, x2, q, active)
             q_next = q + dq * dt
             hit = active & ((q_next < kin.lower) | (q_next > kin.upper))
-            if not hit.any():
+            if not _any(hit):
                 break
             # a joint at its limit is locked and the tasks re-solved with the others, so the
             # RCM (first priority) is kept by the joints that can still move
@@ -156,7 +157,7 @@ class RcmIK:
         return eye
 
     def _solve(self, J1, J2, x1, x2, q, active) -> np.ndarray:
-        every = np.logical_and.reduce(active)
+        every = _all(active)
         if every:   # no joint locked (the common case): the whole Jacobians
             J1a, J2a, n = J1, J2, N_IK
         else:

@@ -65,14 +65,15 @@ class _Seen:
         The tool rotation perceived the step before (None at the first step).
     pos_sd, rot_sd : float
         Perceptual noise scales, m and rad.
-    noise : tuple of ndarray
-        This step's unit noise of the tool rotation, the tube axis, the tip and the tube position.
+    noise : ndarray
+        This step's unit noise (12,): of the tool rotation, the tube axis, the tip position and
+        the tube position, in that order.
     dt : float
         The control period, s.
     """
 
     def __init__(self, p: Perception, prev_R: Optional[np.ndarray], pos_sd: float,
-                 rot_sd: float, noise: tuple, dt: float) -> None:
+                 rot_sd: float, noise: np.ndarray, dt: float) -> None:
         self.t = p.t
         self.grip = p.grip
         self._p = p
@@ -84,21 +85,21 @@ class _Seen:
 
     @cached_property
     def tip(self) -> np.ndarray:
-        return self._p.tool_position + self._pos_sd * self._noise[2]
+        return self._p.tool_position + self._pos_sd * self._noise[6:9]
 
     @cached_property
     def R(self) -> np.ndarray:
-        return rotvec_to_mat(self._rot_sd * self._noise[0]) @ self._p.tool_rotation
+        return rotvec_to_mat(self._rot_sd * self._noise[0:3]) @ self._p.tool_rotation
 
     @cached_property
     def tube(self) -> np.ndarray:
-        return self._p.tube_position + self._pos_sd * self._noise[3]
+        return self._p.tube_position + self._pos_sd * self._noise[9:12]
 
     @cached_property
     def tube_axis(self) -> np.ndarray:
         axis = self._p.tube_rotation[:, 2]
         axis = axis if axis[2] >= 0 else -axis
-        axis_seen = rotvec_to_mat(self._rot_sd * self._noise[1]) @ axis
+        axis_seen = rotvec_to_mat(self._rot_sd * self._noise[3:6]) @ axis
         return axis_seen / norm(axis_seen)
 
     @cached_property
@@ -128,6 +129,18 @@ class _OU:
         self.x = self.a * self.x + self.b * self.rng.standard_normal(self.dim)
         return self.x
 
+    @classmethod
+    def joint(cls, parts: list[_OU]) -> _OU:
+        """The independent processes ``parts`` (of one generator) as one, advanced by one draw:
+        the same numbers as advancing each part in turn."""
+        ou = cls.__new__(cls)
+        ou.rng = parts[0].rng
+        ou.dim = sum(p.dim for p in parts)
+        ou.a = np.concatenate([np.full(p.dim, p.a) for p in parts])
+        ou.b = np.concatenate([np.full(p.dim, p.b) for p in parts])
+        ou.x = np.concatenate([p.x for p in parts])
+        return ou
+
 
 class SyntheticOperator:
     """The synthetic operator; ``reset`` before each trial, then ``act`` each control step."""
@@ -153,10 +166,12 @@ class SyntheticOperator:
         self._pos_sd = c.perception_pos_sd_m * self.noise_scale
         self._rot_sd = np.deg2rad(c.perception_rot_sd_deg) * self.noise_scale
         self._drift_gain = np.deg2rad(c.rot_drift_deg_per_sqrt_m) * self.noise_scale
-        self._pos_noise = {"tip": _OU(rng, 3, 0.4, self.dt), "tube": _OU(rng, 3, 0.4, self.dt)}
-        self._rot_noise = {"tool": _OU(rng, 3, 0.6, self.dt), "tube": _OU(rng, 3, 0.6, self.dt)}
+        pos_tip, pos_tube = _OU(rng, 3, 0.4, self.dt), _OU(rng, 3, 0.4, self.dt)
+        rot_tool, rot_tube = _OU(rng, 3, 0.6, self.dt), _OU(rng, 3, 0.6, self.dt)
         self._motor = _OU(rng, 3, 0.08, self.dt)
         self._drift = _OU(rng, 3, 0.5, self.dt)
+        #: the perceptual noise (tool rotation, tube axis, tip and tube position) as one process
+        self._seen_noise = _OU.joint([rot_tool, rot_tube, pos_tip, pos_tube])
         self._prev_R: Optional[np.ndarray] = None
         self.seen: Optional[_Seen] = None
         self.grip_cmd = GRIP_CLOSED
@@ -170,11 +185,10 @@ class SyntheticOperator:
 
     # --- perception ---------------------------------------------------------------------------
     def _perceive(self, p: Perception) -> None:
-        # the noise processes advance every step, in this order, whether or not the operator
-        # looks (:class:`_Seen` works out what it sees when it does)
-        noise = (self._rot_noise["tool"](), self._rot_noise["tube"](), self._pos_noise["tip"](),
-                 self._pos_noise["tube"]())
-        self.seen = _Seen(p, self._prev_R, self._pos_sd, self._rot_sd, noise, self.dt)
+        # the perceptual noise advances every step whether or not the operator looks
+        # (:class:`_Seen` works out what it sees when it does)
+        self.seen = _Seen(p, self._prev_R, self._pos_sd, self._rot_sd, self._seen_noise(),
+                          self.dt)
         self._prev_R = p.tool_rotation.copy()
 
     # --- primitives ---------------------------------------------------------------------------
