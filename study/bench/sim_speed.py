@@ -2,8 +2,9 @@
 
 Measures, in one run on this machine: bare ``mj_step`` of the same model (the physics alone),
 the real-time factor of whole synthetic trials without frames and with 224x224 frames at 10 Hz,
-their ratio to bare stepping, render time per frame, and trial-file size and write time per
-simulated minute. Compare ratios, not absolute seconds: the machine is shared and noisy.
+their ratio to bare stepping, the wall time of a control step without frames beside that of its
+bare physics, render time per frame, and trial-file size and write time per simulated minute.
+Compare ratios, not absolute seconds: the machine is shared and noisy.
 """
 from __future__ import annotations
 
@@ -87,6 +88,8 @@ def main(argv: list[str] | None = None) -> dict:
             sizes.append(p.stat().st_size / 1e6 / (row["sim_s"] / 60.0))
     rtf_plain = float(np.median([r["rtf"] for r in plain]))
     rtf_framed = float(np.median([r["rtf"] for r in framed]))
+    step_us = 1e6 / (rtf_plain * base.control_hz)        # wall time of a control step
+    bare_step_us = 1e6 / (bare * base.control_hz)        # its physics (substeps), bare
     result = {
         "machine": f"{platform.machine()}, {os.cpu_count()} cores, {platform.processor() or ''}",
         "mujoco": mujoco.__version__,
@@ -95,6 +98,8 @@ def main(argv: list[str] | None = None) -> dict:
         "trial_rtf_frames_224_10hz": rtf_framed,
         "ratio_no_frames_to_bare": rtf_plain / bare,
         "ratio_frames_to_bare": rtf_framed / bare,
+        "control_step_us_no_frames": step_us,
+        "bare_physics_us_per_control_step": bare_step_us,
         "render_ms_224": r_ms,
         "trial_file_mb_per_sim_minute": float(np.median(sizes)),
         "trial_file_write_s": float(np.median(writes)),
@@ -106,6 +111,8 @@ def main(argv: list[str] | None = None) -> dict:
           f"({rtf_plain / bare:.2f} of bare stepping)")
     print(f"synthetic trial, 224x224 @ 10 Hz:  {rtf_framed:7.1f}x real time "
           f"({rtf_framed / bare:.2f} of bare stepping)")
+    print(f"control step, no frames:           {step_us:7.0f} us "
+          f"(its physics bare: {bare_step_us:.0f} us)")
     print(f"render 224x224:                    {r_ms:7.1f} ms/frame")
     print(f"trial file:                        {result['trial_file_mb_per_sim_minute']:7.1f} "
           f"MB per simulated minute, written in {result['trial_file_write_s']:.2f} s")
