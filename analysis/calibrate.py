@@ -41,7 +41,7 @@ for the same contrasts from pilots of a few of the population's participants, fo
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Callable, Optional, Sequence
 
 import numpy as np
@@ -71,6 +71,10 @@ COMPARISON_COLUMNS: tuple[str, ...] = (
     "predicted_median", "predicted_p90", "pilot_n", "pilot_effect", "pilot_d_z",
     "population_effect", "population_d_z")
 DEFAULT_N: tuple[int, ...] = (4, 8, 12, 20, 30, 40)
+#: How a study's participants are drawn: ``counterbalanced`` (the k-th from condition order
+#: k mod g, as the design assigns them) or ``random_orders`` (from all members, whatever their
+#: order: a design that assigns orders at random).
+DRAWS: tuple[str, ...] = ("counterbalanced", "random_orders")
 
 
 class CalibrateInputError(ValueError):
@@ -279,7 +283,7 @@ def check_ns(population: Population, ns: Sequence[int]) -> list[int]:
 
 
 def calibrate(population: Population, *, ns: Sequence[int] = DEFAULT_N, replicates: int = 1000,
-              alpha: float = 0.05, seed: int = 0,
+              alpha: float = 0.05, seed: int = 0, draw: str = "counterbalanced",
               progress: Optional[Callable[[str, int, int], None]] = None) -> pd.DataFrame:
     """Rejection rates of the primary analysis in studies drawn from ``population``.
 
@@ -293,6 +297,8 @@ def calibrate(population: Population, *, ns: Sequence[int] = DEFAULT_N, replicat
     alpha : float
     seed : int
         Each n's draws come from ``default_rng([seed, n])``.
+    draw : str
+        :data:`DRAWS`.
     progress : callable, optional
         ``progress(stage, k, n)`` after each n.
 
@@ -301,12 +307,17 @@ def calibrate(population: Population, *, ns: Sequence[int] = DEFAULT_N, replicat
     pandas.DataFrame
         One row per contrast, outcome, test, inference, correction and n (:data:`CALIBRATE_COLUMNS`).
     """
+    if draw not in DRAWS:
+        raise CalibrateInputError(f"draw={draw!r} is invalid: allowed: {', '.join(DRAWS)}")
+    targets = population_effects(population)
+    if draw == "random_orders":
+        population = replace(population, group=np.zeros(population.size, np.int64),
+                             orders=["any"])
     ns = check_ns(population, ns)
     if replicates < 1:
         raise CalibrateInputError(f"replicates={replicates} is invalid: must be a positive integer")
     if not 0 < alpha < 1:
         raise CalibrateInputError(f"alpha={alpha} is invalid: must be in (0, 1)")
-    targets = population_effects(population)
     rows = []
     for i, n in enumerate(ns):
         rng = np.random.default_rng([int(seed), int(n)])
@@ -463,7 +474,7 @@ class CalibrateResult:
 
 def calibrate_study(trials: pd.DataFrame, tlx: pd.DataFrame | None, *,
                     ns: Sequence[int] = DEFAULT_N, replicates: int = 1000, alpha: float = 0.05,
-                    seed: int = 0, pilot_n: int = 4, pilots: int = 10,
+                    seed: int = 0, draw: str = "counterbalanced", pilot_n: int = 4, pilots: int = 10,
                     power_replicates: int = 2000,
                     progress: Optional[Callable[[str, int, int], None]] = None) -> CalibrateResult:
     """Calibrate the primary analysis on the population of a study's validated tidy tables.
@@ -472,7 +483,7 @@ def calibrate_study(trials: pd.DataFrame, tlx: pd.DataFrame | None, *,
     ----------
     trials, tlx : pandas.DataFrame
         Every participant a member (``tlx`` may be None: no WWL).
-    ns, replicates, alpha, seed
+    ns, replicates, alpha, seed, draw
         See :func:`calibrate`.
     pilot_n, pilots, power_replicates : int
         Pilots for ``study power``'s predictions (:func:`predictions`); ``pilots=0``: none.
@@ -500,7 +511,7 @@ def calibrate_study(trials: pd.DataFrame, tlx: pd.DataFrame | None, *,
         raise CalibrateInputError(f"pilot_n={pilot_n} is invalid: must be 2..{population.size} "
                                   "(the population's size)")
     table = calibrate(population, ns=ns, replicates=replicates, alpha=alpha, seed=seed,
-                      progress=progress)
+                      draw=draw, progress=progress)
     comparison = (predictions(trials, tlx, population, table, pilot_n=pilot_n, pilots=pilots,
                               replicates=power_replicates, alpha=alpha, seed=seed,
                               progress=progress) if pilots else
@@ -511,7 +522,7 @@ def calibrate_study(trials: pd.DataFrame, tlx: pd.DataFrame | None, *,
     summary = dict(population=population.size, orders=population.orders,
                    group_sizes=population.group_sizes().tolist(), conditions=population.conditions,
                    outcomes=population.outcomes, ns=list(map(int, ns)), replicates=replicates,
-                   alpha=alpha, seed=seed, pilot_n=pilot_n, pilots=pilots,
+                   alpha=alpha, seed=seed, draw=draw, pilot_n=pilot_n, pilots=pilots,
                    power_replicates=power_replicates, mixed_check=check,
                    largest_study=largest_study(population))
     return CalibrateResult(table, comparison, summary)

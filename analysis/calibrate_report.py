@@ -193,8 +193,11 @@ def section_blocks(folder: Path, prefix: str = "") -> list:
         Heading("Calibration of the primary analysis (simulated population)"),
         Paragraph(
             f"A population of {meta['population']} synthetic participants (condition orders: "
-            f"{sizes}) was resampled into {meta['replicates']} studies per n (counterbalanced as the "
-            f"design assigns participants, no one twice in a study; seed {meta['seed']}), and each "
+            f"{sizes}) was resampled into {meta['replicates']} studies per n ("
+            + ("counterbalanced as the design assigns participants"
+               if meta.get("draw", "counterbalanced") == "counterbalanced" else
+               "drawn whatever their condition order, as if orders were assigned at random")
+            + f", no one twice in a study; seed {meta['seed']}), and each "
             f"study was analysed with the report's primary analysis for every condition against "
             f"unassisted (alpha = {meta['alpha']:g}, two-sided). Placebo cannot act, so its "
             f"rejection rate is the type-I error; the goal is a rate within the binomial 95% range "

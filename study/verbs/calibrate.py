@@ -86,6 +86,9 @@ class CalibrateConfig:
     alpha: float = 0.05
     #: Seed of the replicate draws.
     resample_seed: int = 0
+    #: ``counterbalanced`` (a study's k-th participant from condition order k mod the number of
+    #: orders, as the design assigns them) or ``random_orders`` (whatever their order).
+    draw: str = "counterbalanced"
     #: Participants of each pilot ``study power`` predicts from.
     pilot_n: int = 4
     #: Disjoint pilots (the first is the population's first pilot_n members); 0: no prediction.
@@ -111,6 +114,8 @@ class CalibrateConfig:
         require(self.replicates >= 1, "replicates", self.replicates, "must be a positive integer")
         require(0 < self.alpha < 1, "alpha", self.alpha, "must be in (0, 1)")
         require(self.pilot_n >= 2, "pilot_n", self.pilot_n, "must be >= 2")
+        require(self.draw in ("counterbalanced", "random_orders"), "draw", self.draw,
+                "allowed: counterbalanced, random_orders")
         require(self.pilots >= 0, "pilots", self.pilots, "must be >= 0")
         require(self.power_replicates >= 1, "power_replicates", self.power_replicates,
                 "must be a positive integer")
@@ -227,7 +232,7 @@ def calibrate_population(cfg: CalibrateConfig) -> Path:
     with Reporter("calibrate", quiet=cfg.quiet) as rep:
         try:
             result = calibrate_study(trials, tlx, ns=list(cfg.n), replicates=cfg.replicates,
-                                     alpha=cfg.alpha, seed=cfg.resample_seed,
+                                     alpha=cfg.alpha, seed=cfg.resample_seed, draw=cfg.draw,
                                      pilot_n=cfg.pilot_n, pilots=cfg.pilots,
                                      power_replicates=cfg.power_replicates,
                                      progress=rep.callback())

@@ -208,3 +208,12 @@ def test_a_population_without_a_contrast_is_refused():
     with pytest.raises(cal.CalibrateInputError, match="no unassisted test trials"):
         cal.calibrate_study(trials[trials.condition != "unassisted"], None, ns=[2], replicates=10)
     assert math.isclose(cal.nominal_range(0.05, 1000)[0], 0.037)
+
+
+def test_random_orders_draws_ignore_the_condition_order(unbalanced):
+    _, _, pop = unbalanced
+    t = cal.calibrate(pop, ns=[4, 24], replicates=50, draw="random_orders")
+    assert set(t.n) == {4, 24} and (t.population == 24).all()
+    with pytest.raises(cal.CalibrateInputError, match="draw='any' is invalid: allowed: "
+                                                      "counterbalanced, random_orders"):
+        cal.calibrate(pop, ns=[4], replicates=5, draw="any")
