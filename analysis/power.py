@@ -906,5 +906,5 @@ def assumption_notes(pilots: dict[str, PairedPilot], mp: Optional[MixedPilot], a
         notes.append("Mixed model: every trial succeeds; orders alternate between participants; "
                      "the pilot's variance components are taken as known. Its p is the report's: "
                      "the t with between-within degrees of freedom (a Wald z rejected a true null "
-                     "at about .065 with 4 participants x 3 trials per condition).")
+                     "at about .066 with 4 participants x 3 trials per condition).")
     return notes

@@ -242,8 +242,8 @@ def power_table(ns, power: float = 0.8, alpha: float = 0.05) -> pd.DataFrame:
 #: Inference of the mixed model's fixed effects: ``between_within_t`` (the default: t with the
 #: between-within degrees of freedom N - n - p_within: trials, participants, fixed effects that
 #: vary within a participant) or ``wald_z`` (the normal reference). On planted random-intercept
-#: data with 4 participants x 3 trials per condition the Wald z rejected a true null at .065
-#: (20,000 studies) and the between-within t at .051 (docs/calibrate.md).
+#: data with 4 participants x 3 trials per condition the Wald z rejected a true null at .066
+#: (20,000 studies) and the between-within t at .050 (python -m study.bench.mixed_type_i).
 MIXED_INFERENCE: tuple[str, ...] = ("between_within_t", "wald_z")
 DEFAULT_MIXED_INFERENCE = MIXED_INFERENCE[0]
 
