@@ -25,7 +25,7 @@ from contracts.errors import require
 from contracts.files import model_file
 from contracts.outcomes import Outcome
 from study.errors import UserError
-from study.protocol.schema import ProtocolConfig, TlxFormConfig
+from study.protocol.schema import ProtocolConfig
 from study.session.conditions import needs_segmenter
 from study.session.lock import SessionLock
 from study.session.trials import (SimulatedTrials, StationTrials, TrialPlayer,
@@ -222,16 +222,48 @@ def _require_study_protocol(cfg: RunConfig) -> None:
     with StudyStore.from_config(cfg.storage, cfg.study, create=False) as store:
         sessions = store.sessions()
         stored = store.session_config(sessions[0].id).get("protocol") if sessions else None
-    if stored is not None and "tlx" not in stored:  # a protocol stored without one: the default
-        stored = {**stored, "tlx": asdict(TlxFormConfig())}
     given = json.loads(json.dumps(asdict(cfg.protocol), default=str))
-    if stored is not None and stored != given:
+    if stored is not None and with_schema_defaults(stored) != given:
         name = stored.get("name", "?")
         raise UserError(f"study {cfg.study} follows protocol {name!r} as its first session "
                         f"stored it, and this call composes a different one ({given.get('name')!r}"
                         f"{'' if name != given.get('name') else ' with other settings'}); run "
                         f"it with protocol={name} and the same protocol.* keys, or use another "
                         f"study=")
+
+
+def with_schema_defaults(stored: dict) -> dict:
+    """A protocol as a session stored it, with the schema's defaults for the keys it predates
+    (``tlx``, ``trial_seeds``, ...): a study begun before a key existed keeps its meaning.
+
+    Parameters
+    ----------
+    stored : dict
+        The protocol of a session's stored config (plain JSON).
+
+    Returns
+    -------
+    dict
+        ``stored`` with every schema field it lacks at its default, as JSON.
+    """
+    import dataclasses
+    import json
+
+    out = dict(stored)
+    for f in dataclasses.fields(ProtocolConfig):
+        if f.name in out:
+            continue
+        if f.default is not dataclasses.MISSING:
+            value = f.default
+        elif f.default_factory is not dataclasses.MISSING:
+            value = f.default_factory()
+        else:
+            continue
+        if value == MISSING:   # a required key has no default to assume
+            continue
+        value = asdict(value) if dataclasses.is_dataclass(value) else value
+        out[f.name] = json.loads(json.dumps(value, default=str))
+    return out
 
 
 def _enrol(store, cfg: RunConfig, index: int, ask, out, ensure_prompt_possible):

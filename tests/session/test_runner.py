@@ -263,3 +263,18 @@ def test_a_persons_interrupted_form_is_missing_until_resume_asks_it_first(tmp_pa
     assert res["trials_run"] == 2
     _, tlx, session = _trials(tmp_path)
     assert session.status == "completed" and sorted(tlx.block) == [1, 2]
+
+
+def test_a_protocol_stored_before_a_key_existed_reads_as_its_default(tmp_path):
+    """A study begun before the schema had ``tlx`` or ``trial_seeds`` goes on: the keys it
+    predates take their defaults, and a different value is still refused."""
+    import json
+    from dataclasses import asdict
+
+    from study.session.runner import with_schema_defaults
+
+    given = json.loads(json.dumps(asdict(_cfg(tmp_path).protocol), default=str))
+    old = {k: v for k, v in given.items() if k not in ("tlx", "trial_seeds")}
+    assert with_schema_defaults(old) == given
+    changed = dict(old, n_left_pegs=given["n_left_pegs"] + 1)
+    assert with_schema_defaults(changed) != given
