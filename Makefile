@@ -44,8 +44,10 @@ $(VENV)/.installed: pyproject.toml
 main: setup
 	$(BIN)/study main
 
+# two workers, each test file on one of them (its module fixtures are built once); a single
+# file or test runs in one process as usual: `.venv/bin/python -m pytest -q tests/...`
 test: setup
-	$(BIN)/python -m pytest -q
+	$(BIN)/python -m pytest -q -n 2 --dist loadfile
 
 bench: setup
 	$(BIN)/python -m study.bench.sim_speed
