@@ -43,6 +43,7 @@ from scipy import stats as sps
 
 from . import stats, units
 from .compare import PRIMARY_MEASURES, analyse
+from .reml import maximise_log_ratio
 from .schema import PRIMARY_COMPARISON, REFERENCE
 
 #: Columns of the power table, in this order.
@@ -574,21 +575,11 @@ def reml_random_intercept(y: np.ndarray, X: np.ndarray, *, grid: int = 64,
     R, n, m = y.shape
     N = n * m
     parts = _reml_parts(y, X)
-    t_grid = np.linspace(-12.0, 9.0, grid)
 
     def ll_at(t):
         return _profile(1.0 / (1.0 + m * np.exp(t)), parts, n, N)[0]
 
-    lls = np.stack([ll_at(np.full(R, t)) for t in t_grid], axis=1)   # (R, grid)
-    best = lls.argmax(axis=1)
-    step = t_grid[1] - t_grid[0]
-    lo, hi = t_grid[best] - step, t_grid[best] + step
-    g = (math.sqrt(5) - 1) / 2
-    for _ in range(iterations):
-        a, b = hi - g * (hi - lo), lo + g * (hi - lo)
-        left = ll_at(a) >= ll_at(b)
-        hi, lo = np.where(left, b, hi), np.where(left, lo, a)
-    t_opt = (lo + hi) / 2
+    t_opt = maximise_log_ratio(ll_at, R, grid=grid, iterations=iterations)
     w = 1.0 / (1.0 + m * np.exp(t_opt))
     ll_opt = ll_at(t_opt)
     ll_zero = _profile(np.ones(R), parts, n, N)[0]

@@ -175,17 +175,7 @@ def fit_studies(stats: MemberStats, studies: np.ndarray, *, grid: int = 64,
     def ll_at(t):
         return profile(1.0 / (1.0 + m * np.exp(t)[:, None]))[0]
 
-    t_grid = np.linspace(-12.0, 9.0, grid)
-    lls = np.stack([ll_at(np.full(R, t)) for t in t_grid], axis=1)
-    best = lls.argmax(axis=1)
-    step = t_grid[1] - t_grid[0]
-    lo, hi = t_grid[best] - step, t_grid[best] + step
-    g = (math.sqrt(5) - 1) / 2
-    for _ in range(iterations):
-        a, b = hi - g * (hi - lo), lo + g * (hi - lo)
-        left = ll_at(a) >= ll_at(b)
-        hi, lo = np.where(left, b, hi), np.where(left, lo, a)
-    t_opt = (lo + hi) / 2
+    t_opt = maximise_log_ratio(ll_at, R, grid=grid, iterations=iterations)
     gamma = np.exp(t_opt)
     boundary = profile(np.ones_like(m))[0] >= ll_at(t_opt)
     gamma = np.where(boundary, 0.0, gamma)
@@ -197,3 +187,35 @@ def fit_studies(stats: MemberStats, studies: np.ndarray, *, grid: int = 64,
     return StudyFits(beta=np.where(absent, 0.0, beta), se=se,
                      df_between_within=(N - n_groups - p_within).astype(float),
                      trials=N, participants=n_groups, gamma=gamma)
+
+
+def maximise_log_ratio(ll_at, replicates: int, *, grid: int, iterations: int) -> np.ndarray:
+    """The log variance ratio t = log(gamma) at which each replicate's profile REML likelihood
+    is largest: the best point of a grid over [-12, 9], then golden-section search in the grid
+    step either side of it.
+
+    Parameters
+    ----------
+    ll_at : callable
+        ``ll_at(t) -> (replicates,)`` log-likelihoods at ``t`` (one value per replicate).
+    replicates : int
+        How many fits ``ll_at`` evaluates at once.
+    grid, iterations : int
+        Grid points, and golden-section steps after the grid.
+
+    Returns
+    -------
+    numpy.ndarray
+        (replicates,) the maximising t.
+    """
+    t_grid = np.linspace(-12.0, 9.0, grid)
+    lls = np.stack([ll_at(np.full(replicates, t)) for t in t_grid], axis=1)   # (R, grid)
+    best = lls.argmax(axis=1)
+    step = t_grid[1] - t_grid[0]
+    lo, hi = t_grid[best] - step, t_grid[best] + step
+    g = (math.sqrt(5) - 1) / 2
+    for _ in range(iterations):
+        a, b = hi - g * (hi - lo), lo + g * (hi - lo)
+        left = ll_at(a) >= ll_at(b)
+        hi, lo = np.where(left, b, hi), np.where(left, lo, a)
+    return (lo + hi) / 2
