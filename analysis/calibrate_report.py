@@ -9,9 +9,6 @@ section from those files.
 from __future__ import annotations
 
 import json
-import os
-import shutil
-import tempfile
 from pathlib import Path
 
 import numpy as np
@@ -19,6 +16,7 @@ import pandas as pd
 
 from . import figures, tables, units
 from .calibrate import CALIBRATE_COLUMNS, COMPARISON_COLUMNS, FAMILY, CalibrateResult
+from .output_folder import staged_files
 from .render import Bullets, Heading, Image, Paragraph, Table, to_markdown_doc
 
 FILES = ("calibrate.csv", "power_comparison.csv", "calibrate.json", "calibrate.png",
@@ -255,24 +253,14 @@ def write_calibration(out_dir: Path, result: CalibrateResult, *, overwrite: bool
     FileExistsError
         ``out_dir`` exists and is not empty, without ``overwrite``.
     """
-    out_dir = Path(out_dir)
-    if out_dir.exists() and (not out_dir.is_dir() or any(out_dir.iterdir())) and not overwrite:
-        raise FileExistsError(f"{out_dir} already exists; pass overwrite=true to replace it")
-    out_dir.parent.mkdir(parents=True, exist_ok=True)
-    stage = Path(tempfile.mkdtemp(prefix=f".{out_dir.name}.", dir=out_dir.parent))
-    try:
+    with staged_files(out_dir, FILES, overwrite=overwrite) as stage:
         tables.to_csv(result.table[list(CALIBRATE_COLUMNS)], stage / "calibrate.csv")
         tables.to_csv(result.comparison[list(COMPARISON_COLUMNS)], stage / "power_comparison.csv")
         meta = dict(result.summary, provenance=provenance or {}, files=list(FILES))
         (stage / "calibrate.json").write_text(json.dumps(meta, indent=1, default=_json_default))
         figures.save_figure(calibrate_figure(result.table, result.comparison), stage / FIGURE)
         (stage / "calibrate.md").write_text(to_markdown_doc(section_blocks(stage)))
-        out_dir.mkdir(parents=True, exist_ok=True)
-        for f in FILES:
-            os.replace(stage / f, out_dir / f)
-    finally:
-        shutil.rmtree(stage, ignore_errors=True)
-    return out_dir / "calibrate.md"
+    return Path(out_dir) / "calibrate.md"
 
 
 def _json_default(x):

@@ -9,9 +9,6 @@ those files, so ``power.md`` and the report's section (``load_section``) say the
 from __future__ import annotations
 
 import json
-import os
-import shutil
-import tempfile
 from pathlib import Path
 
 import numpy as np
@@ -19,6 +16,7 @@ import pandas as pd
 
 from . import figures, tables, units
 from .power import POWER_COLUMNS, PowerResult
+from .output_folder import staged_files
 from .render import Bullets, Heading, Image, Paragraph, Table, to_markdown_doc
 
 FILES = ("power.csv", "smallest_n.csv", "wilcoxon.csv", "power.json", "power_curve.png",
@@ -159,12 +157,7 @@ def write_power(out_dir: Path, result: PowerResult, *, overwrite: bool = False,
     FileExistsError
         ``out_dir`` exists and is not empty, without ``overwrite``.
     """
-    out_dir = Path(out_dir)
-    if out_dir.exists() and (not out_dir.is_dir() or any(out_dir.iterdir())) and not overwrite:
-        raise FileExistsError(f"{out_dir} already exists; pass overwrite=true to replace it")
-    out_dir.parent.mkdir(parents=True, exist_ok=True)
-    stage = Path(tempfile.mkdtemp(prefix=f".{out_dir.name}.", dir=out_dir.parent))
-    try:
+    with staged_files(out_dir, FILES, overwrite=overwrite) as stage:
         tables.to_csv(result.table[list(POWER_COLUMNS)], stage / "power.csv")
         tables.to_csv(result.smallest, stage / "smallest_n.csv")
         tables.to_csv(result.wilcoxon, stage / "wilcoxon.csv")
@@ -172,20 +165,10 @@ def write_power(out_dir: Path, result: PowerResult, *, overwrite: bool = False,
         (stage / "power.json").write_text(json.dumps(meta, indent=1, default=_json_default))
         figures.save_figure(power_figure(result.table), stage / FIGURE)
         (stage / "power.md").write_text(to_markdown_doc(section_blocks(stage)))
-        _install(stage, out_dir)
-    finally:
-        shutil.rmtree(stage, ignore_errors=True)
-    return out_dir / "power.md"
+    return Path(out_dir) / "power.md"
 
 
 def _json_default(x):
     if isinstance(x, (np.floating, np.integer)):
         return x.item()
     raise TypeError(f"not JSON serialisable: {type(x).__name__}")
-
-
-def _install(stage: Path, out_dir: Path) -> None:
-    """Move the staged files in (replacing this analysis's own files, and only those)."""
-    out_dir.mkdir(parents=True, exist_ok=True)
-    for f in FILES:
-        os.replace(stage / f, out_dir / f)
