@@ -147,3 +147,29 @@ def fake_result(episode, outcome=None, *, completion_time_s: float | None = 40.0
         segment_transitions=[], kinematics_hz=50.0, frames_hz=None, physics_hz=500.0,
         frame_size=None, software={"test": "fake_result"}, extra=dict(episode.extra),
         arrays=arrays)
+
+
+def scripted_answers(answers):
+    """``ask(prompt) -> str`` for the session runner, answering from ``answers`` in turn: an entry
+    ``KeyboardInterrupt`` is Ctrl-C, and the end of the list is the end of input (EOFError)."""
+    it = iter(answers)
+
+    def ask(prompt=""):
+        a = next(it, None)
+        if a is None:
+            raise EOFError
+        if a is KeyboardInterrupt:
+            raise KeyboardInterrupt
+        return a
+
+    return ask
+
+
+def form_answers(participant_index: int, block: int, study_seed: int = 0) -> list[str]:
+    """The answers of a whole default NASA-TLX form at the prompt: every rating 50, the first
+    member of every pair shown, then y to save."""
+    from study.tlx import presentation, presentation_rng
+
+    shown = presentation(presentation_rng(study_seed, participant_index, block))
+    return ["50"] * 6 + ["1"] * len(shown) + ["y"]
+

@@ -7,12 +7,12 @@ after half a second of simulated time, so no key input is needed."""
 import io
 
 import pytest
+from harness_helpers import form_answers, scripted_answers
 
 from study.config import compose, to_object
 from study.errors import UserError
 from study.session.runner import missing_forms, run_participant
 from study.storage import StudyStore
-from study.tlx import presentation, presentation_rng
 
 ONE_BLOCK = ["protocol.blocks=[{phase:test,condition:unassisted,trials:1,tlx:true}]"]
 PERSON = ["operator=keyboard", "operator.window.ready_screen=false",
@@ -30,29 +30,10 @@ def _cfg(tmp_path, *extra):
                                      *extra]), "run")
 
 
-def _asker(answers):
-    it = iter(answers)
-
-    def ask(prompt=""):
-        a = next(it, None)
-        if a is None:
-            raise EOFError
-        if a is KeyboardInterrupt:
-            raise KeyboardInterrupt
-        return a
-
-    return ask
-
-
-def _form_answers(participant_index, block):
-    shown = presentation(presentation_rng(0, participant_index, block))
-    return ["50"] * 6 + ["1"] * len(shown) + ["y"]
-
-
 def test_consent_is_asked_before_anything_else(tmp_path):
     out = io.StringIO()
     with pytest.raises(UserError, match="consent was not confirmed"):
-        run_participant(_cfg(tmp_path), ask=_asker(["y", "no"]), out=out)
+        run_participant(_cfg(tmp_path), ask=scripted_answers(["y", "no"]), out=out)
     text = out.getvalue()
     assert "type the whole word yes" in text          # 'y' was asked again, not taken as no
     assert "Handedness" not in text and "age_band" not in text   # no field was asked
@@ -64,7 +45,7 @@ def test_an_interrupted_form_pauses_the_session_and_is_asked_on_resume(tmp_path)
     cfg = _cfg(tmp_path, "consent=confirmed", *META)
     out = io.StringIO()
     with pytest.raises(KeyboardInterrupt):
-        run_participant(cfg, ask=_asker(["50", KeyboardInterrupt]), out=out)
+        run_participant(cfg, ask=scripted_answers(["50", KeyboardInterrupt]), out=out)
     assert "NASA-TLX for block 1 not saved: the session pauses here" in out.getvalue()
     with StudyStore.open(tmp_path, "s", create=False) as store:
         session = store.latest_session("P01")
@@ -73,7 +54,7 @@ def test_an_interrupted_form_pauses_the_session_and_is_asked_on_resume(tmp_path)
         index = store.get_participant("P01").index
     out = io.StringIO()
     res = run_participant(_cfg(tmp_path, "resume=true"),
-                          ask=_asker(_form_answers(index, 1)), out=out)
+                          ask=scripted_answers(form_answers(index, 1)), out=out)
     assert "NASA-TLX for block 1 is missing: it is taken now" in out.getvalue()
     assert res["trials_run"] == 0
     with StudyStore.open(tmp_path, "s", create=False) as store:
@@ -89,7 +70,7 @@ def test_the_experimenter_view_follows_the_trial_in_the_terminal(tmp_path):
     cfg = _cfg(tmp_path, "consent=confirmed", *META, "protocol.blocks=[{phase:test,"
                "condition:assisted_oracle,trials:1,tlx:false}]")
     out = io.StringIO()
-    run_participant(cfg, ask=_asker([]), out=out)
+    run_participant(cfg, ask=scripted_answers([]), out=out)
     lines = [x for x in out.getvalue().splitlines() if "[experimenter]" in x]
     assert len(lines) >= 2
     assert "P01 trial 1 of 1 (test, assisted_oracle): t " in lines[0]

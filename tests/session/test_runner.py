@@ -10,12 +10,11 @@ from dataclasses import replace
 import pytest
 
 from contracts.outcomes import Outcome
-from harness_helpers import fake_result
+from harness_helpers import fake_result, form_answers, scripted_answers
 from study.config import compose, to_object
 from study.errors import UserError
 from study.session.runner import missing_forms, run_participant
 from study.storage import StudyStore
-from study.tlx import presentation, presentation_rng
 from study.trialfile import file_sha256, read_trial
 
 SMALL = ["protocol.blocks=[{phase:test,condition:unassisted,trials:2,tlx:true},"
@@ -208,25 +207,6 @@ PERSON = ["operator=keyboard", "consent=confirmed", "+metadata.age_band=18-24",
           "+metadata.teleoperation_experience=none"]
 
 
-def _asker(answers):
-    it = iter(answers)
-
-    def ask(prompt=""):
-        a = next(it, None)
-        if a is None:
-            raise EOFError
-        if a is KeyboardInterrupt:
-            raise KeyboardInterrupt
-        return a
-
-    return ask
-
-
-def _form(index, block):
-    shown = presentation(presentation_rng(0, index, block))
-    return ["50"] * 6 + ["1"] * len(shown) + ["y"]
-
-
 def test_a_persons_forms_are_asked_after_each_block_and_stored_as_entered(tmp_path):
     make, log, _ = _players()
     asked = []
@@ -234,8 +214,8 @@ def test_a_persons_forms_are_asked_after_each_block_and_stored_as_entered(tmp_pa
     def ensure():
         asked.append("checked")
 
-    answers = _form(0, 1) + _form(0, 2)
-    res = run_participant(_cfg(tmp_path, "P01", *PERSON), player=make, ask=_asker(answers),
+    answers = form_answers(0, 1) + form_answers(0, 2)
+    res = run_participant(_cfg(tmp_path, "P01", *PERSON), player=make, ask=scripted_answers(answers),
                           out=io.StringIO(), ensure_prompt_possible=ensure)
     assert res["trials_run"] == 4 and asked                 # prompts were checked possible
     trials, tlx, session = _trials(tmp_path)
@@ -250,14 +230,14 @@ def test_a_persons_interrupted_form_is_missing_until_resume_asks_it_first(tmp_pa
     out = io.StringIO()
     with pytest.raises(KeyboardInterrupt):
         run_participant(_cfg(tmp_path, "P01", *PERSON), player=make,
-                        ask=_asker(["50", KeyboardInterrupt]), out=out)
+                        ask=scripted_answers(["50", KeyboardInterrupt]), out=out)
     assert "NASA-TLX for block 1 not saved" in out.getvalue()
     with StudyStore.open(tmp_path, "s", create=False) as store:
         session = store.latest_session("P01")
         assert missing_forms(store, session.id) == [1]
     out = io.StringIO()
     res = run_participant(_cfg(tmp_path, "P01", *PERSON, "resume=true"), player=make,
-                          ask=_asker(_form(0, 1) + _form(0, 2)), out=out)
+                          ask=scripted_answers(form_answers(0, 1) + form_answers(0, 2)), out=out)
     text = out.getvalue()
     assert text.index("NASA-TLX for block 1 is missing") < text.index("trial 3 of 4")
     assert res["trials_run"] == 2
