@@ -487,9 +487,11 @@ def _build(w: _Writer, a: Analysis, trials, tlx, provenance: Mapping, segmentati
             _participant_table(w, tables.condition_table(a.values, measure="wwl"), "wwl",
                                "NASA-TLX weighted workload per participant (seed Table IV)",
                                "No NASA-TLX form has a weighted workload: no table.")
-        w.table(tables.tlx_summary_table(tlx), "tlx_summary", "NASA-TLX per condition: mean and SD over participants",
-                shown=_summary_shown(tables.tlx_summary_table(tlx)))
-        for m in [m for m in ["raw_tlx", *TLX_SCALES] if m in units.tlx_measures_present(tlx)]:
+        summary = tables.tlx_summary_table(tlx)
+        w.table(summary, "tlx_summary", "NASA-TLX per condition: mean and SD over participants",
+                shown=_summary_shown(summary))
+        present = units.tlx_measures_present(tlx)
+        for m in [m for m in ["raw_tlx", *TLX_SCALES] if m in present]:
             _participant_table(w, tables.condition_table(a.values, measure=m), f"tlx_{m}" if m != "raw_tlx" else m,
                                f"{units.measure_label(m)} per participant",
                                f"No NASA-TLX form has a value of {units.measure_label(m)}: no table.")
