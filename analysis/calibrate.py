@@ -8,7 +8,9 @@ as the report analyses its primary contrast, for every condition against unassis
   the two (the primary family), and the family as a whole (``outcome`` ``primary_family``: it
   rejects when either Holm-adjusted test does, so its type-I rate is the familywise error);
 - the trial-level mixed model on completion time (all conditions in one model, as the report
-  fits it), with Wald z and with the between-within t (:mod:`analysis.reml`).
+  fits it), with each random structure (``random``: a random intercept per participant, and
+  that with one per participant x condition cell) and each inference (Wald z, and the t on the
+  model's within-participant degrees of freedom) (:mod:`analysis.reml`).
 
 ``placebo`` cannot act, so its rejection rate is the type-I error; the other conditions' rates
 are their power. A rate comes with two intervals:
@@ -59,7 +61,7 @@ TYPE_I_CONDITION = "placebo"
 FAMILY = "primary_family"
 #: Columns of the calibration table, in this order.
 CALIBRATE_COLUMNS: tuple[str, ...] = (
-    "contrast", "role", "outcome", "test", "inference", "correction", "n", "replicates",
+    "contrast", "role", "outcome", "test", "random", "inference", "correction", "n", "replicates",
     "rejections", "rate", "binomial_low", "binomial_high", "ci_low", "ci_high",
     "effective_replicates", "nominal_low", "nominal_high", "within_nominal", "disjoint_studies",
     "disjoint_rate", "disjoint_low", "disjoint_high", "coverage", "population",
@@ -200,44 +202,54 @@ def holm_pairs(p: np.ndarray) -> np.ndarray:
     return np.where(np.isnan(p), np.nan, out)
 
 
-def mixed_tests(population: Population, studies: np.ndarray, confidence: float = 0.95) -> dict:
-    """The report's mixed model for every study: ``(condition, inference)`` -> :class:`Tests`."""
-    fits = reml.fit_studies(population.mixed, studies)
+#: The ``random`` value of the paired t-test's rows (it has no random effects).
+NO_RANDOM = "none"
+
+
+def mixed_tests(population: Population, studies: np.ndarray, confidence: float = 0.95,
+                randoms: Sequence[str] = reml.RANDOM_EFFECTS) -> dict:
+    """The report's mixed model for every study: ``(condition, random, inference)`` ->
+    :class:`Tests`."""
     out = {}
-    for j, c in enumerate(population.conditions):
-        est, se = fits.beta[:, j], fits.se[:, j]
-        with np.errstate(invalid="ignore", divide="ignore"):
-            ratio = np.abs(est / se)
-            z = sps.norm.ppf(0.5 + confidence / 2)
-            out[(c, "wald_z")] = Tests(2 * sps.norm.sf(ratio), est - z * se, est + z * se)
-            dof = fits.df_between_within
-            ok = dof >= 1
-            q = sps.t.ppf(0.5 + confidence / 2, np.maximum(dof, 1))
-            out[(c, "between_within_t")] = Tests(
-                np.where(ok, 2 * sps.t.sf(ratio, np.maximum(dof, 1)), np.nan),
-                np.where(ok, est - q * se, np.nan), np.where(ok, est + q * se, np.nan))
+    for random in randoms:
+        fits = reml.fit_studies(population.mixed, studies, random=random)
+        for j, c in enumerate(population.conditions):
+            est, se = fits.beta[:, j], fits.se[:, j]
+            with np.errstate(invalid="ignore", divide="ignore"):
+                ratio = np.abs(est / se)
+                z = sps.norm.ppf(0.5 + confidence / 2)
+                out[(c, random, "wald_z")] = Tests(2 * sps.norm.sf(ratio), est - z * se,
+                                                   est + z * se)
+                dof = fits.df
+                ok = dof >= 1
+                q = sps.t.ppf(0.5 + confidence / 2, np.maximum(dof, 1))
+                out[(c, random, "between_within_t")] = Tests(
+                    np.where(ok, 2 * sps.t.sf(ratio, np.maximum(dof, 1)), np.nan),
+                    np.where(ok, est - q * se, np.nan), np.where(ok, est + q * se, np.nan))
     return out
 
 
 def check_mixed(population: Population, trials: pd.DataFrame, studies: np.ndarray,
                 phase: str = "test") -> dict:
-    """The vectorised fit against :func:`analysis.stats.mixed_model` itself on a few studies:
-    the largest absolute differences of the estimates and of p (Wald z)."""
+    """The vectorised fit against :func:`analysis.stats.mixed_model` itself on a few studies,
+    with each random structure: the largest absolute differences of the estimates and of p
+    (Wald z)."""
     from . import stats
     from .power import mixed_trials
 
     ok = mixed_trials(trials, phase)
-    fits = reml.fit_studies(population.mixed, studies)
     d_b = d_p = 0.0
-    for r, members in enumerate(studies):
-        sub = ok[ok["participant"].isin(population.members[members])]
-        rows = stats.mixed_model(sub, outcome=MIXED_OUTCOME, comparisons=population.conditions,
-                                 inference="wald_z")
-        for j, c in enumerate(population.conditions):
-            row = rows[rows["comparison"] == f"{c} - {REFERENCE}"].iloc[0]
-            p_fast = 2 * sps.norm.sf(abs(fits.beta[r, j] / fits.se[r, j]))
-            d_b = max(d_b, abs(float(row["mean_diff"]) - fits.beta[r, j]))
-            d_p = max(d_p, abs(float(row["p"]) - p_fast))
+    for random in reml.RANDOM_EFFECTS:
+        fits = reml.fit_studies(population.mixed, studies, random=random)
+        for r, members in enumerate(studies):
+            sub = ok[ok["participant"].isin(population.members[members])]
+            rows = stats.mixed_model(sub, outcome=MIXED_OUTCOME, comparisons=population.conditions,
+                                     inference="wald_z", random=random)
+            for j, c in enumerate(population.conditions):
+                row = rows[rows["comparison"] == f"{c} - {REFERENCE}"].iloc[0]
+                p_fast = 2 * sps.norm.sf(abs(fits.beta[r, j] / fits.se[r, j]))
+                d_b = max(d_b, abs(float(row["mean_diff"]) - fits.beta[r, j]))
+                d_p = max(d_p, abs(float(row["p"]) - p_fast))
     return {"studies": int(len(studies)), "max_abs_diff_estimate": float(d_b),
             "max_abs_diff_p": float(d_p)}
 
@@ -250,14 +262,17 @@ def role_of(condition: str) -> str:
 
 
 def population_effects(population: Population) -> dict:
-    """``(condition, outcome, test)`` -> the population's own value: the mean difference over
-    members (paired t), the whole population's fixed effect (mixed model)."""
+    """``(condition, outcome, test, random)`` -> the population's own value: the mean
+    difference over members (paired t), the whole population's fixed effect (mixed model, each
+    random structure)."""
     out = {}
     for (c, m), d in population.differences.items():
-        out[(c, m, "paired_t")] = float(np.nanmean(d)) if np.any(~np.isnan(d)) else np.nan
-    whole = reml.fit_studies(population.mixed, np.arange(population.size)[None, :])
-    for j, c in enumerate(population.conditions):
-        out[(c, MIXED_OUTCOME, "mixedlm")] = float(whole.beta[0, j])
+        out[(c, m, "paired_t", NO_RANDOM)] = float(np.nanmean(d)) if np.any(~np.isnan(d)) else np.nan
+    for random in reml.RANDOM_EFFECTS:
+        whole = reml.fit_studies(population.mixed, np.arange(population.size)[None, :],
+                                 random=random)
+        for j, c in enumerate(population.conditions):
+            out[(c, MIXED_OUTCOME, "mixedlm", random)] = float(whole.beta[0, j])
     return out
 
 
@@ -305,7 +320,8 @@ def calibrate(population: Population, *, ns: Sequence[int] = DEFAULT_N, replicat
     Returns
     -------
     pandas.DataFrame
-        One row per contrast, outcome, test, inference, correction and n (:data:`CALIBRATE_COLUMNS`).
+        One row per contrast, outcome, test, random structure, inference, correction and n
+        (:data:`CALIBRATE_COLUMNS`).
     """
     if draw not in DRAWS:
         raise CalibrateInputError(f"draw={draw!r} is invalid: allowed: {', '.join(DRAWS)}")
@@ -326,15 +342,15 @@ def calibrate(population: Population, *, ns: Sequence[int] = DEFAULT_N, replicat
         results = _tests(population, studies)
         results_disjoint = _tests(population, disjoint)
         for key, tests in results.items():
-            c, m, test, inference, correction = key
+            c, m, test, random, inference, correction = key
             hits = np.nan_to_num(tests.p, nan=1.0) < alpha
             d_p = results_disjoint[key].p if key in results_disjoint else np.zeros(0)
             d_hits = np.nan_to_num(d_p, nan=1.0) < alpha
-            target = targets.get((c, m, test), np.nan)
+            target = targets.get((c, m, test, random), np.nan)
             covered = (tests.ci_low <= target) & (target <= tests.ci_high)
             ok = ~np.isnan(tests.ci_low)
             row = dict(contrast=f"{c} - {REFERENCE}", role=role_of(c), outcome=m, test=test,
-                       inference=inference, correction=correction, n=n,
+                       random=random, inference=inference, correction=correction, n=n,
                        **rate_row(hits, studies, population.size, d_hits, alpha),
                        coverage=float(covered[ok].mean()) if correction == "none" and ok.any() else np.nan,
                        population=population.size, population_effect=target, alpha=alpha,
@@ -349,8 +365,8 @@ def calibrate(population: Population, *, ns: Sequence[int] = DEFAULT_N, replicat
 
 
 def _tests(population: Population, studies: np.ndarray) -> dict:
-    """``(condition, outcome, test, inference, correction)`` -> :class:`Tests` (empty for no
-    studies)."""
+    """``(condition, outcome, test, random, inference, correction)`` -> :class:`Tests` (empty
+    for no studies)."""
     if len(studies) == 0:
         return {}
     out = {}
@@ -358,15 +374,15 @@ def _tests(population: Population, studies: np.ndarray) -> dict:
         per = {m: paired_t(population.differences[(c, m)], studies) for m in population.outcomes}
         adjusted = holm_pairs(np.stack([per[m].p for m in population.outcomes], axis=-1))
         for j, m in enumerate(population.outcomes):
-            out[(c, m, "paired_t", "t", "none")] = per[m]
-            out[(c, m, "paired_t", "t", "holm")] = Tests(adjusted[:, j], per[m].ci_low,
+            out[(c, m, "paired_t", NO_RANDOM, "t", "none")] = per[m]
+            out[(c, m, "paired_t", NO_RANDOM, "t", "holm")] = Tests(adjusted[:, j], per[m].ci_low,
                                                          per[m].ci_high)
         if len(population.outcomes) > 1:   # the family rejects when any of its tests does
             none = np.full(len(studies), np.nan)
-            out[(c, FAMILY, "paired_t", "t", "holm")] = Tests(
+            out[(c, FAMILY, "paired_t", NO_RANDOM, "t", "holm")] = Tests(
                 np.min(np.where(np.isnan(adjusted), np.inf, adjusted), axis=1), none, none)
-    for (c, inference), tests in mixed_tests(population, studies).items():
-        out[(c, MIXED_OUTCOME, "mixedlm", inference, "none")] = tests
+    for (c, random, inference), tests in mixed_tests(population, studies).items():
+        out[(c, MIXED_OUTCOME, "mixedlm", random, inference, "none")] = tests
     return out
 
 

@@ -24,16 +24,27 @@ FILES = ("calibrate.csv", "power_comparison.csv", "calibrate.json", "calibrate.p
 FIGURE = "calibrate"
 
 
-def test_label(outcome: str, test: str, inference: str, correction: str) -> str:
-    """A row's test in words: ``paired t, completion time``, ``mixed model, Wald z``, ..."""
+#: The mixed model's random structures and inferences in words.
+RANDOM_WORDS = {"participant": "random intercept",
+                "participant_condition": "+ participant x condition"}
+INFERENCE_WORDS = {"wald_z": "Wald z", "between_within_t": "t"}
+
+
+def test_label(outcome: str, test: str, random: str, inference: str, correction: str) -> str:
+    """A row's test in words: ``paired t, completion time``, ``mixed model (random intercept),
+    Wald z``, ..."""
     if test == "mixedlm":
-        return "mixed model, " + {"wald_z": "Wald z", "between_within_t": "between-within t"}.get(
-            inference, inference)
+        return (f"mixed model ({RANDOM_WORDS.get(random, random)}), "
+                + INFERENCE_WORDS.get(inference, inference))
     if outcome == FAMILY:
         return "paired t, primary family (Holm)"
     label = units.measure_label(outcome).replace("NASA-TLX weighted workload (WWL)", "WWL")
     return f"paired t, {label.lower() if outcome != 'wwl' else label}" + (
         " (Holm)" if correction == "holm" else "")
+
+
+#: The columns that name one test of the calibration table.
+KEY = ["outcome", "test", "random", "inference", "correction"]
 
 
 def _type_i(t: pd.DataFrame) -> pd.DataFrame:
@@ -50,11 +61,10 @@ def calibrate_figure(table: pd.DataFrame, comparison: pd.DataFrame):
     fig = figures._figure(4.4 * (1 + len(power)), 3.6)
     axes = np.atleast_1d(fig.subplots(1, 1 + len(power)))
     ax = axes[0]
-    keys = list(dict.fromkeys(zip(ti["outcome"], ti["test"], ti["inference"], ti["correction"])))
+    keys = list(dict.fromkeys(zip(*(ti[k] for k in KEY))))
     width = 0.6 / max(len(keys), 1)
     for i, key in enumerate(keys):
-        g = ti[(ti["outcome"] == key[0]) & (ti["test"] == key[1]) & (ti["inference"] == key[2])
-               & (ti["correction"] == key[3])].sort_values("n")
+        g = ti[np.logical_and.reduce([ti[k] == v for k, v in zip(KEY, key)])].sort_values("n")
         x = np.arange(len(g)) + (i - (len(keys) - 1) / 2) * width
         ax.errorbar(x, g["rate"], yerr=[g["rate"] - g["ci_low"], g["ci_high"] - g["rate"]],
                     fmt="o", ms=3.5, lw=1, capsize=2, color=f"C{i}", label=test_label(*key))
@@ -84,10 +94,13 @@ def _power_panel(ax, table, comparison, contrast) -> None:
         if c["pilots"].max() > 1:
             ax.fill_between(c["n"], c["predicted_p10"], c["predicted_p90"], color="C3", alpha=0.12,
                             lw=0, label=f"study power, pilots' 10-90% ({int(c['pilots'].max())})")
-    m = table[(table["contrast"] == contrast) & (table["test"] == "mixedlm")
-              & (table["inference"] == "between_within_t")].sort_values("n")
-    if len(m):
-        ax.plot(m["n"], m["rate"], ":", color="C2", label="population (mixed model, b-w t)")
+    for k, random in enumerate(RANDOM_WORDS):
+        m = table[(table["contrast"] == contrast) & (table["test"] == "mixedlm")
+                  & (table["random"] == random)
+                  & (table["inference"] == "between_within_t")].sort_values("n")
+        if len(m):
+            ax.plot(m["n"], m["rate"], ":", color=f"C{2 + k}",
+                    label=f"population ({test_label('', 'mixedlm', random, 'between_within_t', '')})")
     for level in (0.8, 0.9):
         ax.axhline(level, color="0.6", lw=0.7, ls="--")
     ax.set_ylim(0, 1.02)
@@ -103,7 +116,7 @@ def _num(x, d=3) -> str:
 def _type_i_items(t: pd.DataFrame) -> list[str]:
     items = []
     ti = _type_i(t)
-    for key, g in ti.groupby(["outcome", "test", "inference", "correction"], sort=False):
+    for key, g in ti.groupby(KEY, sort=False):
         g = g.sort_values("n")
         inside = g.loc[g["within_nominal"].astype(bool), "n"].tolist()
         outside = g.loc[~g["within_nominal"].astype(bool), "n"].tolist()
@@ -165,9 +178,9 @@ def _coverage_items(t: pd.DataFrame) -> list[str]:
     ct = t[(t["outcome"] == "completion_time_s") & (t["correction"] == "none")]
     for contrast, g in ct.groupby("contrast", sort=False):
         parts = []
-        for key, h in g.groupby(["test", "inference"], sort=False):
+        for key, h in g.groupby(["test", "random", "inference"], sort=False):
             h = h.sort_values("n")
-            parts.append(f"{test_label('completion_time_s', key[0], key[1], 'none')} "
+            parts.append(f"{test_label('completion_time_s', *key, 'none')} "
                          + ", ".join(f"{_num(v, 2)}" for v in h["coverage"])
                          + f" (n = {', '.join(map(str, h['n']))})")
         items.append(f"{contrast}: coverage of the population's value by the 95% CI: "
@@ -200,12 +213,10 @@ def section_blocks(folder: Path, prefix: str = "") -> list:
             f"unassisted (alpha = {meta['alpha']:g}, two-sided). Placebo cannot act, so its "
             f"rejection rate is the type-I error; the goal is a rate within the binomial 95% range "
             f"around alpha for {meta['replicates']} studies, [{_num(lo)}, {_num(hi)}]."),
-        Table(_type_i(t)[["outcome", "test", "inference", "correction", "n", "rate", "ci_low",
-                          "ci_high", "effective_replicates", "within_nominal", "disjoint_studies",
-                          "disjoint_rate"]].assign(
-                  test=lambda d: [test_label(*k) for k in zip(d["outcome"], d["test"],
-                                                              d["inference"], d["correction"])])
-              .drop(columns=["outcome", "inference", "correction"]),
+        Table(_type_i(t)[KEY + ["n", "rate", "ci_low", "ci_high", "effective_replicates",
+                                "within_nominal", "disjoint_studies", "disjoint_rate"]].assign(
+                  test=lambda d: [test_label(*k) for k in zip(*(d[c] for c in KEY))])
+              .drop(columns=["outcome", "random", "inference", "correction"]),
               "Type-I error (placebo - unassisted): rate with the population interval",
               {"rate": 3, "ci_low": 3, "ci_high": 3, "effective_replicates": 0,
                "disjoint_rate": 3, "n": 0, "disjoint_studies": 0}, [f"{prefix}calibrate.csv"]),

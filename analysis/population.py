@@ -9,7 +9,7 @@ once, what the report's primary analysis needs of each member:
   no pair;
 - the member's counterbalancing group (its order of conditions in the test phase);
 - the sufficient statistics of the report's mixed model on the member's successful test trials
-  (:mod:`analysis.reml`): a column per non-reference condition, the practice term and one per
+  (:mod:`analysis.reml`, per participant x condition cell): a column per non-reference condition, the practice term and one per
   condition order (the order term, coded by level so that a study holding only some orders still
   has its order term), the outcome completion time.
 
@@ -118,19 +118,22 @@ def _mixed_stats(ok: pd.DataFrame, members, conditions, orders, order) -> Member
     within = np.array([True] * (len(conditions) + 1) + [False] * len(orders))
     ok = ok.dropna(subset=[MIXED_OUTCOME])
     by = dict(tuple(ok.groupby("participant", sort=False)))
-    designs, outcomes = [], []
+    levels = [REFERENCE] + list(conditions)
+    designs, outcomes, cells = [], [], []
     for p in members:
         g = by.get(p)
         if g is None:
             designs.append(np.zeros((0, len(names))))
             outcomes.append(np.zeros(0))
+            cells.append(np.zeros(0, np.int64))
             continue
         cols = [(g["condition"] == c).to_numpy(float) for c in conditions]
         cols.append(g["session_index"].to_numpy(float))
         cols += [np.full(len(g), float(order[p] == o)) for o in orders]
         designs.append(np.column_stack(cols))
         outcomes.append(g[MIXED_OUTCOME].to_numpy(float))
-    return member_stats(designs, outcomes, names, within)
+        cells.append(g["condition"].map({c: k for k, c in enumerate(levels)}).to_numpy(np.int64))
+    return member_stats(designs, outcomes, names, within, cells=cells, n_cells=len(levels))
 
 
 def slot_counts(n: int, groups: int) -> np.ndarray:

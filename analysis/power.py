@@ -7,8 +7,8 @@ From a pilot's tidy tables this module fits exactly the models the report uses
   condition minus unassisted, one value per participant per condition) and their correlation
   across participants, for the paired t-test with Holm over the primary family;
 - the trial-level linear mixed model of :func:`analysis.stats.mixed_model` (condition, centred
-  session index, condition order, random intercept per participant, REML, the between-within
-  t).
+  session index, condition order, the report's random structure, REML, the t on its
+  within-participant degrees of freedom).
 
 It then simulates new studies from the fitted models for a grid of participant counts (and, for
 the mixed model, test trials per condition) and applies the report's tests to each:
@@ -17,10 +17,11 @@ the mixed model, test trials per condition) and applies the report's tests to ea
   (the pilot's mean differences, SDs and correlation), t and p are computed for every replicate
   at once (:func:`ttest_p`, the same formula as :func:`analysis.stats.paired_ttest`), and Holm is
   applied to each replicate's pair of p-values (:func:`holm_p`, as ``multipletests``);
-- mixed model: trials are drawn from the fitted fixed effects and variance components, and the
-  same REML fit is solved for all replicates at once (:func:`reml_random_intercept`; equal to
-  :func:`analysis.stats.mixed_model` on balanced data, which :func:`check_mixed` confirms on a
-  few replicates at every run).
+- mixed model: trials are drawn from the fitted fixed effects and variance components
+  (participant, and participant x condition where the model has it), and the same REML fit is
+  solved for all replicates at once (:func:`analysis.reml.fit_studies`, the fit
+  :func:`analysis.stats.mixed_model` makes, which :func:`check_mixed` confirms on a few
+  replicates at every run).
 
 Power is the share of replicates with p (or Holm's p) < alpha, with a 95% Wilson interval. Every
 result is one row of a tidy table with :data:`POWER_COLUMNS`.
@@ -43,7 +44,7 @@ from scipy import stats as sps
 
 from . import stats, units
 from .compare import PRIMARY_MEASURES, analyse
-from .reml import maximise_log_ratio
+from . import reml
 from .schema import PRIMARY_COMPARISON, REFERENCE
 
 #: Columns of the power table, in this order.
@@ -167,6 +168,10 @@ class MixedPilot:
         against the first; 0 where the report dropped the term).
     tau2, sigma2 : float
         Random-intercept variance and residual variance.
+    omega2 : float
+        The participant x condition cell variance (0 for ``random="participant"``).
+    random : str
+        The model's random structure (:data:`analysis.stats.MIXED_RANDOM`).
     n_fam : int
         Familiarisation trials per participant before the test trials (median).
     trials_per_condition : int
@@ -188,6 +193,8 @@ class MixedPilot:
     trials_per_condition: int
     participants: int
     note: str = ""
+    omega2: float = 0.0
+    random: str = stats.DEFAULT_MIXED_RANDOM
 
 
 def primary_pairs(trials: pd.DataFrame, tlx: pd.DataFrame | None, phase: str | None = "test",
@@ -323,9 +330,11 @@ def mixed_trials(trials: pd.DataFrame, phase: str | None = "test") -> pd.DataFra
 
 
 def mixed_pilot(trials: pd.DataFrame, phase: str | None = "test",
-                comparison: str = PRIMARY_COMPARISON) -> MixedPilot:
+                comparison: str = PRIMARY_COMPARISON,
+                random: str = stats.DEFAULT_MIXED_RANDOM) -> MixedPilot:
     """Fit the report's mixed model to the pilot: the report's row (:func:`stats.mixed_model`)
-    and the variance components and other fixed effects of the same REML fit.
+    and the variance components and other fixed effects of the same REML fit
+    (:func:`stats.mixed_fit`).
 
     Raises
     ------
@@ -337,13 +346,12 @@ def mixed_pilot(trials: pd.DataFrame, phase: str | None = "test",
     if comparison not in comparisons:
         raise PowerInputError(f"the pilot has no successful {comparison} {phase or ''} "
                               "trials: the mixed model cannot be fitted")
-    row = stats.mixed_model(ok, outcome=_MIXED_OUTCOME, comparisons=comparisons)
+    row = stats.mixed_model(ok, outcome=_MIXED_OUTCOME, comparisons=comparisons, random=random)
     row = row[row["comparison"] == f"{comparison} - {REFERENCE}"].iloc[0]
     if not np.isfinite(row["mean_diff"]):
         raise PowerInputError(f"the report's mixed model cannot be fitted to the pilot: {row['note']}")
-    fit = _statsmodels_fit(ok)
-    p = fit.params
-    order = [k for k in p.index if k.startswith("C(order)")]
+    fit = stats.mixed_fit(ok, outcome=_MIXED_OUTCOME, random=random)
+    order = [k for k in fit.names if k.startswith("C(order)")]
     n_fam = 0
     if phase is not None:
         idx = units.add_trial_indices(trials)
@@ -351,30 +359,12 @@ def mixed_pilot(trials: pd.DataFrame, phase: str | None = "test",
         n_fam = int(round(float(fam.median()))) if len(fam) else 0
     return MixedPilot(
         estimate=float(row["mean_diff"]), ci_low=float(row["ci_low"]), ci_high=float(row["ci_high"]),
-        p=float(row["p"]), intercept=float(p["Intercept"]),
-        session=float(p.get("session_index_c", 0.0)), order=float(p[order[0]]) if order else 0.0,
-        tau2=float(np.asarray(fit.cov_re)[0, 0]), sigma2=float(fit.scale), n_fam=n_fam,
-        trials_per_condition=_trials_per_condition(trials, phase),
-        participants=int(ok["participant"].nunique()), note=str(row["note"]))
-
-
-def _statsmodels_fit(ok: pd.DataFrame):
-    """The REML fit of :func:`stats.mixed_model`'s formula (same terms, same data)."""
-    import warnings
-
-    import statsmodels.formula.api as smf
-
-    df = ok[["participant", "condition", "session_index", "order", _MIXED_OUTCOME]].dropna().copy()
-    df = df.rename(columns={_MIXED_OUTCOME: "y"})
-    terms = [f"C(condition, Treatment({REFERENCE!r}))"]
-    if df["session_index"].nunique() > 1:
-        df["session_index_c"] = df["session_index"] - df["session_index"].mean()
-        terms.append("session_index_c")
-    if df["order"].nunique() > 1:
-        terms.append("C(order)")
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        return smf.mixedlm("y ~ " + " + ".join(terms), df, groups=df["participant"]).fit(reml=True)
+        p=float(row["p"]), intercept=fit.effect("Intercept")[0],
+        session=fit.effect("session_index_c")[0] if "session_index_c" in fit.names else 0.0,
+        order=fit.effect(order[0])[0] if order else 0.0, tau2=fit.tau2, sigma2=fit.sigma2,
+        n_fam=n_fam, trials_per_condition=_trials_per_condition(trials, phase),
+        participants=int(ok["participant"].nunique()), note=str(row["note"]),
+        omega2=fit.omega2, random=random)
 
 
 # -- the paired t-test, vectorised ---------------------------------------------------------------
@@ -486,6 +476,11 @@ class MixedDesign:
     X: np.ndarray
     frame: pd.DataFrame
     names: list = field(default_factory=list)
+    cells: np.ndarray | None = None
+
+    def within(self) -> np.ndarray:
+        """The columns that vary within participants (assisted, practice)."""
+        return np.array([name in (PRIMARY_COMPARISON, "session_index_c") for name in self.names])
 
 
 def mixed_design(n: int, k: int, n_fam: int = 0) -> MixedDesign:
@@ -506,101 +501,60 @@ def mixed_design(n: int, k: int, n_fam: int = 0) -> MixedDesign:
         cols.append((frame["order"] == levels[1]).to_numpy(float))
         names.append("order")
     X = np.column_stack(cols).reshape(n, 2 * k, len(cols))
-    return MixedDesign(n, k, X, frame, names)
+    cells = (frame["condition"] == PRIMARY_COMPARISON).to_numpy(np.int64).reshape(n, 2 * k)
+    return MixedDesign(n, k, X, frame, names, cells)
 
 
 def simulate_mixed(pilot: MixedPilot, effect: float, design: MixedDesign, replicates: int,
                    rng: np.random.Generator) -> np.ndarray:
     """Completion times of ``replicates`` studies from the fitted model with the assisted effect
-    ``effect``: shape (replicates, n, 2k)."""
+    ``effect``: shape (replicates, n, 2k). A pilot with a participant x condition variance adds
+    one draw per participant and condition."""
     beta = [pilot.intercept, effect, pilot.session, pilot.order][: design.X.shape[2]]
     mean = design.X @ np.asarray(beta)
     u = rng.standard_normal((replicates, design.n, 1)) * math.sqrt(max(pilot.tau2, 0.0))
     e = rng.standard_normal((replicates, design.n, 2 * design.k)) * math.sqrt(pilot.sigma2)
-    return mean + u + e
+    y = mean + u + e
+    if pilot.omega2 > 0:
+        v = rng.standard_normal((replicates, design.n, 2)) * math.sqrt(pilot.omega2)
+        y = y + np.take_along_axis(v, np.broadcast_to(design.cells, y.shape), axis=2)
+    return y
 
 
-def _reml_parts(y: np.ndarray, X: np.ndarray):
-    """Within- and between-participant sums of the balanced random-intercept model."""
-    m = X.shape[1]
-    xb = X.mean(axis=1)                                       # (n, p)
-    xw = X - xb[:, None, :]
-    a_w = np.einsum("nmp,nmq->pq", xw, xw)
-    a_b = m * np.einsum("np,nq->pq", xb, xb)
-    yb = y.mean(axis=2)                                       # (R, n)
-    yw = y - yb[..., None]
-    c_w = np.einsum("rnm,nmp->rp", yw, xw)
-    c_b = m * np.einsum("rn,np->rp", yb, xb)
-    s_w = (yw ** 2).sum(axis=(1, 2))
-    s_b = m * (yb ** 2).sum(axis=1)
-    return a_w, a_b, c_w, c_b, s_w, s_b
-
-
-def _profile(w: np.ndarray, parts, n: int, N: int):
-    """REML profile log-likelihood (up to a constant) at w = 1 / (1 + m gamma), per replicate;
-    and the GLS coefficients and their unscaled covariance."""
-    a_w, a_b, c_w, c_b, s_w, s_b = parts
-    p = a_w.shape[0]
-    A = a_w + w[:, None, None] * a_b                          # (R, p, p)
-    c = c_w + w[:, None] * c_b
-    beta = np.linalg.solve(A, c[..., None])[..., 0]
-    q = s_w + w * s_b - np.einsum("rp,rp->r", beta, c)
-    logdet = np.linalg.slogdet(A)[1]
-    ll = -0.5 * ((N - p) * np.log(np.maximum(q, 1e-300)) - n * np.log(w) + logdet)
-    return ll, beta, A, q
-
-
-def reml_random_intercept(y: np.ndarray, X: np.ndarray, *, grid: int = 64,
-                          iterations: int = 40) -> tuple[np.ndarray, np.ndarray]:
-    """REML fit of ``y ~ X`` with a random intercept per participant for many balanced studies
-    at once (every participant the same number of trials), Wald inference as statsmodels.
-
-    With V = sigma^2 (I + gamma J) per participant, the profile REML likelihood is a function of
-    w = 1 / (1 + m gamma) alone; it is maximised over gamma >= 0 (a grid in log gamma, the
-    boundary gamma = 0, then golden-section search), and the fixed effects are the GLS
-    estimates at the optimum with covariance sigma^2 (X' V0^-1 X)^-1.
+def fit_replicates(y: np.ndarray, design: MixedDesign,
+                   random: str = stats.DEFAULT_MIXED_RANDOM) -> reml.StudyFits:
+    """The report's REML fit (:func:`analysis.reml.fit_studies`) of every simulated study.
 
     Parameters
     ----------
     y : numpy.ndarray
-        (replicates, n, m) outcomes.
-    X : numpy.ndarray
-        (n, m, p) design, shared by the replicates.
+        (replicates, n, 2k) outcomes of studies with ``design``.
+    design : MixedDesign
+    random : str
+        The random structure (:data:`analysis.stats.MIXED_RANDOM`).
 
     Returns
     -------
-    beta, se : numpy.ndarray
-        (replicates, p) fixed effects and their standard errors.
+    analysis.reml.StudyFits
     """
-    R, n, m = y.shape
-    N = n * m
-    parts = _reml_parts(y, X)
-
-    def ll_at(t):
-        return _profile(1.0 / (1.0 + m * np.exp(t)), parts, n, N)[0]
-
-    t_opt = maximise_log_ratio(ll_at, R, grid=grid, iterations=iterations)
-    w = 1.0 / (1.0 + m * np.exp(t_opt))
-    ll_opt = ll_at(t_opt)
-    ll_zero = _profile(np.ones(R), parts, n, N)[0]
-    w = np.where(ll_zero >= ll_opt, 1.0, w)                            # boundary: no variance
-    _, beta, A, q = _profile(w, parts, n, N)
-    scale = q / (N - X.shape[2])
-    cov = np.linalg.inv(A) * scale[:, None, None]
-    return beta, np.sqrt(np.einsum("rpp->rp", cov))
+    R, n, _ = y.shape
+    member = reml.balanced_stats(y, design.X, design.cells, 2, design.names, design.within())
+    return reml.fit_studies(member, np.arange(R * n).reshape(R, n), random=random)
 
 
 def mixed_p(y: np.ndarray, design: MixedDesign,
-            inference: str = stats.DEFAULT_MIXED_INFERENCE) -> np.ndarray:
-    """Two-sided p-values of the assisted effect for every replicate, by the report's inference
-    (:func:`analysis.stats.mixed_model`): the between-within t (``N - n - 2`` degrees of
-    freedom: the assisted effect and practice vary within participants) or the Wald z."""
-    beta, se = reml_random_intercept(y, design.X)
-    ratio = np.abs(beta[:, 1] / se[:, 1])
+            inference: str = stats.DEFAULT_MIXED_INFERENCE,
+            random: str = stats.DEFAULT_MIXED_RANDOM) -> np.ndarray:
+    """Two-sided p-values of the assisted effect for every replicate, by the report's model and
+    inference (:func:`analysis.stats.mixed_model`): the t on the model's within-participant
+    degrees of freedom (``N - n - 2`` for ``participant``: the assisted effect and practice vary
+    within participants; ``2n - n - 2`` cells for ``participant_condition``) or the Wald z."""
+    fits = fit_replicates(y, design, random)
+    ratio = np.abs(fits.beta[:, 1] / fits.se[:, 1])
     if inference == "wald_z":
         return 2.0 * sps.norm.sf(ratio)
-    dof = stats.between_within_df(design.n * 2 * design.k, design.n, 2)
-    return 2.0 * sps.t.sf(ratio, max(dof, 1))
+    dof = np.maximum(fits.df, 1)
+    return np.where(fits.df >= 1, 2.0 * sps.t.sf(ratio, dof), np.nan)
 
 
 def check_mixed(pilot: MixedPilot, effect: float, design: MixedDesign, rng: np.random.Generator,
@@ -608,12 +562,13 @@ def check_mixed(pilot: MixedPilot, effect: float, design: MixedDesign, rng: np.r
     """The vectorised fit against :func:`analysis.stats.mixed_model` itself on a few simulated
     studies: the largest absolute differences of the estimate and of p."""
     y = simulate_mixed(pilot, effect, design, replicates, rng)
-    beta, _ = reml_random_intercept(y, design.X)
-    p_fast = mixed_p(y, design)
+    beta = fit_replicates(y, design, pilot.random).beta
+    p_fast = mixed_p(y, design, random=pilot.random)
     d_b, d_p = 0.0, 0.0
     for r in range(replicates):
         df = design.frame.assign(completion_time_s=y[r].ravel())
-        row = stats.mixed_model(df, outcome=_MIXED_OUTCOME, comparisons=[PRIMARY_COMPARISON]).iloc[0]
+        row = stats.mixed_model(df, outcome=_MIXED_OUTCOME, comparisons=[PRIMARY_COMPARISON],
+                                random=pilot.random).iloc[0]
         d_b = max(d_b, abs(float(row["mean_diff"]) - beta[r, 1]))
         d_p = max(d_p, abs(float(row["p"]) - p_fast[r]))
     return {"replicates": replicates, "max_abs_diff_estimate": d_b, "max_abs_diff_p": d_p}
@@ -749,7 +704,7 @@ def _mixed_stage(pilot, source, effect, ns, trials, replicates, seed, alpha, sta
     for i, (n, k) in enumerate(cells):
         design = mixed_design(n, k, pilot.n_fam)
         y = simulate_mixed(pilot, effect, design, replicates, _rng(seed, stage_no, n, k))
-        hits = int((np.nan_to_num(mixed_p(y, design), nan=1.0) < alpha).sum())
+        hits = int((np.nan_to_num(mixed_p(y, design, random=pilot.random), nan=1.0) < alpha).sum())
         rows += _rows(_MIXED_OUTCOME, "mixedlm", n, k, effect, source, "none", hits, replicates, seed)
         if progress:
             progress(f"mixed model ({source})", i + 1, len(cells))
@@ -762,7 +717,8 @@ def power_study(trials: pd.DataFrame, tlx: pd.DataFrame | None, *, phase: str | 
                 trials_per_condition: Sequence[int] = DEFAULT_TRIALS, mixed_replicates: int = 200,
                 effect=None, alpha: float = 0.05, seed: int = 0,
                 progress: Optional[Callable[[str, int, int], None]] = None,
-                comparison: str = PRIMARY_COMPARISON) -> PowerResult:
+                comparison: str = PRIMARY_COMPARISON,
+                random: str = stats.DEFAULT_MIXED_RANDOM) -> PowerResult:
     """Power of the report's primary analysis for new studies simulated from a pilot.
 
     Parameters
@@ -794,6 +750,9 @@ def power_study(trials: pd.DataFrame, tlx: pd.DataFrame | None, *, phase: str | 
     comparison : str
         The condition compared with unassisted (the report's primary comparison, ``assisted``,
         by default; ``study calibrate`` predicts the power of other conditions too).
+    random : str
+        The mixed model's random structure (:data:`analysis.stats.MIXED_RANDOM`; the report's
+        by default).
 
     Returns
     -------
@@ -811,7 +770,8 @@ def power_study(trials: pd.DataFrame, tlx: pd.DataFrame | None, *, phase: str | 
     wanted = check_outcomes(outcomes, pilots)
     given = given_effects(effect, pilots, wanted)
     corr, corr_note = pilot_correlation(pilots)
-    mp = mixed_pilot(trials, phase, comparison) if mixed and _MIXED_OUTCOME in wanted else None
+    mp = (mixed_pilot(trials, phase, comparison, random=random)
+          if mixed and _MIXED_OUTCOME in wanted else None)
 
     rows, stage_no = [], 0
     for source in EFFECT_SOURCES:

@@ -90,7 +90,10 @@ def _pilot_items(pilot: dict) -> list[str]:
     if mx:
         items.append(f"Mixed model (completion time): b = {_num(mx['estimate'])} s (95% CI "
                      f"[{_num(mx['ci_low'])}, {_num(mx['ci_high'])}]), random-intercept SD "
-                     f"{_num(np.sqrt(mx['tau2']))} s, residual SD {_num(np.sqrt(mx['sigma2']))} s, practice "
+                     f"{_num(np.sqrt(mx['tau2']))} s, "
+                     + (f"participant x condition SD {_num(np.sqrt(mx['omega2']))} s, "
+                        if mx.get("random") == "participant_condition" else "")
+                     + f"residual SD {_num(np.sqrt(mx['sigma2']))} s, practice "
                      f"{_num(mx['session'], 3)} s per trial, {mx['n_fam']} familiarisation trials before the test "
                      f"trials; {mx['participants']} participants.")
         c = mx.get("check")

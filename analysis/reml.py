@@ -1,29 +1,42 @@
-"""The report's random-intercept mixed model, fitted by REML for many studies at once from
-per-participant sufficient statistics (studies of unequal trial counts included).
+"""The report's mixed model, fitted by REML for many studies at once from per-participant
+sufficient statistics (studies of unequal trial counts included).
+
+Two random structures (:data:`RANDOM_EFFECTS`), for ``y = X beta + u_i + v_ic + e``:
+
+- ``participant``: a random intercept per participant ``u_i`` (variance ``gamma sigma^2``);
+- ``participant_condition``: that, plus a random intercept per participant x condition cell
+  ``v_ic`` (variance ``omega sigma^2``), so that the effect of a condition may differ between
+  participants (in lme4's notation ``(1 | participant) + (1 | participant:condition)``).
 
 A study drawn from a population is a set of its participants, so what a fit needs is summed over
-the participants it holds. For participant ``i`` with ``m_i`` trials, design rows ``X_i`` and
-outcomes ``y_i``, split into participant means and deviations from them::
+the participants it holds. For participant ``i`` and cell ``c`` (a condition) with ``m_c`` trials,
+design rows ``X_c`` and outcomes ``y_c``, split into cell means and deviations from them, the
+model's ``V_i = sigma^2 (I + omega sum_c J_c + gamma J)`` has, with ``w_c = 1 / (1 + m_c omega)``,
+``g = sum_c w_c m_c xb_c``, ``h = sum_c w_c m_c`` and ``f = gamma / (1 + gamma h)``::
 
-    a_w = Xw' Xw      a_b = m xb xb'      c_w = Xw' yw      c_b = m xb yb
-    s_w = yw' yw      s_b = m yb^2
+    X' V0^-1 X = Xw' Xw + sum_c w_c m_c xb_c xb_c' - f g g'
+    log det V0 = sum_c -log w_c + log(1 + gamma h)
 
-With V_i = sigma^2 (I + gamma J) the inverse is sigma^-2 (within part + w_i between part), with
-``w_i = 1 / (1 + m_i gamma)``, so a study's ``X' V0^-1 X = sum(a_w + w_i a_b)`` and the profile
-REML log-likelihood is, up to a constant::
+(``V0 = V / sigma^2``; ``X' V0^-1 y`` and ``y' V0^-1 y`` alike), so a study's profile REML
+log-likelihood is, up to a constant::
 
-    -1/2 [(N - p) log q + sum(-log w_i) + log det(X' V0^-1 X)]
+    -1/2 [(N - p) log q + sum_i log det V0_i + log det(sum_i X_i' V0_i^-1 X_i)]
 
-with ``q`` the GLS residual sum of squares. It is maximised over gamma >= 0 (a grid in log gamma,
-the boundary gamma = 0, golden-section search), as :func:`analysis.power.reml_random_intercept`
-does for balanced studies; the fixed effects are the GLS estimates at the optimum with covariance
-``sigma^2 (X' V0^-1 X)^-1``, ``sigma^2 = q / (N - p)``, as statsmodels ``MixedLM`` reports them.
+with ``q`` the GLS residual sum of squares. It is maximised over the log variance ratios (one
+for ``participant``: a grid then golden-section search; two for ``participant_condition``: a
+grid then a compass search), each ratio's boundary 0 included; the fixed effects are the GLS
+estimates at the optimum with covariance ``sigma^2 (X' V0^-1 X)^-1``, ``sigma^2 = q / (N - p)``,
+as statsmodels ``MixedLM`` reports them.
 
 A column that is zero in every trial of a study (a condition-order level none of its
 participants had) is left out of that study's fit, as the report leaves a term out that its
-data cannot estimate. The between-within degrees of freedom of a within-participant effect are
-``N - n - p_within`` (N trials, n participants, p_within fixed effects that vary within
-participants: the residual degrees of freedom with a fixed effect per participant).
+data cannot estimate.
+
+Degrees of freedom of a within-participant effect (:func:`within_df`): the residual degrees of
+freedom, with a fixed effect per participant, at the level where the model tests a condition:
+the trials for ``participant`` (``N - n - p_within``, the between-within df), the participant x
+condition cells for ``participant_condition`` (cells - n - the rank of the within-participant
+columns' cell means; for a balanced design with conditions only, ``(n - 1)(k - 1)``).
 """
 from __future__ import annotations
 
@@ -32,21 +45,30 @@ from dataclasses import dataclass
 
 import numpy as np
 
+#: The random structures of the report's mixed model (see the module docstring).
+RANDOM_EFFECTS: tuple[str, ...] = ("participant", "participant_condition")
+#: Log variance ratios searched, as the bounds of the grid (exp(-12): no variance).
+LOG_RATIO_RANGE = (-12.0, 9.0)
+
 
 @dataclass
 class MemberStats:
-    """Sufficient statistics of ``y ~ X`` (random intercept) per participant.
+    """Sufficient statistics of ``y ~ X`` per participant and cell (condition).
 
     Attributes
     ----------
-    a_w, a_b : numpy.ndarray
-        (N, p, p) within- and between-participant cross products of the design.
-    c_w, c_b : numpy.ndarray
+    a_w : numpy.ndarray
+        (N, p, p) within-cell cross products of the design, summed over the member's cells.
+    c_w : numpy.ndarray
         (N, p) the same with the outcome.
-    s_w, s_b : numpy.ndarray
-        (N,) within- and between-participant sums of squares of the outcome.
+    s_w : numpy.ndarray
+        (N,) within-cell sums of squares of the outcome.
     m : numpy.ndarray
-        (N,) trials per participant (0: none; such a participant adds nothing).
+        (N, K) trials per cell (0: none; such a cell adds nothing).
+    x_sum : numpy.ndarray
+        (N, K, p) the design's sums per cell.
+    y_sum : numpy.ndarray
+        (N, K) the outcome's sums per cell.
     names : list of str
         The design's columns.
     within : numpy.ndarray
@@ -54,22 +76,31 @@ class MemberStats:
     """
 
     a_w: np.ndarray
-    a_b: np.ndarray
     c_w: np.ndarray
-    c_b: np.ndarray
     s_w: np.ndarray
-    s_b: np.ndarray
     m: np.ndarray
+    x_sum: np.ndarray
+    y_sum: np.ndarray
     names: list
     within: np.ndarray
 
     @property
     def size(self) -> int:
-        return int(self.m.size)
+        return int(self.m.shape[0])
+
+    def between_parts(self):
+        """Per cell ``m xb xb'``, ``m xb yb`` and ``m yb^2`` (0 for an empty cell)."""
+        with np.errstate(invalid="ignore", divide="ignore"):
+            inv = np.where(self.m > 0, 1.0 / np.maximum(self.m, 1e-300), 0.0)
+        xx = np.einsum("nkp,nkq,nk->nkpq", self.x_sum, self.x_sum, inv)
+        xy = self.x_sum * (self.y_sum * inv)[..., None]
+        yy = self.y_sum ** 2 * inv
+        return xx, xy, yy
 
 
 def member_stats(designs: list[np.ndarray], outcomes: list[np.ndarray], names: list[str],
-                 within: np.ndarray) -> MemberStats:
+                 within: np.ndarray, cells: list[np.ndarray] | None = None,
+                 n_cells: int = 1) -> MemberStats:
     """The sufficient statistics of each participant's trials.
 
     Parameters
@@ -81,6 +112,11 @@ def member_stats(designs: list[np.ndarray], outcomes: list[np.ndarray], names: l
     names : list of str
     within : numpy.ndarray
         (p,) bool, see :class:`MemberStats`.
+    cells : list of numpy.ndarray, optional
+        Per participant, (m_i,) each trial's cell (its condition) as an integer in
+        ``[0, n_cells)``; None: one cell per participant.
+    n_cells : int
+        Cells per participant.
 
     Returns
     -------
@@ -88,24 +124,69 @@ def member_stats(designs: list[np.ndarray], outcomes: list[np.ndarray], names: l
     """
     p = len(names)
     n = len(designs)
-    out = dict(a_w=np.zeros((n, p, p)), a_b=np.zeros((n, p, p)), c_w=np.zeros((n, p)),
-               c_b=np.zeros((n, p)), s_w=np.zeros(n), s_b=np.zeros(n), m=np.zeros(n))
+    K = int(n_cells)
+    out = dict(a_w=np.zeros((n, p, p)), c_w=np.zeros((n, p)), s_w=np.zeros(n),
+               m=np.zeros((n, K)), x_sum=np.zeros((n, K, p)), y_sum=np.zeros((n, K)))
     for i, (X, y) in enumerate(zip(designs, outcomes)):
         X = np.asarray(X, float).reshape(-1, p)
         y = np.asarray(y, float).ravel()
-        m = len(y)
-        if m == 0:
-            continue
-        xb, yb = X.mean(axis=0), y.mean()
-        xw, yw = X - xb, y - yb
-        out["a_w"][i] = xw.T @ xw
-        out["a_b"][i] = m * np.outer(xb, xb)
-        out["c_w"][i] = xw.T @ yw
-        out["c_b"][i] = m * xb * yb
-        out["s_w"][i] = yw @ yw
-        out["s_b"][i] = m * yb * yb
-        out["m"][i] = m
+        cell = np.zeros(len(y), np.int64) if cells is None else np.asarray(cells[i], np.int64)
+        for c in np.unique(cell):
+            sel = cell == c
+            Xc, yc = X[sel], y[sel]
+            xb, yb = Xc.mean(axis=0), yc.mean()
+            xw, yw = Xc - xb, yc - yb
+            out["a_w"][i] += xw.T @ xw
+            out["c_w"][i] += xw.T @ yw
+            out["s_w"][i] += yw @ yw
+            out["m"][i, c] = len(yc)
+            out["x_sum"][i, c] = Xc.sum(axis=0)
+            out["y_sum"][i, c] = yc.sum()
     return MemberStats(**out, names=list(names), within=np.asarray(within, bool))
+
+
+def balanced_stats(y: np.ndarray, X: np.ndarray, cells: np.ndarray, n_cells: int,
+                   names: list[str], within: np.ndarray) -> MemberStats:
+    """:func:`member_stats` of ``R`` simulated studies that share one design, vectorised: member
+    ``r * n + i`` is participant ``i`` of replicate ``r``.
+
+    Parameters
+    ----------
+    y : numpy.ndarray
+        (R, n, m) outcomes.
+    X : numpy.ndarray
+        (n, m, p) the design, shared by the replicates.
+    cells : numpy.ndarray
+        (n, m) each trial's cell, integers in ``[0, n_cells)``.
+    n_cells : int
+    names : list of str
+    within : numpy.ndarray
+
+    Returns
+    -------
+    MemberStats
+    """
+    R, n, _ = y.shape
+    p = X.shape[2]
+    onehot = (cells[..., None] == np.arange(n_cells)).astype(float)        # (n, m, K)
+    m = onehot.sum(axis=1)                                                 # (n, K)
+    x_sum = np.einsum("nmk,nmp->nkp", onehot, X)
+    y_sum = np.einsum("nmk,rnm->rnk", onehot, y)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        inv = np.where(m > 0, 1.0 / np.maximum(m, 1e-300), 0.0)
+    x_cell = np.einsum("nmk,nkp->nmp", onehot, x_sum * inv[..., None])     # each trial's cell mean
+    y_cell = np.einsum("nmk,rnk->rnm", onehot, y_sum * inv)
+    xw = X - x_cell
+    yw = y - y_cell
+    a_w = np.einsum("nmp,nmq->npq", xw, xw)
+    c_w = np.einsum("nmp,rnm->rnp", xw, yw)
+    s_w = (yw ** 2).sum(axis=2)
+    return MemberStats(a_w=np.broadcast_to(a_w, (R, n, p, p)).reshape(R * n, p, p),
+                       c_w=c_w.reshape(R * n, p), s_w=s_w.reshape(R * n),
+                       m=np.broadcast_to(m, (R, n, n_cells)).reshape(R * n, n_cells),
+                       x_sum=np.broadcast_to(x_sum, (R, n, n_cells, p)).reshape(R * n, n_cells, p),
+                       y_sum=y_sum.reshape(R * n, n_cells), names=list(names),
+                       within=np.asarray(within, bool))
 
 
 @dataclass
@@ -116,24 +197,39 @@ class StudyFits:
     ----------
     beta, se : numpy.ndarray
         (R, p) fixed effects and standard errors (0 and NaN for a column left out).
-    df_between_within : numpy.ndarray
-        (R,) ``N - n - p_within``.
-    trials, participants : numpy.ndarray
-        (R,) trials and participants with trials in each study.
-    gamma : numpy.ndarray
-        (R,) random-intercept variance over residual variance at the optimum.
+    df : numpy.ndarray
+        (R,) degrees of freedom of a within-participant effect (:func:`within_df`).
+    trials, participants, cells : numpy.ndarray
+        (R,) trials, participants with trials and non-empty participant x condition cells.
+    gamma, omega : numpy.ndarray
+        (R,) the participant's and the participant x condition cell's variance over the residual
+        variance at the optimum (omega 0 for ``random="participant"``).
+    sigma2 : numpy.ndarray
+        (R,) the residual variance.
+    random : str
+        The random structure fitted.
     """
 
     beta: np.ndarray
     se: np.ndarray
-    df_between_within: np.ndarray
+    df: np.ndarray
     trials: np.ndarray
     participants: np.ndarray
+    cells: np.ndarray
     gamma: np.ndarray
+    omega: np.ndarray
+    sigma2: np.ndarray
+    random: str = RANDOM_EFFECTS[0]
 
 
-def fit_studies(stats: MemberStats, studies: np.ndarray, *, grid: int = 64,
-                iterations: int = 40) -> StudyFits:
+def check_random(random: str) -> str:
+    if random not in RANDOM_EFFECTS:
+        raise ValueError(f"random={random!r} is invalid: allowed: {', '.join(RANDOM_EFFECTS)}")
+    return random
+
+
+def fit_studies(stats: MemberStats, studies: np.ndarray, *, random: str = RANDOM_EFFECTS[0],
+                grid: int = 64, iterations: int = 40, chunk: int = 250) -> StudyFits:
     """REML fit of every study, each a set of participants.
 
     Parameters
@@ -141,58 +237,141 @@ def fit_studies(stats: MemberStats, studies: np.ndarray, *, grid: int = 64,
     stats : MemberStats
     studies : numpy.ndarray
         (R, n) integer indices into ``stats`` (the participants of each study).
+    random : {"participant", "participant_condition"}
+        The random structure (:data:`RANDOM_EFFECTS`).
     grid, iterations : int
-        Points of the log-gamma grid and golden-section steps.
+        For ``participant``: points of the log-ratio grid and golden-section steps. For
+        ``participant_condition`` the grid is 16 x 16 and the compass search takes at most
+        ``3 * iterations`` steps.
+    chunk : int
+        Studies fitted together (bounds the memory).
 
     Returns
     -------
     StudyFits
     """
+    check_random(random)
     idx = np.asarray(studies, dtype=np.int64)
-    R = idx.shape[0]
-    p = len(stats.names)
-    m = stats.m[idx]                                          # (R, n)
-    a_w, c_w = stats.a_w[idx].sum(axis=1), stats.c_w[idx].sum(axis=1)
-    s_w = stats.s_w[idx].sum(axis=1)
-    a_b, c_b, s_b = stats.a_b[idx], stats.c_b[idx], stats.s_b[idx]
-    diag = np.einsum("rpp->rp", a_w + a_b.sum(axis=1))
-    absent = diag <= 1e-12 * np.maximum(diag.max(axis=1, keepdims=True), 1.0)
-    ridge = absent[:, :, None] * np.eye(p)[None]              # a left-out column: beta 0
-    N = m.sum(axis=1)
-    n_groups = (m > 0).sum(axis=1)
-    p_eff = p - absent.sum(axis=1)
-    dof = np.maximum(N - p_eff, 1.0)
+    parts = [_fit_chunk(stats, idx[s:s + chunk], random, grid, iterations)
+             for s in range(0, max(idx.shape[0], 1), chunk)] if idx.shape[0] else []
+    if not parts:
+        p = len(stats.names)
+        empty = np.zeros((0,))
+        return StudyFits(np.zeros((0, p)), np.zeros((0, p)), empty, empty, empty, empty, empty,
+                         empty, empty, random)
+    fields = ("beta", "se", "df", "trials", "participants", "cells", "gamma", "omega", "sigma2")
+    return StudyFits(**{f: np.concatenate([getattr(x, f) for x in parts]) for f in fields},
+                     random=random)
 
-    def profile(w):
-        A = a_w + np.einsum("rn,rnpq->rpq", w, a_b) + ridge
-        c = c_w + np.einsum("rn,rnp->rp", w, c_b)
+
+class _Gathered:
+    """One chunk of studies' statistics, gathered from their members."""
+
+    def __init__(self, stats: MemberStats, idx: np.ndarray):
+        xx, xy, yy = stats.between_parts()
+        self.m = stats.m[idx]                                   # (R, n, K)
+        self.x_sum, self.y_sum = stats.x_sum[idx], stats.y_sum[idx]
+        self.xx, self.xy, self.yy = xx[idx], xy[idx], yy[idx]
+        self.a_w = stats.a_w[idx].sum(axis=1)
+        self.c_w = stats.c_w[idx].sum(axis=1)
+        self.s_w = stats.s_w[idx].sum(axis=1)
+        # omega = 0: every w_c is 1 and these are constant
+        self.a0 = self.a_w + self.xx.sum(axis=(1, 2))
+        self.c0 = self.c_w + self.xy.sum(axis=(1, 2))
+        self.s0 = self.s_w + self.yy.sum(axis=(1, 2))
+        self.gx0, self.gy0, self.h0 = self.x_sum.sum(axis=2), self.y_sum.sum(axis=2), self.m.sum(axis=2)
+        p = stats.a_w.shape[1]
+        diag = np.einsum("rpp->rp", self.a0)
+        self.absent = diag <= 1e-12 * np.maximum(diag.max(axis=1, keepdims=True), 1.0)
+        self.ridge = self.absent[:, :, None] * np.eye(p)[None]  # a left-out column: beta 0
+        self.N = self.m.sum(axis=(1, 2))
+        self.n_groups = (self.h0 > 0).sum(axis=1)
+        self.n_cells = (self.m > 0).sum(axis=(1, 2))
+        self.dof = np.maximum(self.N - (p - self.absent.sum(axis=1)), 1.0)
+
+    def profile(self, gamma: np.ndarray, omega: np.ndarray):
+        """Profile REML log-likelihood at the ratios, GLS coefficients, X'V0^-1X and q."""
+        if np.all(omega == 0):
+            A, c, s = self.a0, self.c0, self.s0
+            gx, gy, h = self.gx0, self.gy0, self.h0
+            logdet_v = np.zeros(len(gamma))
+        else:
+            w = 1.0 / (1.0 + self.m * omega[:, None, None])
+            A = self.a_w + np.einsum("rnk,rnkpq->rpq", w, self.xx)
+            c = self.c_w + np.einsum("rnk,rnkp->rp", w, self.xy)
+            s = self.s_w + (w * self.yy).sum(axis=(1, 2))
+            gx = np.einsum("rnk,rnkp->rnp", w, self.x_sum)
+            gy, h = (w * self.y_sum).sum(axis=2), (w * self.m).sum(axis=2)
+            logdet_v = -np.log(w).sum(axis=(1, 2))
+        f = gamma[:, None] / (1.0 + gamma[:, None] * h)
+        A = A - np.einsum("rn,rnp,rnq->rpq", f, gx, gx) + self.ridge
+        c = c - np.einsum("rn,rnp,rn->rp", f, gx, gy)
+        s = s - (f * gy * gy).sum(axis=1)
+        logdet_v = logdet_v + np.log1p(gamma[:, None] * h).sum(axis=1)
         beta = np.linalg.solve(A, c[..., None])[..., 0]
-        q = s_w + (w * s_b).sum(axis=1) - np.einsum("rp,rp->r", beta, c)
+        q = s - np.einsum("rp,rp->r", beta, c)
         logdet = np.linalg.slogdet(A)[1]
-        ll = -0.5 * (dof * np.log(np.maximum(q, 1e-300)) - np.log(w).sum(axis=1) + logdet)
+        ll = -0.5 * (self.dof * np.log(np.maximum(q, 1e-300)) + logdet_v + logdet)
         return ll, beta, A, q
 
-    def ll_at(t):
-        return profile(1.0 / (1.0 + m * np.exp(t)[:, None]))[0]
 
-    t_opt = maximise_log_ratio(ll_at, R, grid=grid, iterations=iterations)
-    gamma = np.exp(t_opt)
-    boundary = profile(np.ones_like(m))[0] >= ll_at(t_opt)
-    gamma = np.where(boundary, 0.0, gamma)
-    _, beta, A, q = profile(1.0 / (1.0 + m * gamma[:, None]))
-    cov = np.linalg.inv(A) * (q / dof)[:, None, None]
+def _fit_chunk(stats: MemberStats, idx: np.ndarray, random: str, grid: int,
+               iterations: int) -> StudyFits:
+    g = _Gathered(stats, idx)
+    R = idx.shape[0]
+    zero = np.zeros(R)
+    if random == "participant":
+        t = maximise_log_ratio(lambda t: g.profile(np.exp(t), zero)[0], R, grid=grid,
+                               iterations=iterations)
+        gamma, omega = np.exp(t), zero
+    else:
+        t1, t2 = maximise_two_log_ratios(lambda a, b: g.profile(np.exp(a), np.exp(b))[0], R,
+                                         iterations=3 * iterations)
+        gamma, omega = np.exp(t1), np.exp(t2)
+    # each ratio's boundary (no such variance), where it is at least as likely
+    best = g.profile(gamma, omega)[0]
+    for which in ("gamma", "omega"):
+        trial = (zero, omega) if which == "gamma" else (gamma, zero)
+        ll = g.profile(*trial)[0]
+        take = ll >= best
+        if which == "gamma":
+            gamma = np.where(take, 0.0, gamma)
+        else:
+            omega = np.where(take, 0.0, omega)
+        best = np.where(take, ll, best)
+    _, beta, A, q = g.profile(gamma, omega)
+    cov = np.linalg.inv(A) * (q / g.dof)[:, None, None]
     se = np.sqrt(np.maximum(np.einsum("rpp->rp", cov), 0.0))
-    se = np.where(absent, np.nan, se)
-    p_within = (stats.within[None, :] & ~absent).sum(axis=1)
-    return StudyFits(beta=np.where(absent, 0.0, beta), se=se,
-                     df_between_within=(N - n_groups - p_within).astype(float),
-                     trials=N, participants=n_groups, gamma=gamma)
+    se = np.where(g.absent, np.nan, se)
+    df = within_df(g, stats.within, random)
+    return StudyFits(beta=np.where(g.absent, 0.0, beta), se=se, df=df, trials=g.N,
+                     participants=g.n_groups, cells=g.n_cells, gamma=gamma, omega=omega,
+                     sigma2=q / g.dof, random=random)
+
+
+def within_df(g: _Gathered, within: np.ndarray, random: str) -> np.ndarray:
+    """Degrees of freedom of a within-participant effect (see the module docstring)."""
+    cols = within[None, :] & ~g.absent                                    # (R, p)
+    if random == "participant":
+        return (g.N - g.n_groups - cols.sum(axis=1)).astype(float)
+    # the within columns' cell means, centred within each participant over its cells
+    with np.errstate(invalid="ignore", divide="ignore"):
+        xb = np.where(g.m[..., None] > 0, g.x_sum / np.maximum(g.m, 1e-300)[..., None], 0.0)
+    filled = (g.m > 0)[..., None]
+    k = np.maximum(filled.sum(axis=2, keepdims=True), 1)
+    centred = np.where(filled, xb - (xb * filled).sum(axis=2, keepdims=True) / k, 0.0)
+    centred = centred * cols[:, None, None, :]
+    R = centred.shape[0]
+    flat = centred.reshape(R, -1, centred.shape[-1])
+    scale = np.maximum(np.abs(flat).max(axis=1, keepdims=True), 1e-300)
+    rank = np.linalg.matrix_rank(flat / scale, tol=1e-8) if flat.shape[1] else np.zeros(R)
+    return (g.n_cells - g.n_groups - rank).astype(float)
 
 
 def maximise_log_ratio(ll_at, replicates: int, *, grid: int, iterations: int) -> np.ndarray:
     """The log variance ratio t = log(gamma) at which each replicate's profile REML likelihood
-    is largest: the best point of a grid over [-12, 9], then golden-section search in the grid
-    step either side of it.
+    is largest: the best point of a grid over :data:`LOG_RATIO_RANGE`, then golden-section
+    search in the grid step either side of it.
 
     Parameters
     ----------
@@ -208,7 +387,7 @@ def maximise_log_ratio(ll_at, replicates: int, *, grid: int, iterations: int) ->
     numpy.ndarray
         (replicates,) the maximising t.
     """
-    t_grid = np.linspace(-12.0, 9.0, grid)
+    t_grid = np.linspace(*LOG_RATIO_RANGE, grid)
     lls = np.stack([ll_at(np.full(replicates, t)) for t in t_grid], axis=1)   # (R, grid)
     best = lls.argmax(axis=1)
     step = t_grid[1] - t_grid[0]
@@ -219,3 +398,51 @@ def maximise_log_ratio(ll_at, replicates: int, *, grid: int, iterations: int) ->
         left = ll_at(a) >= ll_at(b)
         hi, lo = np.where(left, b, hi), np.where(left, lo, a)
     return (lo + hi) / 2
+
+
+def maximise_two_log_ratios(ll_at, replicates: int, *, grid: int = 16, iterations: int = 120,
+                            tolerance: float = 1e-5) -> tuple[np.ndarray, np.ndarray]:
+    """The two log variance ratios at which each replicate's profile REML likelihood is largest:
+    the best point of a ``grid`` x ``grid`` grid over :data:`LOG_RATIO_RANGE`, then a compass
+    search (each replicate moves to the best of its four neighbours at its step, or halves its
+    step) until every step is below ``tolerance`` or after ``iterations`` steps.
+
+    Parameters
+    ----------
+    ll_at : callable
+        ``ll_at(a, b) -> (replicates,)`` log-likelihoods at the log ratios ``a`` and ``b``.
+    replicates : int
+
+    Returns
+    -------
+    a, b : numpy.ndarray
+        (replicates,) the maximising log ratios.
+    """
+    lo_t, hi_t = LOG_RATIO_RANGE
+    axis = np.linspace(lo_t, hi_t, grid)
+    best_ll = np.full(replicates, -np.inf)
+    a = np.zeros(replicates)
+    b = np.zeros(replicates)
+    for ta in axis:
+        for tb in axis:
+            ll = ll_at(np.full(replicates, ta), np.full(replicates, tb))
+            better = ll > best_ll
+            best_ll = np.where(better, ll, best_ll)
+            a, b = np.where(better, ta, a), np.where(better, tb, b)
+    step = np.full(replicates, axis[1] - axis[0])
+    moves = ((1, 0), (-1, 0), (0, 1), (0, -1))
+    for _ in range(iterations):
+        if np.all(step < tolerance):
+            break
+        cand_ll, cand_a, cand_b = best_ll, a, b
+        for da, db in moves:
+            na = np.clip(a + da * step, lo_t - 6.0, hi_t)
+            nb = np.clip(b + db * step, lo_t - 6.0, hi_t)
+            ll = ll_at(na, nb)
+            better = ll > cand_ll
+            cand_ll = np.where(better, ll, cand_ll)
+            cand_a, cand_b = np.where(better, na, cand_a), np.where(better, nb, cand_b)
+        moved = cand_ll > best_ll
+        best_ll, a, b = cand_ll, cand_a, cand_b
+        step = np.where(moved, step, step / 2)
+    return a, b

@@ -13,7 +13,7 @@ equal length, in participant order. Nothing here drops or reorders data silently
 from __future__ import annotations
 
 import math
-import warnings
+from dataclasses import dataclass
 
 import numpy as np
 import pandas as pd
@@ -239,13 +239,23 @@ def power_table(ns, power: float = 0.8, alpha: float = 0.05) -> pd.DataFrame:
                          "min_d_z": [sensitivity_power(n, power, alpha) for n in ns]})
 
 
-#: Inference of the mixed model's fixed effects: ``between_within_t`` (the default: t with the
-#: between-within degrees of freedom N - n - p_within: trials, participants, fixed effects that
-#: vary within a participant) or ``wald_z`` (the normal reference). On planted random-intercept
-#: data with 4 participants x 3 trials per condition the Wald z rejected a true null at .066
-#: (20,000 studies) and the between-within t at .050 (python -m study.bench.mixed_type_i).
+#: Inference of the mixed model's fixed effects: ``between_within_t`` (the default: t on the
+#: model's within-participant degrees of freedom, :func:`analysis.reml.within_df`; for the
+#: random-intercept model the between-within df N - n - p_within: trials, participants, fixed
+#: effects that vary within a participant) or ``wald_z`` (the normal reference). On planted
+#: random-intercept data with 4 participants x 3 trials per condition the Wald z rejected a true
+#: null at .066 (20,000 studies) and the between-within t at .050 (python -m
+#: study.bench.mixed_type_i).
 MIXED_INFERENCE: tuple[str, ...] = ("between_within_t", "wald_z")
 DEFAULT_MIXED_INFERENCE = MIXED_INFERENCE[0]
+#: Random structures of the mixed model (:data:`analysis.reml.RANDOM_EFFECTS`): ``participant``
+#: (a random intercept per participant) or ``participant_condition`` (and one per participant x
+#: condition cell: the condition's effect may differ between participants).
+MIXED_RANDOM: tuple[str, ...] = ("participant", "participant_condition")
+DEFAULT_MIXED_RANDOM = MIXED_RANDOM[0]
+#: The random part of each structure, in lme4's notation (for notes and methods).
+RANDOM_FORMULA = {"participant": "(1 | participant)",
+                  "participant_condition": "(1 | participant) + (1 | participant:condition)"}
 
 
 def between_within_df(trials: int, participants: int, within_effects: int) -> int:
@@ -254,96 +264,179 @@ def between_within_df(trials: int, participants: int, within_effects: int) -> in
     return int(trials) - int(participants) - int(within_effects)
 
 
+@dataclass
+class MixedFit:
+    """The report's mixed model fitted to one study's trials (:func:`mixed_fit`).
+
+    Attributes
+    ----------
+    names : list of str
+        The fixed effects: ``Intercept``, ``C(condition)[T.<c>]`` per non-reference condition,
+        ``session_index_c`` and ``C(order)[T.<o>]`` where the data have them.
+    beta, se : numpy.ndarray
+        The fixed effects and their standard errors.
+    sigma2, tau2, omega2 : float
+        Residual, participant and participant x condition variances (omega2 0 for
+        ``random="participant"``).
+    df : int
+        Degrees of freedom of a within-participant effect (:func:`analysis.reml.within_df`).
+    formula, random : str
+    trials, participants : int
+    notes : list of str
+        Terms dropped and variances at their boundary 0.
+    """
+
+    names: list
+    beta: np.ndarray
+    se: np.ndarray
+    sigma2: float
+    tau2: float
+    omega2: float
+    df: int
+    formula: str
+    random: str
+    trials: int
+    participants: int
+    notes: list
+
+    def effect(self, name: str) -> tuple[float, float]:
+        """The estimate and standard error of a fixed effect (NaN if the data lack it)."""
+        if name not in self.names:
+            return np.nan, np.nan
+        j = self.names.index(name)
+        return float(self.beta[j]), float(self.se[j])
+
+
+def mixed_fit(trials: pd.DataFrame, *, outcome: str = "completion_time_s",
+              reference: str = REFERENCE, random: str = DEFAULT_MIXED_RANDOM) -> MixedFit | str:
+    """Fit the report's mixed model (see :func:`mixed_model`) to ``trials``.
+
+    Returns
+    -------
+    MixedFit, or str
+        The fit, or the reason it cannot be made (``not fitted: ...``).
+    """
+    from . import reml
+
+    if random not in MIXED_RANDOM:
+        raise ValueError(f"random={random!r} is invalid: allowed: {', '.join(MIXED_RANDOM)}")
+    df = trials[["participant", "condition", "session_index", "order", outcome]].dropna()
+    n_groups = df["participant"].nunique()
+    if reference not in set(df["condition"]) or n_groups < 2:
+        return "not fitted: needs the reference condition and at least 2 participants"
+    levels = [reference] + sorted(c for c in df["condition"].unique() if c != reference)
+    names = ["Intercept"] + [f"C(condition)[T.{c}]" for c in levels[1:]]
+    cols = [np.ones(len(df))] + [(df["condition"] == c).to_numpy(float) for c in levels[1:]]
+    terms = [f"C(condition, Treatment({reference!r}))"]
+    notes = []
+    within = [False] + [True] * (len(levels) - 1)
+    if df["session_index"].nunique() > 1:
+        s = df["session_index"].to_numpy(float)
+        cols.append(s - s.mean())
+        names.append("session_index_c")
+        within.append(True)
+        terms.append("session_index_c")
+    orders = sorted(df["order"].unique())
+    if len(orders) > 1:
+        for o in orders[1:]:
+            cols.append((df["order"] == o).to_numpy(float))
+            names.append(f"C(order)[T.{o}]")
+            within.append(False)
+        terms.append("C(order)")
+    else:
+        notes.append("order term dropped: every participant had the same order")
+    X = np.column_stack(cols)
+    formula = "y ~ " + " + ".join(terms) + " + " + RANDOM_FORMULA[random]
+    rank = np.linalg.matrix_rank(X)
+    if rank < X.shape[1]:
+        return "; ".join([f"not fitted: the fixed effects are not estimable from these trials "
+                          f"(the design of {formula} is singular: rank {rank} of {X.shape[1]} "
+                          f"columns)"] + notes)
+    groups = df["participant"].to_numpy()
+    members = list(dict.fromkeys(groups))
+    cell = df["condition"].map({c: k for k, c in enumerate(levels)}).to_numpy()
+    y = df[outcome].to_numpy(float)
+    by = [groups == m for m in members]
+    stats_ = reml.member_stats([X[s] for s in by], [y[s] for s in by], names, np.array(within),
+                               cells=[cell[s] for s in by], n_cells=len(levels))
+    fit = reml.fit_studies(stats_, np.arange(len(members))[None, :], random=random)
+    if fit.gamma[0] == 0:
+        notes.append("participant variance at its boundary 0")
+    if random == "participant_condition" and fit.omega[0] == 0:
+        notes.append("participant x condition variance at its boundary 0")
+    sigma2 = float(fit.sigma2[0])
+    return MixedFit(names=names, beta=fit.beta[0], se=fit.se[0], sigma2=sigma2,
+                    tau2=float(fit.gamma[0]) * sigma2, omega2=float(fit.omega[0]) * sigma2,
+                    df=int(fit.df[0]), formula=formula, random=random, trials=len(df),
+                    participants=n_groups, notes=notes)
+
+
 def mixed_model(trials: pd.DataFrame, *, outcome: str = "completion_time_s", family: str = "sensitivity",
                 reference: str = REFERENCE, comparisons: list[str] | None = None,
-                confidence: float = 0.95, inference: str = DEFAULT_MIXED_INFERENCE) -> pd.DataFrame:
+                confidence: float = 0.95, inference: str = DEFAULT_MIXED_INFERENCE,
+                random: str = DEFAULT_MIXED_RANDOM) -> pd.DataFrame:
     """Linear mixed model on trial-level values: ``outcome ~ C(condition) + session_index +
-    C(order)`` with a random intercept per participant (statsmodels MixedLM, REML), as a
+    C(order)`` with random intercepts by ``random`` (REML, :mod:`analysis.reml`), as a
     sensitivity analysis to the paired tests. One row per non-reference condition: ``mean_diff``
     is that condition's fixed effect (adjusted for practice and order), with its CI, statistic
     and p by ``inference``:
 
-    - ``between_within_t`` (default): the estimate over its standard error as t with the
-      between-within degrees of freedom (``df`` = trials - participants - fixed effects that
-      vary within participants, i.e. the condition effects and the practice term), and the CI
-      from that t;
+    - ``between_within_t`` (default): the estimate over its standard error as t on the model's
+      within-participant degrees of freedom (``df``): for ``random="participant"`` the
+      between-within df (trials - participants - fixed effects that vary within participants,
+      i.e. the condition effects and the practice term); for ``participant_condition`` the same
+      count at the level of the participant x condition cells (cells - participants - the rank
+      of the within-participant columns' cell means), and the CI from that t;
     - ``wald_z``: the same ratio as a Wald z against the normal, ``df`` empty.
 
-    ``n`` counts participants; the note gives trials, the reference distribution and any
-    convergence problem. ``trials`` must hold only the trials to model (e.g. successful test
-    trials) with ``participant``, ``condition``, ``session_index`` and ``order``.
+    ``random``: ``participant`` (a random intercept per participant) or
+    ``participant_condition`` (and a random intercept per participant x condition cell, so that a
+    condition's effect may differ between participants).
 
-    Convergence warnings are reported in the note; if every optimiser fails, the rows carry NaN and
-    the reason instead of raising.
+    The fit (:func:`mixed_fit`) is the REML optimum over the variance ratios (a grid, then a
+    local search, each variance's boundary 0 included), the fixed effects the GLS estimates there
+    with covariance ``sigma^2 (X' V^-1 X)^-1`` (as lme4 and SAS PROC MIXED report them);
+    statsmodels ``MixedLM`` finds the same estimates (tests/analysis/test_mixed_model.py).
+    ``n`` counts participants; the note gives trials, the model, the reference distribution and a
+    variance estimated at its boundary 0. ``trials`` must hold only the trials to model (e.g.
+    successful test trials) with ``participant``, ``condition``, ``session_index`` and ``order``.
+
+    A model its data cannot estimate (too few participants, a singular design) gives rows of NaN
+    with the reason in the note instead of raising.
     """
-    import statsmodels.formula.api as smf
-
     if inference not in MIXED_INFERENCE:
         raise ValueError(f"inference={inference!r} is invalid: allowed: {', '.join(MIXED_INFERENCE)}")
-
-    df = trials[["participant", "condition", "session_index", "order", outcome]].dropna().copy()
-    df = df.rename(columns={outcome: "y"})
+    if random not in MIXED_RANDOM:
+        raise ValueError(f"random={random!r} is invalid: allowed: {', '.join(MIXED_RANDOM)}")
+    df = trials[["participant", "condition", "session_index", "order", outcome]].dropna()
     present = [c for c in df["condition"].unique() if c != reference]
     comparisons = comparisons if comparisons is not None else sorted(present)
+    if not comparisons:
+        return empty_statistics()
     n_groups = df["participant"].nunique()
     rows_base = []
     for c in comparisons:
-        sub_a = df.loc[df["condition"] == reference, "y"]
-        sub_b = df.loc[df["condition"] == c, "y"]
+        sub_a = df.loc[df["condition"] == reference, outcome]
+        sub_b = df.loc[df["condition"] == c, outcome]
         rows_base.append(dict(outcome=outcome, family=family, test="mixedlm", n=n_groups,
                               mean_unassisted=sub_a.mean() if len(sub_a) else np.nan,
                               mean_assisted=sub_b.mean() if len(sub_b) else np.nan,
                               effect_name="", comparison=_comparison_label(c, reference)))
-    if not comparisons:
-        return empty_statistics()
-    if reference not in set(df["condition"]) or n_groups < 2:
-        return _frame([_row(**b, note="not fitted: needs the reference condition and at least 2 "
-                                      "participants") for b in rows_base])
-    terms = [f"C(condition, Treatment({reference!r}))"]
-    notes = []
-    if df["session_index"].nunique() > 1:
-        df["session_index_c"] = df["session_index"] - df["session_index"].mean()
-        terms.append("session_index_c")
-    if df["order"].nunique() > 1:
-        terms.append("C(order)")
-    else:
-        notes.append("order term dropped: every participant had the same order")
-    formula = "y ~ " + " + ".join(terms)
-    fit, caught, errors = None, [], []
-    for method in ("lbfgs", "powell", "nm"):
-        with warnings.catch_warnings(record=True) as w:
-            warnings.simplefilter("always")
-            try:
-                model = smf.mixedlm(formula, df, groups=df["participant"])
-                res = model.fit(reml=True, method=method)
-            except Exception as exc:  # singular matrices etc.: try the next optimiser
-                errors.append(f"{method}: {type(exc).__name__}: {str(exc).splitlines()[0] if str(exc) else ''}")
-                continue
-        msgs = sorted({str(x.message).splitlines()[0] for x in w
-                       if issubclass(x.category, (UserWarning, RuntimeWarning))
-                       or "Convergence" in x.category.__name__})
-        if res.converged and not msgs:
-            fit, caught = res, []
-            break
-        if fit is None:
-            fit, caught = res, msgs + ([] if res.converged else ["did not converge"])
-            fit_method = method
-    if fit is None:
-        return _frame([_row(**b, note="; ".join(["model failed"] + errors + notes)) for b in rows_base])
-    if caught:
-        notes.append(f"{fit_method}: " + "; ".join(caught))
-    prefix = f"C(condition, Treatment({reference!r}))[T."
-    within = sum(1 for k in fit.params.index if k.startswith(prefix)) + ("session_index_c" in terms)
-    dof = between_within_df(len(df), n_groups, within)
-    reference_text = "Wald z" if inference == "wald_z" else f"t({dof}), between-within df"
-    notes.insert(0, f"{len(df)} trials, {n_groups} participants; {formula}; {reference_text}")
+    fit = mixed_fit(df, outcome=outcome, reference=reference, random=random)
+    if isinstance(fit, str):
+        return _frame([_row(**b, note=fit) for b in rows_base])
+    dof = fit.df
+    reference_text = ("Wald z" if inference == "wald_z" else
+                      f"t({dof}), between-within df" if random == "participant" else
+                      f"t({dof}), participant x condition cell df")
+    notes = [f"{fit.trials} trials, {fit.participants} participants; {fit.formula}; "
+             f"{reference_text}"] + fit.notes
     rows = []
     for b, c in zip(rows_base, comparisons):
-        name = f"{prefix}{c}]"
-        if name not in fit.params.index:
+        est, se = fit.effect(f"C(condition)[T.{c}]")
+        if not np.isfinite(est):
             rows.append(_row(**b, note="; ".join(notes + [f"no trials in {c}"])))
             continue
-        est, se = float(fit.params[name]), float(fit.bse[name])
         ratio = est / se if se > 0 else np.nan
         if inference == "wald_z":
             q, p, df_col = sps.norm.ppf(0.5 + confidence / 2), 2 * sps.norm.sf(abs(ratio)), np.nan

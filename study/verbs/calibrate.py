@@ -21,7 +21,7 @@ One study is the population. Two steps:
 2. **The calibration**: ``study calibrate study=cal`` draws ``replicates`` studies of each ``n``
    from the complete members (counterbalanced as the design assigns participants, no one twice in
    a study), analyses each with the report's primary analysis (paired t-tests on completion time
-   and WWL, Holm over the two; the mixed model with Wald z and with the between-within t) for
+   and WWL, Holm over the two; the mixed model with each random structure, by Wald z and by t) for
    every condition against unassisted: placebo's rejection rate is the type-I error, the other
    conditions' is their power, set beside what ``study power`` predicts from pilots of
    ``pilot_n`` members. Writes ``reports/NAME/calibrate/`` (``calibrate.csv``,
@@ -252,7 +252,9 @@ def _summary(result, left_out) -> None:
     print(f"population: {result.summary['population']} complete participants"
           + (f" ({len(left_out)} not complete, left out)" if left_out else ""))
     rows = t[(t["role"] == "type_i") & t["within_nominal"].notna()]
-    for (outcome, test, inference), g in rows.groupby(["outcome", "test", "inference"], sort=False):
+    keys = ["outcome", "test", "random", "inference"]
+    for (outcome, test, random, inference), g in rows.groupby(keys, sort=False):
         cells = ", ".join(f"n={r.n} {r.rate:.3f} [{r.ci_low:.3f}, {r.ci_high:.3f}]"
                           for r in g.itertuples(index=False))
-        print(f"  type-I, {outcome}, {test} ({inference}): {cells}", file=sys.stdout)
+        model = test if random == "none" else f"{test} [{random}]"
+        print(f"  type-I, {outcome}, {model} ({inference}): {cells}", file=sys.stdout)

@@ -224,10 +224,10 @@ def test_mixed_model_problems_are_notes_not_crashes():
     with warnings.catch_warnings():
         warnings.simplefilter("error")  # nothing may leak out
         out = stats.mixed_model(df)
-    assert len(out) == 1 and isinstance(out.iloc[0].note, str) and out.iloc[0].note
+    assert len(out) == 1 and np.isnan(out.iloc[0].p) and "singular" in out.iloc[0].note
     one = stats.mixed_model(df[df.participant == "a"]).iloc[0]
     assert np.isnan(one.p) and "not fitted" in one.note
-    # no between-participant variance: boundary warnings reported in the note
+    # no between-participant variance: the boundary is reported in the note
     flat = _lmm_trials(n=4, seed=1)
     flat["completion_time_s"] = np.where(flat["condition"] == "assisted", 50.0, 60.0) + \
         np.random.default_rng(1).normal(0, 1, len(flat))
@@ -235,7 +235,7 @@ def test_mixed_model_problems_are_notes_not_crashes():
         warnings.simplefilter("error")
         r = stats.mixed_model(flat).iloc[0]
     assert np.isfinite(r.mean_diff) and abs(r.mean_diff + 10) < 2
-    assert "lbfgs: " in r.note and "singular" in r.note.lower()
+    assert "participant variance at its boundary 0" in r.note
 
 
 def test_apa_sentences():

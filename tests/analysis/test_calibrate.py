@@ -48,12 +48,25 @@ def test_the_vectorised_mixed_model_equals_the_reports_on_unbalanced_studies(unb
     for r, members in enumerate(studies):
         sub = ok[ok.participant.isin(pop.members[members])]
         row = stats.mixed_model(sub, comparisons=pop.conditions, inference="between_within_t")
-        assert row["df"].iloc[0] == fits.df_between_within[r] == len(sub) - 6 - 3
+        assert row["df"].iloc[0] == fits.df[r] == len(sub) - 6 - 3
         tests = cal.mixed_tests(pop, studies[r:r + 1])
         for c in pop.conditions:
             got = row[row.comparison == f"{c} - unassisted"].iloc[0]
-            assert tests[(c, "between_within_t")].p[0] == pytest.approx(got.p, abs=1e-6)
-            assert tests[(c, "between_within_t")].ci_low[0] == pytest.approx(got.ci_low, abs=1e-5)
+            t = tests[(c, "participant", "between_within_t")]
+            assert t.p[0] == pytest.approx(got.p, abs=1e-6)
+            assert t.ci_low[0] == pytest.approx(got.ci_low, abs=1e-5)
+    # with a random intercept per participant x condition cell: df at the cell level (6
+    # participants x 3 conditions, less 6 participant means, less 2 conditions and practice)
+    fits = reml.fit_studies(pop.mixed, studies, random="participant_condition")
+    for r, members in enumerate(studies):
+        sub = ok[ok.participant.isin(pop.members[members])]
+        row = stats.mixed_model(sub, comparisons=pop.conditions, random="participant_condition")
+        assert row["df"].iloc[0] == fits.df[r] == 18 - 6 - 3
+        tests = cal.mixed_tests(pop, studies[r:r + 1])
+        for c in pop.conditions:
+            got = row[row.comparison == f"{c} - unassisted"].iloc[0]
+            t = tests[(c, "participant_condition", "between_within_t")]
+            assert t.p[0] == pytest.approx(got.p, abs=1e-6)
 
 
 def test_paired_t_and_holm_equal_the_reports_tests(unbalanced):
@@ -122,8 +135,8 @@ def test_between_within_t_holds_alpha_where_the_wald_z_does_not():
     design = pw.mixed_design(4, 3)
     R = 4000
     y = pw.simulate_mixed(planted, 0.0, design, R, np.random.default_rng(5))
-    beta, se = pw.reml_random_intercept(y, design.X)
-    ratio = np.abs(beta[:, 1] / se[:, 1])
+    fits = pw.fit_replicates(y, design)
+    ratio = np.abs(fits.beta[:, 1] / fits.se[:, 1])
     df = stats.between_within_df(24, 4, 2)
     wald = (2 * sps_norm_sf(ratio) < 0.05).sum()
     bw = (2 * sps_t_sf(ratio, df) < 0.05).sum()
@@ -167,8 +180,11 @@ def test_calibrate_study_finds_alpha_for_placebo_and_power_for_a_planted_effect(
     assert set(t.contrast) == {"placebo - unassisted", "assisted_oracle - unassisted"}
     assert set(t.outcome) == {"completion_time_s", "wwl", cal.FAMILY}
     ti = t[t.role == "type_i"]
-    # within_nominal is set for tests at level alpha only (not each test under Holm)
-    assert ti.within_nominal.notna().sum() == 2 * 5
+    # within_nominal is set for tests at level alpha only (not each test under Holm): 2 paired
+    # t, the Holm family, the mixed model with 2 random structures x 2 inferences; at 2 n
+    assert ti.within_nominal.notna().sum() == 2 * 7
+    assert set(t[t.test == "mixedlm"].random) == {"participant", "participant_condition"}
+    assert set(t[t.test == "paired_t"].random) == {"none"}
     assert ti[ti.correction == "holm"].groupby("outcome").within_nominal.apply(
         lambda s: s.isna().all()).loc[["completion_time_s", "wwl"]].all()
     assert ((t.ci_low <= t.rate) & (t.rate <= t.ci_high)).all()
