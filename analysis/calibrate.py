@@ -7,8 +7,8 @@ as the report analyses its primary contrast, for every condition against unassis
 - paired t-tests on completion time and WWL (participant means), uncorrected and with Holm over
   the two (the primary family), and the family as a whole (``outcome`` ``primary_family``: it
   rejects when either Holm-adjusted test does, so its type-I rate is the familywise error);
-- the trial-level mixed model on completion time (all conditions in one model, as the report
-  fits it), with each random structure (``random``: a random intercept per participant, and
+- the trial-level mixed model on completion time (each condition with the reference, as the
+  report fits it), with each random structure (``random``: a random intercept per participant, and
   that with one per participant x condition cell) and each inference (Wald z, and the t on the
   model's within-participant degrees of freedom) (:mod:`analysis.reml`).
 
@@ -211,21 +211,22 @@ def mixed_tests(population: Population, studies: np.ndarray, confidence: float =
     """The report's mixed model for every study: ``(condition, random, inference)`` ->
     :class:`Tests`."""
     out = {}
+    z = sps.norm.ppf(0.5 + confidence / 2)
     for random in randoms:
-        fits = reml.fit_studies(population.mixed, studies, random=random)
-        for j, c in enumerate(population.conditions):
-            est, se = fits.beta[:, j], fits.se[:, j]
+        for c in population.conditions:
+            fits = reml.fit_studies(population.mixed[c], studies, random=random)
+            est, se = fits.beta[:, 0], fits.se[:, 0]          # the condition's effect
             with np.errstate(invalid="ignore", divide="ignore"):
                 ratio = np.abs(est / se)
-                z = sps.norm.ppf(0.5 + confidence / 2)
                 out[(c, random, "wald_z")] = Tests(2 * sps.norm.sf(ratio), est - z * se,
                                                    est + z * se)
-                dof = fits.df
-                ok = dof >= 1
-                q = sps.t.ppf(0.5 + confidence / 2, np.maximum(dof, 1))
-                out[(c, random, "between_within_t")] = Tests(
-                    np.where(ok, 2 * sps.t.sf(ratio, np.maximum(dof, 1)), np.nan),
-                    np.where(ok, est - q * se, np.nan), np.where(ok, est + q * se, np.nan))
+                for inference, dof in (("containment_t", fits.df),
+                                       ("satterthwaite_t", fits.df_satterthwaite[:, 0])):
+                    ok = dof >= 1
+                    q = sps.t.ppf(0.5 + confidence / 2, np.maximum(dof, 1))
+                    out[(c, random, inference)] = Tests(
+                        np.where(ok, 2 * sps.t.sf(ratio, np.maximum(dof, 1)), np.nan),
+                        np.where(ok, est - q * se, np.nan), np.where(ok, est + q * se, np.nan))
     return out
 
 
@@ -240,15 +241,17 @@ def check_mixed(population: Population, trials: pd.DataFrame, studies: np.ndarra
     ok = mixed_trials(trials, phase)
     d_b = d_p = 0.0
     for random in reml.RANDOM_EFFECTS:
-        fits = reml.fit_studies(population.mixed, studies, random=random)
+        fits = {c: reml.fit_studies(population.mixed[c], studies, random=random)
+                for c in population.conditions}
         for r, members in enumerate(studies):
             sub = ok[ok["participant"].isin(population.members[members])]
             rows = stats.mixed_model(sub, outcome=MIXED_OUTCOME, comparisons=population.conditions,
                                      inference="wald_z", random=random)
-            for j, c in enumerate(population.conditions):
+            for c in population.conditions:
                 row = rows[rows["comparison"] == f"{c} - {REFERENCE}"].iloc[0]
-                p_fast = 2 * sps.norm.sf(abs(fits.beta[r, j] / fits.se[r, j]))
-                d_b = max(d_b, abs(float(row["mean_diff"]) - fits.beta[r, j]))
+                beta, se = fits[c].beta[r, 0], fits[c].se[r, 0]
+                p_fast = 2 * sps.norm.sf(abs(beta / se))
+                d_b = max(d_b, abs(float(row["mean_diff"]) - beta))
                 d_p = max(d_p, abs(float(row["p"]) - p_fast))
     return {"studies": int(len(studies)), "max_abs_diff_estimate": float(d_b),
             "max_abs_diff_p": float(d_p)}
@@ -268,11 +271,11 @@ def population_effects(population: Population) -> dict:
     out = {}
     for (c, m), d in population.differences.items():
         out[(c, m, "paired_t", NO_RANDOM)] = float(np.nanmean(d)) if np.any(~np.isnan(d)) else np.nan
+    everyone = np.arange(population.size)[None, :]
     for random in reml.RANDOM_EFFECTS:
-        whole = reml.fit_studies(population.mixed, np.arange(population.size)[None, :],
-                                 random=random)
-        for j, c in enumerate(population.conditions):
-            out[(c, MIXED_OUTCOME, "mixedlm", random)] = float(whole.beta[0, j])
+        for c in population.conditions:
+            whole = reml.fit_studies(population.mixed[c], everyone, random=random)
+            out[(c, MIXED_OUTCOME, "mixedlm", random)] = float(whole.beta[0, 0])
     return out
 
 

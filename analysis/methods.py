@@ -201,7 +201,7 @@ def tests_sentences(conditions: list[str], *, primary: str = "assisted", referen
         The primary comparison's condition and the reference condition.
     mixed : bool
         Whether the mixed model was fitted.
-    mixed_inference : {"wald_z", "between_within_t"}
+    mixed_inference : {"wald_z", "containment_t"}
         How its fixed effects were tested: Wald z, or t with the between-within degrees of
         freedom.
 
@@ -227,7 +227,7 @@ def tests_sentences(conditions: list[str], *, primary: str = "assisted", referen
                  "participant was fitted by REML (statsmodels MixedLM; Seabold & Perktold, 2010); "
                  + ("its condition effects were tested with t on the between-within degrees of "
                     "freedom (trials - participants - within-participant fixed effects), with 95% CIs "
-                    "from that t." if mixed_inference == "between_within_t" else
+                    "from that t." if mixed_inference == "containment_t" else
                     "its condition effects were tested with Wald z, with Wald 95% CIs."))
     text += (" All p values are two-sided; Holm's correction (Holm, 1979) was applied within "
              f"each family of tests: primary (the t-tests on completion time and workload, "
@@ -296,7 +296,7 @@ def methods_paragraphs(trials: pd.DataFrame, *, conditions: list[str], protocol:
         Whether the study holds NASA-TLX forms.
     mixed : bool
         Whether the mixed model was fitted.
-    mixed_inference : {"wald_z", "between_within_t"}
+    mixed_inference : {"wald_z", "containment_t"}
         How its fixed effects were tested (see :func:`tests_sentences`).
     code_version : str, optional
         The harness's version the trials were recorded with.

@@ -8,8 +8,9 @@ once, what the report's primary analysis needs of each member:
   trials for completion time, the condition's NASA-TLX forms for WWL), NaN where the member has
   no pair;
 - the member's counterbalancing group (its order of conditions in the test phase);
-- the sufficient statistics of the report's mixed model on the member's successful test trials
-  (:mod:`analysis.reml`, per participant x condition cell): a column per non-reference condition, the practice term and one per
+- per non-reference condition, the sufficient statistics of the report's mixed model of that
+  comparison on the member's successful test trials of the condition and the reference
+  (:mod:`analysis.reml`, per participant x condition cell): a column for the condition, the practice term and one per
   condition order (the order term, coded by level so that a study holding only some orders still
   has its order term), the outcome completion time.
 
@@ -52,8 +53,9 @@ class Population:
         The primary outcomes with values.
     differences : dict
         ``(condition, outcome)`` -> (N,) differences, condition minus unassisted (NaN: no pair).
-    mixed : MemberStats
-        The mixed model's statistics per member (completion time).
+    mixed : dict
+        Condition -> the statistics per member of the mixed model of that condition against the
+        reference (completion time; the condition's effect is the first column).
     """
 
     members: np.ndarray
@@ -62,7 +64,7 @@ class Population:
     conditions: list
     outcomes: list
     differences: dict
-    mixed: MemberStats
+    mixed: dict
 
     @property
     def size(self) -> int:
@@ -109,11 +111,14 @@ def population_from_tables(trials: pd.DataFrame, tlx: pd.DataFrame | None, *,
         for c in conditions:
             comp = wide[c] if c in wide.columns else pd.Series(np.nan, index=members)
             differences[(c, m)] = (comp - ref).to_numpy(float)
-    mixed = _mixed_stats(mixed_trials(trials, phase), members, conditions, orders, order)
+    ok = mixed_trials(trials, phase)
+    mixed = {c: _mixed_stats(ok[ok["condition"].isin([REFERENCE, c])], members, c, orders, order)
+             for c in conditions}
     return Population(members, group, orders, conditions, outcomes, differences, mixed)
 
 
-def _mixed_stats(ok: pd.DataFrame, members, conditions, orders, order) -> MemberStats:
+def _mixed_stats(ok: pd.DataFrame, members, condition, orders, order) -> MemberStats:
+    conditions = [condition]
     names = list(conditions) + ["session_index"] + [f"order[{o}]" for o in orders]
     within = np.array([True] * (len(conditions) + 1) + [False] * len(orders))
     ok = ok.dropna(subset=[MIXED_OUTCOME])

@@ -346,11 +346,12 @@ def mixed_pilot(trials: pd.DataFrame, phase: str | None = "test",
     if comparison not in comparisons:
         raise PowerInputError(f"the pilot has no successful {comparison} {phase or ''} "
                               "trials: the mixed model cannot be fitted")
-    row = stats.mixed_model(ok, outcome=_MIXED_OUTCOME, comparisons=comparisons, random=random)
-    row = row[row["comparison"] == f"{comparison} - {REFERENCE}"].iloc[0]
+    row = stats.mixed_model(ok, outcome=_MIXED_OUTCOME, comparisons=[comparison], random=random)
+    row = row.iloc[0]
     if not np.isfinite(row["mean_diff"]):
         raise PowerInputError(f"the report's mixed model cannot be fitted to the pilot: {row['note']}")
-    fit = stats.mixed_fit(ok, outcome=_MIXED_OUTCOME, random=random)
+    fit = stats.mixed_fit(ok[ok["condition"].isin([REFERENCE, comparison])],
+                          outcome=_MIXED_OUTCOME, random=random)
     order = [k for k in fit.names if k.startswith("C(order)")]
     n_fam = 0
     if phase is not None:
@@ -548,13 +549,14 @@ def mixed_p(y: np.ndarray, design: MixedDesign,
     """Two-sided p-values of the assisted effect for every replicate, by the report's model and
     inference (:func:`analysis.stats.mixed_model`): the t on the model's within-participant
     degrees of freedom (``N - n - 2`` for ``participant``: the assisted effect and practice vary
-    within participants; ``2n - n - 2`` cells for ``participant_condition``) or the Wald z."""
+    within participants; ``2n - n - 2`` cells for ``participant_condition``), the t on
+    Satterthwaite's degrees of freedom or the Wald z."""
     fits = fit_replicates(y, design, random)
     ratio = np.abs(fits.beta[:, 1] / fits.se[:, 1])
     if inference == "wald_z":
         return 2.0 * sps.norm.sf(ratio)
-    dof = np.maximum(fits.df, 1)
-    return np.where(fits.df >= 1, 2.0 * sps.t.sf(ratio, dof), np.nan)
+    df = fits.df_satterthwaite[:, 1] if inference == "satterthwaite_t" else fits.df
+    return np.where(df >= 1, 2.0 * sps.t.sf(ratio, np.maximum(df, 1)), np.nan)
 
 
 def check_mixed(pilot: MixedPilot, effect: float, design: MixedDesign, rng: np.random.Generator,

@@ -206,6 +206,8 @@ class StudyFits:
         variance at the optimum (omega 0 for ``random="participant"``).
     sigma2 : numpy.ndarray
         (R,) the residual variance.
+    df_satterthwaite : numpy.ndarray
+        (R, p) Satterthwaite's degrees of freedom of each fixed effect (:func:`satterthwaite_df`).
     random : str
         The random structure fitted.
     """
@@ -219,6 +221,7 @@ class StudyFits:
     gamma: np.ndarray
     omega: np.ndarray
     sigma2: np.ndarray
+    df_satterthwaite: np.ndarray
     random: str = RANDOM_EFFECTS[0]
 
 
@@ -242,7 +245,7 @@ def fit_studies(stats: MemberStats, studies: np.ndarray, *, random: str = RANDOM
     grid, iterations : int
         For ``participant``: points of the log-ratio grid and golden-section steps. For
         ``participant_condition`` the grid is 16 x 16 and the compass search takes at most
-        ``3 * iterations`` steps.
+        ``4 * iterations`` steps.
     chunk : int
         Studies fitted together (bounds the memory).
 
@@ -258,8 +261,9 @@ def fit_studies(stats: MemberStats, studies: np.ndarray, *, random: str = RANDOM
         p = len(stats.names)
         empty = np.zeros((0,))
         return StudyFits(np.zeros((0, p)), np.zeros((0, p)), empty, empty, empty, empty, empty,
-                         empty, empty, random)
-    fields = ("beta", "se", "df", "trials", "participants", "cells", "gamma", "omega", "sigma2")
+                         empty, empty, np.zeros((0, p)), random)
+    fields = ("beta", "se", "df", "trials", "participants", "cells", "gamma", "omega", "sigma2",
+              "df_satterthwaite")
     return StudyFits(**{f: np.concatenate([getattr(x, f) for x in parts]) for f in fields},
                      random=random)
 
@@ -287,10 +291,11 @@ class _Gathered:
         self.N = self.m.sum(axis=(1, 2))
         self.n_groups = (self.h0 > 0).sum(axis=1)
         self.n_cells = (self.m > 0).sum(axis=(1, 2))
-        self.dof = np.maximum(self.N - (p - self.absent.sum(axis=1)), 1.0)
+        self.dof_fixed = p - self.absent.sum(axis=1)
+        self.dof = np.maximum(self.N - self.dof_fixed, 1.0)
 
-    def profile(self, gamma: np.ndarray, omega: np.ndarray):
-        """Profile REML log-likelihood at the ratios, GLS coefficients, X'V0^-1X and q."""
+    def parts(self, gamma: np.ndarray, omega: np.ndarray):
+        """GLS coefficients, X'V0^-1X, q, log det V0 and log det X'V0^-1X at the ratios."""
         if np.all(omega == 0):
             A, c, s = self.a0, self.c0, self.s0
             gx, gy, h = self.gx0, self.gy0, self.h0
@@ -310,9 +315,27 @@ class _Gathered:
         logdet_v = logdet_v + np.log1p(gamma[:, None] * h).sum(axis=1)
         beta = np.linalg.solve(A, c[..., None])[..., 0]
         q = s - np.einsum("rp,rp->r", beta, c)
-        logdet = np.linalg.slogdet(A)[1]
+        return beta, A, q, logdet_v, np.linalg.slogdet(A)[1]
+
+    def profile(self, gamma: np.ndarray, omega: np.ndarray):
+        """Profile REML log-likelihood at the ratios, GLS coefficients, X'V0^-1X and q."""
+        beta, A, q, logdet_v, logdet = self.parts(gamma, omega)
         ll = -0.5 * (self.dof * np.log(np.maximum(q, 1e-300)) + logdet_v + logdet)
         return ll, beta, A, q
+
+    def restricted_ll(self, variances: np.ndarray) -> np.ndarray:
+        """REML log-likelihood (up to a constant) at the variances (R, 3): residual,
+        participant, participant x condition."""
+        s2 = variances[:, 0]
+        beta, A, q, logdet_v, logdet = self.parts(variances[:, 1] / s2, variances[:, 2] / s2)
+        p_eff = self.dof_fixed
+        return -0.5 * ((self.N - p_eff) * np.log(s2) + logdet_v + logdet + q / s2)
+
+    def fixed_variances(self, variances: np.ndarray) -> np.ndarray:
+        """The fixed effects' variances (R, p) at the variances (R, 3)."""
+        s2 = variances[:, 0]
+        _, A, _, _, _ = self.parts(variances[:, 1] / s2, variances[:, 2] / s2)
+        return np.einsum("rpp->rp", np.linalg.inv(A)) * s2[:, None]
 
 
 def _fit_chunk(stats: MemberStats, idx: np.ndarray, random: str, grid: int,
@@ -326,7 +349,7 @@ def _fit_chunk(stats: MemberStats, idx: np.ndarray, random: str, grid: int,
         gamma, omega = np.exp(t), zero
     else:
         t1, t2 = maximise_two_log_ratios(lambda a, b: g.profile(np.exp(a), np.exp(b))[0], R,
-                                         iterations=3 * iterations)
+                                         iterations=4 * iterations)
         gamma, omega = np.exp(t1), np.exp(t2)
     # each ratio's boundary (no such variance), where it is at least as likely
     best = g.profile(gamma, omega)[0]
@@ -344,9 +367,57 @@ def _fit_chunk(stats: MemberStats, idx: np.ndarray, random: str, grid: int,
     se = np.sqrt(np.maximum(np.einsum("rpp->rp", cov), 0.0))
     se = np.where(g.absent, np.nan, se)
     df = within_df(g, stats.within, random)
+    sigma2 = q / g.dof
+    sat = satterthwaite_df(g, gamma, omega, sigma2, random)
+    sat = np.where(np.isfinite(sat) & (sat > 0), np.minimum(sat, g.dof[:, None]), df[:, None])
     return StudyFits(beta=np.where(g.absent, 0.0, beta), se=se, df=df, trials=g.N,
                      participants=g.n_groups, cells=g.n_cells, gamma=gamma, omega=omega,
-                     sigma2=q / g.dof, random=random)
+                     sigma2=sigma2, df_satterthwaite=np.where(g.absent, np.nan, sat),
+                     random=random)
+
+
+def satterthwaite_df(g: _Gathered, gamma: np.ndarray, omega: np.ndarray, sigma2: np.ndarray,
+                     random: str) -> np.ndarray:
+    """Satterthwaite's degrees of freedom of every fixed effect, as lmerTest computes them:
+    ``2 phi^2 / (grad' C grad)`` with ``phi`` the effect's variance as a function of the
+    variance parameters (residual, participant and, for ``participant_condition``, the cell's),
+    ``grad`` its gradient and ``C`` the inverse of the REML log-likelihood's negative Hessian in
+    those parameters, both by central differences at the estimate (a variance at its boundary 0
+    is differenced on both sides). NaN where the Hessian is not negative definite.
+
+    Returns
+    -------
+    numpy.ndarray
+        (R, p) degrees of freedom.
+    """
+    theta = np.stack([sigma2, gamma * sigma2, omega * sigma2], axis=1)
+    free = [0, 1] + ([2] if random == "participant_condition" else [])
+    P = len(free)
+    step = 1e-4 * sigma2
+    unit = np.zeros((P, theta.shape[0], 3))
+    for a, j in enumerate(free):
+        unit[a, :, j] = step
+    f0 = g.restricted_ll(theta)
+    H = np.zeros((theta.shape[0], P, P))
+    grad = np.zeros((theta.shape[0], P, g.a_w.shape[1]))
+    for a in range(P):
+        plus, minus = g.restricted_ll(theta + unit[a]), g.restricted_ll(theta - unit[a])
+        H[:, a, a] = (plus - 2 * f0 + minus) / step ** 2
+        grad[:, a] = (g.fixed_variances(theta + unit[a]) - g.fixed_variances(theta - unit[a])) \
+            / (2 * step[:, None])
+        for b in range(a + 1, P):
+            pp = g.restricted_ll(theta + unit[a] + unit[b])
+            pm = g.restricted_ll(theta + unit[a] - unit[b])
+            mp = g.restricted_ll(theta - unit[a] + unit[b])
+            mm = g.restricted_ll(theta - unit[a] - unit[b])
+            H[:, a, b] = H[:, b, a] = (pp - pm - mp + mm) / (4 * step ** 2)
+    info = -H
+    definite = np.all(np.linalg.eigvalsh(info) > 0, axis=1)
+    cov = np.linalg.inv(np.where(definite[:, None, None], info, np.eye(P)[None]))
+    phi = g.fixed_variances(theta)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        df = 2 * phi ** 2 / np.einsum("rap,rab,rbp->rp", grad, cov, grad)
+    return np.where(definite[:, None], df, np.nan)
 
 
 def within_df(g: _Gathered, within: np.ndarray, random: str) -> np.ndarray:
@@ -401,11 +472,12 @@ def maximise_log_ratio(ll_at, replicates: int, *, grid: int, iterations: int) ->
 
 
 def maximise_two_log_ratios(ll_at, replicates: int, *, grid: int = 16, iterations: int = 120,
-                            tolerance: float = 1e-5) -> tuple[np.ndarray, np.ndarray]:
+                            tolerance: float = 1e-8) -> tuple[np.ndarray, np.ndarray]:
     """The two log variance ratios at which each replicate's profile REML likelihood is largest:
     the best point of a ``grid`` x ``grid`` grid over :data:`LOG_RATIO_RANGE`, then a compass
     search (each replicate moves to the best of its four neighbours at its step, or halves its
-    step) until every step is below ``tolerance`` or after ``iterations`` steps.
+    step, until its step is below ``tolerance``; at most ``iterations`` steps). A replicate's
+    result does not depend on the others fitted with it.
 
     Parameters
     ----------
@@ -432,12 +504,13 @@ def maximise_two_log_ratios(ll_at, replicates: int, *, grid: int = 16, iteration
     step = np.full(replicates, axis[1] - axis[0])
     moves = ((1, 0), (-1, 0), (0, 1), (0, -1))
     for _ in range(iterations):
-        if np.all(step < tolerance):
+        active = step >= tolerance          # a converged replicate stays where it is
+        if not active.any():
             break
         cand_ll, cand_a, cand_b = best_ll, a, b
         for da, db in moves:
-            na = np.clip(a + da * step, lo_t - 6.0, hi_t)
-            nb = np.clip(b + db * step, lo_t - 6.0, hi_t)
+            na = np.where(active, np.clip(a + da * step, lo_t - 6.0, hi_t), a)
+            nb = np.where(active, np.clip(b + db * step, lo_t - 6.0, hi_t), b)
             ll = ll_at(na, nb)
             better = ll > cand_ll
             cand_ll = np.where(better, ll, cand_ll)

@@ -531,7 +531,7 @@ def _mixed_inference(statistics: pd.DataFrame) -> str:
     """How the mixed model's rows were tested: t with degrees of freedom where they carry a df,
     else Wald z."""
     rows = statistics[statistics["test"] == "mixedlm"]
-    return "between_within_t" if rows["df"].notna().any() else "wald_z"
+    return "containment_t" if rows["df"].notna().any() else "wald_z"
 
 
 def _statistics_blocks(w: _Writer, a: Analysis, caveats: list[str]) -> None:

@@ -239,20 +239,25 @@ def power_table(ns, power: float = 0.8, alpha: float = 0.05) -> pd.DataFrame:
                          "min_d_z": [sensitivity_power(n, power, alpha) for n in ns]})
 
 
-#: Inference of the mixed model's fixed effects: ``between_within_t`` (the default: t on the
-#: model's within-participant degrees of freedom, :func:`analysis.reml.within_df`; for the
-#: random-intercept model the between-within df N - n - p_within: trials, participants, fixed
-#: effects that vary within a participant) or ``wald_z`` (the normal reference). On planted
-#: random-intercept data with 4 participants x 3 trials per condition the Wald z rejected a true
-#: null at .066 (20,000 studies) and the between-within t at .050 (python -m
-#: study.bench.mixed_type_i).
-MIXED_INFERENCE: tuple[str, ...] = ("between_within_t", "wald_z")
+#: Inference of the mixed model's fixed effects: ``containment_t`` (the default: t on the
+#: degrees of freedom of the level that contains the condition effect,
+#: :func:`analysis.reml.within_df`: for the random-intercept model the between-within df
+#: N - n - p_within of the trials, for ``participant_condition`` the same count over the
+#: participant x condition cells), ``satterthwaite_t`` (t on Satterthwaite's degrees of freedom,
+#: :func:`analysis.reml.satterthwaite_df`, as lmerTest computes them) or ``wald_z`` (the normal
+#: reference). Calibration: docs/calibrate.md (python -m study.bench.mixed_type_i).
+MIXED_INFERENCE: tuple[str, ...] = ("containment_t", "satterthwaite_t", "wald_z")
 DEFAULT_MIXED_INFERENCE = MIXED_INFERENCE[0]
 #: Random structures of the mixed model (:data:`analysis.reml.RANDOM_EFFECTS`): ``participant``
 #: (a random intercept per participant) or ``participant_condition`` (and one per participant x
 #: condition cell: the condition's effect may differ between participants).
+#: The default is ``participant_condition``: on planted data whose condition effect differs
+#: between participants the random-intercept model rejected a true null at .16-.18 at every n
+#: (python -m study.bench.mixed_type_i), and in the simulated population its 95% CI held the
+#: population's effect in 79-82% of studies of 4 against 95-98% with the cell term
+#: (docs/calibrate.md).
 MIXED_RANDOM: tuple[str, ...] = ("participant", "participant_condition")
-DEFAULT_MIXED_RANDOM = MIXED_RANDOM[0]
+DEFAULT_MIXED_RANDOM = MIXED_RANDOM[1]
 #: The random part of each structure, in lme4's notation (for notes and methods).
 RANDOM_FORMULA = {"participant": "(1 | participant)",
                   "participant_condition": "(1 | participant) + (1 | participant:condition)"}
@@ -280,6 +285,8 @@ class MixedFit:
         ``random="participant"``).
     df : int
         Degrees of freedom of a within-participant effect (:func:`analysis.reml.within_df`).
+    df_satterthwaite : numpy.ndarray
+        Satterthwaite's degrees of freedom of each fixed effect.
     formula, random : str
     trials, participants : int
     notes : list of str
@@ -293,6 +300,7 @@ class MixedFit:
     tau2: float
     omega2: float
     df: int
+    df_satterthwaite: np.ndarray
     formula: str
     random: str
     trials: int
@@ -305,6 +313,14 @@ class MixedFit:
             return np.nan, np.nan
         j = self.names.index(name)
         return float(self.beta[j]), float(self.se[j])
+
+    def effect_df(self, name: str, inference: str) -> float:
+        """The degrees of freedom of a fixed effect's t by ``inference`` (NaN for wald_z)."""
+        if inference == "wald_z" or name not in self.names:
+            return np.nan
+        if inference == "satterthwaite_t":
+            return float(self.df_satterthwaite[self.names.index(name)])
+        return float(self.df)
 
 
 def mixed_fit(trials: pd.DataFrame, *, outcome: str = "completion_time_s",
@@ -367,7 +383,7 @@ def mixed_fit(trials: pd.DataFrame, *, outcome: str = "completion_time_s",
     sigma2 = float(fit.sigma2[0])
     return MixedFit(names=names, beta=fit.beta[0], se=fit.se[0], sigma2=sigma2,
                     tau2=float(fit.gamma[0]) * sigma2, omega2=float(fit.omega[0]) * sigma2,
-                    df=int(fit.df[0]), formula=formula, random=random, trials=len(df),
+                    df=int(fit.df[0]), df_satterthwaite=fit.df_satterthwaite[0], formula=formula, random=random, trials=len(df),
                     participants=n_groups, notes=notes)
 
 
@@ -377,21 +393,27 @@ def mixed_model(trials: pd.DataFrame, *, outcome: str = "completion_time_s", fam
                 random: str = DEFAULT_MIXED_RANDOM) -> pd.DataFrame:
     """Linear mixed model on trial-level values: ``outcome ~ C(condition) + session_index +
     C(order)`` with random intercepts by ``random`` (REML, :mod:`analysis.reml`), as a
-    sensitivity analysis to the paired tests. One row per non-reference condition: ``mean_diff``
-    is that condition's fixed effect (adjusted for practice and order), with its CI, statistic
-    and p by ``inference``:
+    sensitivity analysis to the paired tests. One row per non-reference condition, each from its
+    own model of the trials of that condition and the reference (as the paired tests use those
+    two conditions only, so that every comparison has its own participant x condition
+    variance): ``mean_diff`` is the condition's fixed effect (adjusted for practice and order),
+    with its CI, statistic and p by ``inference``:
 
-    - ``between_within_t`` (default): the estimate over its standard error as t on the model's
-      within-participant degrees of freedom (``df``): for ``random="participant"`` the
-      between-within df (trials - participants - fixed effects that vary within participants,
-      i.e. the condition effects and the practice term); for ``participant_condition`` the same
-      count at the level of the participant x condition cells (cells - participants - the rank
-      of the within-participant columns' cell means), and the CI from that t;
+    - ``containment_t`` (default): the estimate over its standard error as t on the degrees of
+      freedom of the level that contains the condition effect (``df``): for
+      ``random="participant"`` the between-within df (trials - participants - fixed effects that
+      vary within participants, i.e. the condition effect and the practice term); for
+      ``participant_condition`` the same count at the level of the participant x condition cells
+      (cells - participants - the rank of the within-participant columns' cell means: n - 2 in
+      a counterbalanced two-condition study with a practice term), and the CI from that t;
+    - ``satterthwaite_t``: the same t on Satterthwaite's degrees of freedom
+      (:func:`analysis.reml.satterthwaite_df`, as lmerTest computes them);
     - ``wald_z``: the same ratio as a Wald z against the normal, ``df`` empty.
 
-    ``random``: ``participant`` (a random intercept per participant) or
-    ``participant_condition`` (and a random intercept per participant x condition cell, so that a
-    condition's effect may differ between participants).
+    ``random``: ``participant_condition`` (default: a random intercept per participant and one
+    per participant x condition cell, so that the condition's effect may differ between
+    participants; with two conditions, a random slope for condition) or ``participant`` (a random
+    intercept per participant only).
 
     The fit (:func:`mixed_fit`) is the REML optimum over the variance ratios (a grid, then a
     local search, each variance's boundary 0 included), the fixed effects the GLS estimates there
@@ -422,21 +444,25 @@ def mixed_model(trials: pd.DataFrame, *, outcome: str = "completion_time_s", fam
                               mean_unassisted=sub_a.mean() if len(sub_a) else np.nan,
                               mean_assisted=sub_b.mean() if len(sub_b) else np.nan,
                               effect_name="", comparison=_comparison_label(c, reference)))
-    fit = mixed_fit(df, outcome=outcome, reference=reference, random=random)
-    if isinstance(fit, str):
-        return _frame([_row(**b, note=fit) for b in rows_base])
-    dof = fit.df
-    reference_text = ("Wald z" if inference == "wald_z" else
-                      f"t({dof}), between-within df" if random == "participant" else
-                      f"t({dof}), participant x condition cell df")
-    notes = [f"{fit.trials} trials, {fit.participants} participants; {fit.formula}; "
-             f"{reference_text}"] + fit.notes
     rows = []
     for b, c in zip(rows_base, comparisons):
-        est, se = fit.effect(f"C(condition)[T.{c}]")
-        if not np.isfinite(est):
-            rows.append(_row(**b, note="; ".join(notes + [f"no trials in {c}"])))
+        if c not in present:
+            rows.append(_row(**b, note=f"no trials in {c}"))
             continue
+        fit = mixed_fit(df[df["condition"].isin([reference, c])], outcome=outcome,
+                        reference=reference, random=random)
+        if isinstance(fit, str):
+            rows.append(_row(**b, note=fit))
+            continue
+        b = dict(b, n=fit.participants)
+        reference_text = ("Wald z" if inference == "wald_z" else
+                          "t, Satterthwaite df" if inference == "satterthwaite_t" else
+                          f"t({fit.df}), between-within df" if random == "participant" else
+                          f"t({fit.df}), participant x condition cell df")
+        notes = [f"{fit.trials} trials, {fit.participants} participants; {fit.formula}; "
+                 f"{reference_text}"] + fit.notes
+        est, se = fit.effect(f"C(condition)[T.{c}]")
+        dof = fit.effect_df(f"C(condition)[T.{c}]", inference)
         ratio = est / se if se > 0 else np.nan
         if inference == "wald_z":
             q, p, df_col = sps.norm.ppf(0.5 + confidence / 2), 2 * sps.norm.sf(abs(ratio)), np.nan
@@ -444,7 +470,7 @@ def mixed_model(trials: pd.DataFrame, *, outcome: str = "completion_time_s", fam
             q, p, df_col = sps.t.ppf(0.5 + confidence / 2, dof), 2 * sps.t.sf(abs(ratio), dof), dof
         else:
             rows.append(_row(**b, mean_diff=est, note="; ".join(
-                notes + [f"no degrees of freedom left ({dof}): no t"])))
+                notes + [f"no degrees of freedom left ({dof:g}): no t"])))
             continue
         rows.append(_row(**b, mean_diff=est, ci_low=est - q * se, ci_high=est + q * se,
                          statistic=ratio, df=df_col, p=p, note="; ".join(notes)))

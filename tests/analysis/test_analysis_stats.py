@@ -197,7 +197,7 @@ def _lmm_trials(n=8, seed=0, same_order=True, effect=-8.0):
 def test_mixed_model_equals_ols_when_design_is_identical_across_participants():
     # Every participant has the same design rows, so GLS with a random intercept equals pooled OLS
     df = _lmm_trials(same_order=True)
-    r = stats.mixed_model(df).iloc[0]
+    r = stats.mixed_model(df, random="participant").iloc[0]
     X = np.column_stack([np.ones(len(df)), (df["condition"] == "assisted").astype(float),
                          df["session_index"] - df["session_index"].mean()])
     beta = np.linalg.lstsq(X, df["completion_time_s"].to_numpy(), rcond=None)[0]
@@ -207,6 +207,10 @@ def test_mixed_model_equals_ols_when_design_is_identical_across_participants():
     assert r.ci_low < r.mean_diff < r.ci_high
     assert "order term dropped" in r.note
     assert tuple(stats.mixed_model(df).columns) == STATISTICS_COLUMNS + STATISTICS_EXTRA_COLUMNS
+    # the default model's t is on the participant x condition cells: 16 cells - 8 participants -
+    # 1 (with one order for all, the practice term's cell means move with the condition)
+    cell = stats.mixed_model(df).iloc[0]
+    assert cell.df == 16 - 8 - 1 and "(1 | participant:condition)" in cell.note
 
 
 def test_mixed_model_counterbalanced_recovers_effect():

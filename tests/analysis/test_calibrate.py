@@ -42,31 +42,24 @@ def test_the_vectorised_mixed_model_equals_the_reports_on_unbalanced_studies(unb
     studies = draw_studies(pop, 6, 3, np.random.default_rng(1))
     check = cal.check_mixed(pop, trials, studies)
     assert check["max_abs_diff_estimate"] < 1e-6 and check["max_abs_diff_p"] < 1e-6
-    # and the between-within t, with the report's degrees of freedom
-    fits = reml.fit_studies(pop.mixed, studies)
+    # and the t, with the report's degrees of freedom: each comparison its own model of its
+    # two conditions (the condition's effect and practice vary within participants)
     ok = pw.mixed_trials(trials)
-    for r, members in enumerate(studies):
-        sub = ok[ok.participant.isin(pop.members[members])]
-        row = stats.mixed_model(sub, comparisons=pop.conditions, inference="between_within_t")
-        assert row["df"].iloc[0] == fits.df[r] == len(sub) - 6 - 3
-        tests = cal.mixed_tests(pop, studies[r:r + 1])
+    for random in ("participant", "participant_condition"):
+        tests = cal.mixed_tests(pop, studies)
         for c in pop.conditions:
-            got = row[row.comparison == f"{c} - unassisted"].iloc[0]
-            t = tests[(c, "participant", "between_within_t")]
-            assert t.p[0] == pytest.approx(got.p, abs=1e-6)
-            assert t.ci_low[0] == pytest.approx(got.ci_low, abs=1e-5)
-    # with a random intercept per participant x condition cell: df at the cell level (6
-    # participants x 3 conditions, less 6 participant means, less 2 conditions and practice)
-    fits = reml.fit_studies(pop.mixed, studies, random="participant_condition")
-    for r, members in enumerate(studies):
-        sub = ok[ok.participant.isin(pop.members[members])]
-        row = stats.mixed_model(sub, comparisons=pop.conditions, random="participant_condition")
-        assert row["df"].iloc[0] == fits.df[r] == 18 - 6 - 3
-        tests = cal.mixed_tests(pop, studies[r:r + 1])
-        for c in pop.conditions:
-            got = row[row.comparison == f"{c} - unassisted"].iloc[0]
-            t = tests[(c, "participant_condition", "between_within_t")]
-            assert t.p[0] == pytest.approx(got.p, abs=1e-6)
+            fits = reml.fit_studies(pop.mixed[c], studies, random=random)
+            for r, members in enumerate(studies):
+                sub = ok[ok.participant.isin(pop.members[members])]
+                pair = sub[sub.condition.isin(["unassisted", c])]
+                row = stats.mixed_model(sub, comparisons=pop.conditions, random=random)
+                got = row[row.comparison == f"{c} - unassisted"].iloc[0]
+                # trials - 6 participants - 2, or 12 cells - 6 participants - 2
+                expected = len(pair) - 6 - 2 if random == "participant" else 12 - 6 - 2
+                assert got.df == fits.df[r] == expected
+                t = tests[(c, random, "containment_t")]
+                assert t.p[r] == pytest.approx(got.p, abs=1e-6)
+                assert t.ci_low[r] == pytest.approx(got.ci_low, abs=1e-5)
 
 
 def test_paired_t_and_holm_equal_the_reports_tests(unbalanced):
@@ -125,7 +118,7 @@ def test_the_population_interval_holds_a_known_rate_where_the_binomial_does_not(
     assert np.median(eff) < 300
 
 
-def test_between_within_t_holds_alpha_where_the_wald_z_does_not():
+def test_containment_t_holds_alpha_where_the_wald_z_does_not():
     """Planted random-intercept data, 4 participants x 3 trials per condition, 4000 studies:
     the Wald z rejects a true null more often than alpha, the t with the between-within degrees
     of freedom does not."""
@@ -135,7 +128,7 @@ def test_between_within_t_holds_alpha_where_the_wald_z_does_not():
     design = pw.mixed_design(4, 3)
     R = 4000
     y = pw.simulate_mixed(planted, 0.0, design, R, np.random.default_rng(5))
-    fits = pw.fit_replicates(y, design)
+    fits = pw.fit_replicates(y, design, random="participant")
     ratio = np.abs(fits.beta[:, 1] / fits.se[:, 1])
     df = stats.between_within_df(24, 4, 2)
     wald = (2 * sps_norm_sf(ratio) < 0.05).sum()
@@ -160,11 +153,17 @@ def sps_t_sf(x, df):
 def test_the_reports_mixed_model_offers_both_references():
     trials, _ = planted_population(8, seed=4)
     ok = pw.mixed_trials(trials)
-    z = stats.mixed_model(ok, comparisons=["placebo"], inference="wald_z").iloc[0]
-    t = stats.mixed_model(ok, comparisons=["placebo"], inference="between_within_t").iloc[0]
+    z = stats.mixed_model(ok, comparisons=["placebo"], inference="wald_z",
+                          random="participant").iloc[0]
+    t = stats.mixed_model(ok, comparisons=["placebo"], inference="containment_t",
+                          random="participant").iloc[0]
     assert z.mean_diff == pytest.approx(t.mean_diff) and z.statistic == pytest.approx(t.statistic)
-    assert np.isnan(z.df) and t.df == 8 * 9 - 8 - 3 and t.p > z.p
+    assert np.isnan(z.df) and t.df == 8 * 6 - 8 - 2 and t.p > z.p
     assert "Wald z" in z.note and f"t({int(t.df)}), between-within df" in t.note
+    cell = stats.mixed_model(ok, comparisons=["placebo"]).iloc[0]      # the default model
+    assert cell.df == 16 - 8 - 2 and "t(6), participant x condition cell df" in cell.note
+    s = stats.mixed_model(ok, comparisons=["placebo"], inference="satterthwaite_t").iloc[0]
+    assert "Satterthwaite" in s.note and 1 <= s.df <= 8 * 6 - 8 - 2
     assert f"t({int(t.df)}) = " in stats.apa(t) and "z = " in stats.apa(z)
     with pytest.raises(ValueError, match="inference='kr' is invalid"):
         stats.mixed_model(ok, inference="kr")
@@ -181,8 +180,8 @@ def test_calibrate_study_finds_alpha_for_placebo_and_power_for_a_planted_effect(
     assert set(t.outcome) == {"completion_time_s", "wwl", cal.FAMILY}
     ti = t[t.role == "type_i"]
     # within_nominal is set for tests at level alpha only (not each test under Holm): 2 paired
-    # t, the Holm family, the mixed model with 2 random structures x 2 inferences; at 2 n
-    assert ti.within_nominal.notna().sum() == 2 * 7
+    # t, the Holm family, the mixed model with 2 random structures x 3 inferences; at 2 n
+    assert ti.within_nominal.notna().sum() == 2 * 9
     assert set(t[t.test == "mixedlm"].random) == {"participant", "participant_condition"}
     assert set(t[t.test == "paired_t"].random) == {"none"}
     assert ti[ti.correction == "holm"].groupby("outcome").within_nominal.apply(

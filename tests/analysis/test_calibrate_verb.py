@@ -85,7 +85,7 @@ def test_calibrate_writes_the_tables_figure_and_section(population_root, tmp_pat
         assert (out / f).stat().st_size > 1000
     assert "calibrate: replicate studies 2/2" in r.stdout          # progress
     assert "population: 12 complete participants (1 not complete, left out)" in r.stdout
-    assert "type-I, completion_time_s, mixedlm [participant] (between_within_t): n=4 " in r.stdout
+    assert "type-I, completion_time_s, mixedlm [participant] (containment_t): n=4 " in r.stdout
 
     again = _calibrate(population_root, tmp_path, "n=[4]", "replicates=50", "pilots=0")
     assert again.returncode == 2 and "overwrite=true" in again.stderr

@@ -132,17 +132,17 @@ def test_the_mixed_pilot_recovers_planted_components():
     assert fit.session == pytest.approx(-0.2, abs=0.15)
 
 
-def _mixed_power(pilot, effect, n, k, replicates, seed, inference="between_within_t"):
+def _mixed_power(pilot, effect, n, k, replicates, seed, inference="containment_t"):
     design = pw.mixed_design(n, k, pilot.n_fam)
     y = pw.simulate_mixed(pilot, effect, design, replicates, np.random.default_rng(seed))
-    return float((pw.mixed_p(y, design, inference) < 0.05).mean())
+    return float((pw.mixed_p(y, design, inference, pilot.random) < 0.05).mean())
 
 
 def test_mixed_power_recovers_planted_effects():
     """Large planted effect: power near 1; a moderate one: the normal-theory power of the
     within-participant contrast (SE = sigma sqrt(2 / (n k)) in a balanced, counterbalanced
     design); zero: alpha within the binomial interval, with enough participants."""
-    pilot = pw.mixed_pilot(_planted_trials())
+    pilot = pw.mixed_pilot(_planted_trials(), random="participant")
     sigma = math.sqrt(pilot.sigma2)
     n, k, replicates = 12, 5, 400
     se = sigma * math.sqrt(2 / (n * k))
@@ -154,10 +154,10 @@ def test_mixed_power_recovers_planted_effects():
 
 
 def test_wald_z_is_anticonservative_with_few_participants():
-    """At 4 participants and 3 trials per condition the Wald z rejects a true null more often
-    than alpha (about 7% at alpha = 5%), which is why the report's mixed model uses the
-    between-within t (tests/analysis/test_calibrate.py)."""
-    pilot = pw.mixed_pilot(_planted_trials())
+    """At 4 participants and 3 trials per condition the random-intercept model's Wald z rejects
+    a true null more often than alpha (about 7% at alpha = 5%), which is why the report's mixed
+    model uses a t (tests/analysis/test_calibrate.py)."""
+    pilot = pw.mixed_pilot(_planted_trials(), random="participant")
     replicates = 4000
     rate = _mixed_power(pilot, 0.0, 4, 3, replicates, 5, inference="wald_z")
     low = pw.power_ci(int(rate * replicates), replicates)[1]
