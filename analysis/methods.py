@@ -39,12 +39,16 @@ REFERENCES: tuple[str, ...] = (
     "Journal of Statistics*, 6(2), 65-70.",
     "Kerby, D. S. (2014). The simple difference formula: An approach to teaching nonparametric "
     "correlation. *Comprehensive Psychology*, 3, 11.IT.3.1.",
+    "Kuznetsova, A., Brockhoff, P. B., & Christensen, R. H. B. (2017). lmerTest package: Tests "
+    "in linear mixed effects models. *Journal of Statistical Software*, 82(13), 1-26.",
     "Lakens, D. (2013). Calculating and reporting effect sizes to facilitate cumulative science: "
     "a practical primer for t-tests and ANOVAs. *Frontiers in Psychology*, 4, 863.",
     "NASA Ames Research Center, Human Performance Research Group (1986). *NASA Task Load Index "
     "(TLX) v1.0: Paper and pencil package*.",
     "Seabold, S., & Perktold, J. (2010). Statsmodels: Econometric and statistical modeling with "
     "Python. *Proceedings of the 9th Python in Science Conference*.",
+    "Satterthwaite, F. E. (1946). An approximate distribution of estimates of variance "
+    "components. *Biometrics Bulletin*, 2(6), 110-114.",
     "Shapiro, S. S., & Wilk, M. B. (1965). An analysis of variance test for normality (complete "
     "samples). *Biometrika*, 52(3-4), 591-611.",
     "Student (1908). The probable error of a mean. *Biometrika*, 6(1), 1-25.",
@@ -190,7 +194,8 @@ def protocol_sentences(trials: pd.DataFrame, protocol: Mapping | None = None) ->
 
 
 def tests_sentences(conditions: list[str], *, primary: str = "assisted", reference: str = REFERENCE,
-                    mixed: bool = True, mixed_inference: str = "wald_z") -> str:
+                    mixed: bool = True, mixed_inference: str = "wald_z",
+                    mixed_random: str = "participant_condition") -> str:
     """The analysis: unit of analysis, the tests, the Holm families.
 
     Parameters
@@ -201,9 +206,11 @@ def tests_sentences(conditions: list[str], *, primary: str = "assisted", referen
         The primary comparison's condition and the reference condition.
     mixed : bool
         Whether the mixed model was fitted.
-    mixed_inference : {"wald_z", "containment_t"}
-        How its fixed effects were tested: Wald z, or t with the between-within degrees of
-        freedom.
+    mixed_inference : {"wald_z", "containment_t", "satterthwaite_t"}
+        How its fixed effects were tested: Wald z, t on the degrees of freedom of the level that
+        contains the condition effect, or t on Satterthwaite's degrees of freedom.
+    mixed_random : {"participant", "participant_condition"}
+        Its random structure.
 
     Returns
     -------
@@ -221,14 +228,24 @@ def tests_sentences(conditions: list[str], *, primary: str = "assisted", referen
             "matched-pairs rank-biserial correlation (Wilcoxon, 1945; Kerby, 2014); and a "
             "Shapiro-Wilk test of the differences (Shapiro & Wilk, 1965).")
     if mixed:
+        cell = mixed_random == "participant_condition"
+        level = ("participant x condition cells" if cell else "trials")
         text += (" As a sensitivity analysis, a linear mixed model of the trial-level completion "
-                 "times of successful test trials with condition, practice (the trial's position "
-                 "in the session) and condition order as fixed effects and a random intercept per "
-                 "participant was fitted by REML (statsmodels MixedLM; Seabold & Perktold, 2010); "
-                 + ("its condition effects were tested with t on the between-within degrees of "
-                    "freedom (trials - participants - within-participant fixed effects), with 95% CIs "
-                    "from that t." if mixed_inference == "containment_t" else
-                    "its condition effects were tested with Wald z, with Wald 95% CIs."))
+                 "times of successful test trials of each condition and the reference, with "
+                 "condition, practice (the trial's position in the session) and condition order "
+                 "as fixed effects and "
+                 + ("random intercepts per participant and per participant x condition (so that "
+                    "the condition's effect may differ between participants)" if cell else
+                    "a random intercept per participant")
+                 + ", was fitted by REML (the harness's own fit, which gives the estimates of "
+                 "statsmodels MixedLM; Seabold & Perktold, 2010); "
+                 + (f"its condition effect was tested with t on the degrees of freedom of the "
+                    f"{level} (their number - participants - within-participant fixed effects), "
+                    f"with 95% CIs from that t." if mixed_inference == "containment_t" else
+                    "its condition effect was tested with t on Satterthwaite's degrees of freedom "
+                    "(Satterthwaite, 1946; as lmerTest computes them, Kuznetsova et al., 2017), "
+                    "with 95% CIs from that t." if mixed_inference == "satterthwaite_t" else
+                    "its condition effect was tested with Wald z, with Wald 95% CIs."))
     text += (" All p values are two-sided; Holm's correction (Holm, 1979) was applied within "
              f"each family of tests: primary (the t-tests on completion time and workload, "
              f"{primary} vs {reference}), secondary (the other t-tests), nonparametric, "
@@ -278,7 +295,8 @@ def software_sentence(versions: Mapping[str, str] | None = None, code_version: s
 
 def methods_paragraphs(trials: pd.DataFrame, *, conditions: list[str], protocol: Mapping | None = None,
                        tlx_form: TlxFormSpec | Mapping | None = None, has_tlx: bool = True,
-                       mixed: bool = True, mixed_inference: str = "wald_z", code_version: str | None = None,
+                       mixed: bool = True, mixed_inference: str = "wald_z",
+                       mixed_random: str = "participant_condition", code_version: str | None = None,
                        versions: Mapping[str, str] | None = None) -> list[str]:
     """The report's methods section.
 
@@ -296,8 +314,9 @@ def methods_paragraphs(trials: pd.DataFrame, *, conditions: list[str], protocol:
         Whether the study holds NASA-TLX forms.
     mixed : bool
         Whether the mixed model was fitted.
-    mixed_inference : {"wald_z", "containment_t"}
-        How its fixed effects were tested (see :func:`tests_sentences`).
+    mixed_inference, mixed_random : str
+        How its fixed effects were tested and its random structure (see
+        :func:`tests_sentences`).
     code_version : str, optional
         The harness's version the trials were recorded with.
     versions : mapping, optional
@@ -313,7 +332,8 @@ def methods_paragraphs(trials: pd.DataFrame, *, conditions: list[str], protocol:
     out = [protocol_sentences(trials, protocol)]
     if has_tlx:
         out.append(nasa_tlx_sentence(tlx_form))
-    out.append(tests_sentences(conditions, mixed=mixed, mixed_inference=mixed_inference))
+    out.append(tests_sentences(conditions, mixed=mixed, mixed_inference=mixed_inference,
+                               mixed_random=mixed_random))
     out.append(software_sentence(versions, code_version))
     return out
 

@@ -856,8 +856,12 @@ def assumption_notes(pilots: dict[str, PairedPilot], mp: Optional[MixedPilot], a
                      "Holm is applied to their two p-values; an outcome not varied by the effect "
                      "source stays at its pilot estimate.")
     if mp is not None:
+        cell = mp.random == "participant_condition"
         notes.append("Mixed model: every trial succeeds; orders alternate between participants; "
-                     "the pilot's variance components are taken as known. Its p is the report's: "
-                     "the t with between-within degrees of freedom (a Wald z rejected a true null "
-                     "at about .066 with 4 participants x 3 trials per condition).")
+                     "the pilot's variance components "
+                     + ("(participant, participant x condition, residual) " if cell else
+                        "(participant, residual) ")
+                     + "are taken as known. Its p is the report's: the t on the degrees of "
+                     "freedom of the " + ("participant x condition cells" if cell else "trials")
+                     + " (a Wald z is anticonservative with few participants: docs/calibrate.md).")
     return notes

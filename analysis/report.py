@@ -439,6 +439,7 @@ def _build(w: _Writer, a: Analysis, trials, tlx, provenance: Mapping, segmentati
                                            tlx_form=context.get("tlx_form"), has_tlx=tlx is not None,
                                            mixed=context.get("mixed", True),
                                            mixed_inference=_mixed_inference(a.statistics),
+                                           mixed_random=_mixed_random(a.statistics),
                                            code_version=str(code_version) if code_version else None,
                                            versions=context.get("software")):
         w.add(Paragraph(text))
@@ -528,10 +529,20 @@ def _build(w: _Writer, a: Analysis, trials, tlx, provenance: Mapping, segmentati
 
 
 def _mixed_inference(statistics: pd.DataFrame) -> str:
-    """How the mixed model's rows were tested: t with degrees of freedom where they carry a df,
-    else Wald z."""
+    """How the mixed model's rows were tested (from their df and notes): t on Satterthwaite's
+    or on the containing level's degrees of freedom where they carry a df, else Wald z."""
     rows = statistics[statistics["test"] == "mixedlm"]
-    return "containment_t" if rows["df"].notna().any() else "wald_z"
+    if not rows["df"].notna().any():
+        return "wald_z"
+    return ("satterthwaite_t" if rows["note"].astype(str).str.contains("Satterthwaite").any()
+            else "containment_t")
+
+
+def _mixed_random(statistics: pd.DataFrame) -> str:
+    """The mixed model's random structure, from its rows' notes."""
+    rows = statistics[statistics["test"] == "mixedlm"]
+    cell = rows["note"].astype(str).str.contains("participant:condition", regex=False).any()
+    return "participant_condition" if cell else "participant"
 
 
 def _statistics_blocks(w: _Writer, a: Analysis, caveats: list[str]) -> None:

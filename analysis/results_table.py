@@ -152,7 +152,7 @@ def other_tests_table(statistics: pd.DataFrame) -> pd.DataFrame:
     for r in s.itertuples(index=False):
         d = MEASURE_DIGITS.get(r.outcome, 2)
         symbol = {"wilcoxon": "W", "shapiro": "W", "mixedlm": "z"}[r.test]
-        if r.test == "mixedlm" and np.isfinite(r.df):  # t with between-within df, not Wald z
+        if r.test == "mixedlm" and np.isfinite(r.df):  # a t (its df in the row), not Wald z
             symbol = f"t({int(r.df)})"
         stat_digits = {"wilcoxon": 1, "shapiro": 3, "mixedlm": 2}[r.test]
         est = ""
