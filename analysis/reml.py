@@ -244,8 +244,8 @@ def fit_studies(stats: MemberStats, studies: np.ndarray, *, random: str = RANDOM
         The random structure (:data:`RANDOM_EFFECTS`).
     grid, iterations : int
         For ``participant``: points of the log-ratio grid and golden-section steps. For
-        ``participant_condition`` the grid is 16 x 16 and the compass search takes at most
-        ``4 * iterations`` steps.
+        ``participant_condition`` the grid is 12 x 12 and the compass search takes at most
+        ``4 * iterations`` rounds.
     chunk : int
         Studies fitted together (bounds the memory).
 
@@ -276,6 +276,9 @@ class _Gathered:
         self.m = stats.m[idx]                                   # (R, n, K)
         self.x_sum, self.y_sum = stats.x_sum[idx], stats.y_sum[idx]
         self.xx, self.xy, self.yy = xx[idx], xy[idx], yy[idx]
+        R, n, K, p = self.x_sum.shape
+        self.xx_flat = self.xx.reshape(R, n * K, p * p)
+        self.xy_flat = self.xy.reshape(R, n * K, p)
         self.a_w = stats.a_w[idx].sum(axis=1)
         self.c_w = stats.c_w[idx].sum(axis=1)
         self.s_w = stats.s_w[idx].sum(axis=1)
@@ -302,15 +305,17 @@ class _Gathered:
             logdet_v = np.zeros(len(gamma))
         else:
             w = 1.0 / (1.0 + self.m * omega[:, None, None])
-            A = self.a_w + np.einsum("rnk,rnkpq->rpq", w, self.xx)
-            c = self.c_w + np.einsum("rnk,rnkp->rp", w, self.xy)
+            wf = w.reshape(len(w), 1, -1)                            # (R, 1, n K)
+            A = self.a_w + (wf @ self.xx_flat).reshape(self.a_w.shape)
+            c = self.c_w + (wf @ self.xy_flat)[:, 0]
             s = self.s_w + (w * self.yy).sum(axis=(1, 2))
-            gx = np.einsum("rnk,rnkp->rnp", w, self.x_sum)
-            gy, h = (w * self.y_sum).sum(axis=2), (w * self.m).sum(axis=2)
-            logdet_v = -np.log(w).sum(axis=(1, 2))
+            gx = _sum_cells(w[..., None] * self.x_sum)
+            gy, h = _sum_cells(w * self.y_sum), _sum_cells(w * self.m)
+            logdet_v = -np.log(w).reshape(len(w), -1).sum(axis=1)
         f = gamma[:, None] / (1.0 + gamma[:, None] * h)
-        A = A - np.einsum("rn,rnp,rnq->rpq", f, gx, gx) + self.ridge
-        c = c - np.einsum("rn,rnp,rn->rp", f, gx, gy)
+        fgx = gx * f[..., None]
+        A = A - np.swapaxes(fgx, 1, 2) @ gx + self.ridge
+        c = c - ((f * gy)[:, None, :] @ gx)[:, 0]
         s = s - (f * gy * gy).sum(axis=1)
         logdet_v = logdet_v + np.log1p(gamma[:, None] * h).sum(axis=1)
         beta = np.linalg.solve(A, c[..., None])[..., 0]
@@ -336,6 +341,14 @@ class _Gathered:
         s2 = variances[:, 0]
         _, A, _, _, _ = self.parts(variances[:, 1] / s2, variances[:, 2] / s2)
         return np.einsum("rpp->rp", np.linalg.inv(A)) * s2[:, None]
+
+
+def _sum_cells(a: np.ndarray) -> np.ndarray:
+    """``a.sum(axis=2)`` over the few cells, as a loop (numpy reduces a short axis slowly)."""
+    out = a[:, :, 0]
+    for k in range(1, a.shape[2]):
+        out = out + a[:, :, k]
+    return out
 
 
 def _fit_chunk(stats: MemberStats, idx: np.ndarray, random: str, grid: int,
@@ -471,13 +484,15 @@ def maximise_log_ratio(ll_at, replicates: int, *, grid: int, iterations: int) ->
     return (lo + hi) / 2
 
 
-def maximise_two_log_ratios(ll_at, replicates: int, *, grid: int = 16, iterations: int = 120,
+def maximise_two_log_ratios(ll_at, replicates: int, *, grid: int = 12, iterations: int = 160,
                             tolerance: float = 1e-8) -> tuple[np.ndarray, np.ndarray]:
     """The two log variance ratios at which each replicate's profile REML likelihood is largest:
     the best point of a ``grid`` x ``grid`` grid over :data:`LOG_RATIO_RANGE`, then a compass
-    search (each replicate moves to the best of its four neighbours at its step, or halves its
-    step, until its step is below ``tolerance``; at most ``iterations`` steps). A replicate's
-    result does not depend on the others fitted with it.
+    search with a parabolic step: each replicate evaluates its four neighbours at its step and
+    the vertex of the parabolas through them, moves to the best point if it is better, and sets
+    its step from the vertex's distance (halving it when it did not move), until its step is
+    below ``tolerance`` (at most ``iterations`` rounds). Every move increases the likelihood, and
+    a replicate's result does not depend on the others fitted with it.
 
     Parameters
     ----------
@@ -491,6 +506,7 @@ def maximise_two_log_ratios(ll_at, replicates: int, *, grid: int = 16, iteration
         (replicates,) the maximising log ratios.
     """
     lo_t, hi_t = LOG_RATIO_RANGE
+    floor = lo_t - 6.0
     axis = np.linspace(lo_t, hi_t, grid)
     best_ll = np.full(replicates, -np.inf)
     a = np.zeros(replicates)
@@ -502,20 +518,35 @@ def maximise_two_log_ratios(ll_at, replicates: int, *, grid: int = 16, iteration
             best_ll = np.where(better, ll, best_ll)
             a, b = np.where(better, ta, a), np.where(better, tb, b)
     step = np.full(replicates, axis[1] - axis[0])
-    moves = ((1, 0), (-1, 0), (0, 1), (0, -1))
+
+    def vertex(f_minus, f_plus, s):
+        curvature = f_plus - 2 * best_ll + f_minus
+        with np.errstate(invalid="ignore", divide="ignore"):
+            d = s * (f_minus - f_plus) / (2 * curvature)
+        return np.where(curvature < 0, np.clip(np.nan_to_num(d), -2 * s, 2 * s), 0.0), curvature < 0
+
     for _ in range(iterations):
         active = step >= tolerance          # a converged replicate stays where it is
         if not active.any():
             break
+        s = np.where(active, step, 0.0)
+        points = [(np.clip(a + s, floor, hi_t), b), (np.clip(a - s, floor, hi_t), b),
+                  (a, np.clip(b + s, floor, hi_t)), (a, np.clip(b - s, floor, hi_t))]
+        values = [ll_at(pa, pb) for pa, pb in points]
+        da, concave_a = vertex(values[1], values[0], s)
+        db, concave_b = vertex(values[3], values[2], s)
+        points.append((np.clip(a + da, floor, hi_t), np.clip(b + db, floor, hi_t)))
+        values.append(ll_at(*points[-1]))
         cand_ll, cand_a, cand_b = best_ll, a, b
-        for da, db in moves:
-            na = np.where(active, np.clip(a + da * step, lo_t - 6.0, hi_t), a)
-            nb = np.where(active, np.clip(b + db * step, lo_t - 6.0, hi_t), b)
-            ll = ll_at(na, nb)
-            better = ll > cand_ll
+        for (pa, pb), ll in zip(points, values):
+            better = active & (ll > cand_ll)
             cand_ll = np.where(better, ll, cand_ll)
-            cand_a, cand_b = np.where(better, na, cand_a), np.where(better, nb, cand_b)
+            cand_a, cand_b = np.where(better, pa, cand_a), np.where(better, pb, cand_b)
         moved = cand_ll > best_ll
         best_ll, a, b = cand_ll, cand_a, cand_b
-        step = np.where(moved, step, step / 2)
+        near = 4 * np.maximum(np.abs(da), np.abs(db))
+        new_step = np.where(moved, step, step / 2)
+        new_step = np.where(concave_a & concave_b, np.minimum(new_step, np.maximum(near, tolerance / 2)),
+                            new_step)
+        step = np.where(active, new_step, step)
     return a, b
