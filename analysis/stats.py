@@ -252,9 +252,9 @@ DEFAULT_MIXED_INFERENCE = MIXED_INFERENCE[0]
 #: (a random intercept per participant) or ``participant_condition`` (and one per participant x
 #: condition cell: the condition's effect may differ between participants).
 #: The default is ``participant_condition``: on planted data whose condition effect differs
-#: between participants the random-intercept model rejected a true null at .16-.18 at every n
+#: between participants the random-intercept model rejected a true null at .17-.42 at every n
 #: (python -m study.bench.mixed_type_i), and in the simulated population its 95% CI held the
-#: population's effect in 79-82% of studies of 4 against 95-98% with the cell term
+#: population's effect in 78-83% of studies of 4 against 97-98% with the cell term
 #: (docs/calibrate.md).
 MIXED_RANDOM: tuple[str, ...] = ("participant", "participant_condition")
 DEFAULT_MIXED_RANDOM = MIXED_RANDOM[1]
