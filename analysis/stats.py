@@ -526,7 +526,10 @@ def apa(row, label: str | None = None, unit: str | None = None) -> str:
             return f"{label}: mixed model not available{note}."
         ratio = (f"t({int(r['df'])}) = {_num(r['statistic'])}" if np.isfinite(r.get("df", np.nan))
                  else f"z = {_num(r['statistic'])}")
-        return (f"{label} (linear mixed model, random intercept per participant): {comp} vs {ref} "
+        model = ("random intercepts per participant and per participant x condition"
+                 if "participant:condition" in str(r.get("note", "")) else
+                 "random intercept per participant")
+        return (f"{label} (linear mixed model, {model}): {comp} vs {ref} "
                 f"b = {_num(r['mean_diff'])}{u}, 95% CI [{_num(r['ci_low'])}, {_num(r['ci_high'])}], "
                 f"{ratio}, {_fmt_p(r['p'])}, {n} participants{note}.")
     return f"{label}: {test} statistic = {_num(r['statistic'])}, {_fmt_p(r['p'])}, n = {n}{note}."
