@@ -149,3 +149,16 @@ def test_an_unknown_random_structure_is_one_line():
     with pytest.raises(ValueError, match="random='slope' is invalid: allowed: participant, "
                                          "participant_condition"):
         stats.mixed_model(_trials(n=3), random="slope")
+
+
+def test_satterthwaites_df_is_the_between_within_df_of_a_balanced_random_intercept_model():
+    """Balanced and counterbalanced, a within-participant contrast's variance depends on the
+    residual variance alone, so Satterthwaite's df is that variance's REML df: trials -
+    participants - within-participant fixed effects."""
+    df = _trials(n=6, k=3, seed=8)
+    df = df[df.condition != "placebo"]
+    row = stats.mixed_model(df, random="participant", inference="satterthwaite_t").iloc[0]
+    assert "Satterthwaite" in row.note
+    assert row.df == pytest.approx(len(df) - 6 - 2, rel=1e-3)
+    cell = stats.mixed_model(df, inference="satterthwaite_t").iloc[0]
+    assert 1 <= cell.df <= len(df) - 6 - 2
