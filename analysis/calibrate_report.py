@@ -27,7 +27,7 @@ FIGURE = "calibrate"
 #: The mixed model's random structures and inferences in words.
 RANDOM_WORDS = {"participant": "random intercept",
                 "participant_condition": "+ participant x condition"}
-INFERENCE_WORDS = {"wald_z": "Wald z", "containment_t": "t"}
+INFERENCE_WORDS = {"wald_z": "Wald z", "containment_t": "t", "satterthwaite_t": "Satterthwaite t"}
 
 
 def test_label(outcome: str, test: str, random: str, inference: str, correction: str) -> str:
@@ -99,7 +99,7 @@ def _power_panel(ax, table, comparison, contrast) -> None:
                   & (table["random"] == random)
                   & (table["inference"] == "containment_t")].sort_values("n")
         if len(m):
-            ax.plot(m["n"], m["rate"], ":", color=f"C{2 + k}",
+            ax.plot(m["n"], m["rate"], ":", color=("C2", "C4")[k % 2],
                     label=f"population ({test_label('', 'mixedlm', random, 'containment_t', '')})")
     for level in (0.8, 0.9):
         ax.axhline(level, color="0.6", lw=0.7, ls="--")
