@@ -5,7 +5,8 @@ once, what the report's primary analysis needs of each member:
 
 - per non-reference condition and primary outcome, the member's paired difference (condition
   minus unassisted; participant means as :mod:`analysis.units` computes them: successful test
-  trials for completion time, the condition's NASA-TLX forms for WWL), NaN where the member has
+  trials for completion time, the condition's NASA-TLX forms for the workload measure of their
+  form: WWL, or raw TLX for a raw form), NaN where the member has
   no pair;
 - the member's counterbalancing group (its order of conditions in the test phase);
 - per non-reference condition, the sufficient statistics of the report's mixed model of that
@@ -28,7 +29,6 @@ import numpy as np
 import pandas as pd
 
 from . import units
-from .compare import PRIMARY_MEASURES
 from .reml import MemberStats, member_stats
 from .schema import REFERENCE
 
@@ -90,7 +90,7 @@ def population_from_tables(trials: pd.DataFrame, tlx: pd.DataFrame | None, *,
     -------
     Population
     """
-    from .power import mixed_trials
+    from .power import mixed_trials, primary_measures
 
     order = units.condition_order(trials, phase)
     members = np.array(sorted(order.index), dtype=object)
@@ -99,10 +99,11 @@ def population_from_tables(trials: pd.DataFrame, tlx: pd.DataFrame | None, *,
     used = trials[trials["phase"] == phase]
     conditions = [c for c in units.ordered_conditions(used["condition"]) if c != REFERENCE]
 
+    primary = primary_measures(tlx)
     values = {"completion_time_s": units.trial_values(trials, "completion_time_s", phase)}
     if tlx is not None and len(tlx):
-        values["wwl"] = units.tlx_values(units.tlx_forms(tlx)[0], "wwl", collapse=False)
-    outcomes = [m for m in PRIMARY_MEASURES if m in values and len(values[m])]
+        values[primary[1]] = units.tlx_values(units.tlx_forms(tlx)[0], primary[1], collapse=False)
+    outcomes = [m for m in primary if m in values and len(values[m])]
     differences = {}
     for m in outcomes:
         wide = values[m].pivot_table(index="participant", columns="condition", values="value",

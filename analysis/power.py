@@ -44,6 +44,7 @@ from scipy import stats as sps
 
 from . import stats, units
 from .compare import PRIMARY_MEASURES, analyse
+from .schema import tlx_form_of
 from . import reml
 from .schema import PRIMARY_COMPARISON, REFERENCE
 
@@ -197,9 +198,18 @@ class MixedPilot:
     random: str = stats.DEFAULT_MIXED_RANDOM
 
 
+def primary_measures(tlx: pd.DataFrame | None) -> tuple[str, str]:
+    """The report's primary outcomes for a pilot: completion time and its NASA-TLX form's
+    workload measure (``wwl`` for a weighted form, ``raw_tlx`` for a raw one; ``wwl`` without
+    forms), as :func:`analysis.report.write_report` takes them."""
+    workload = tlx_form_of(tlx).workload_measure if tlx is not None and len(tlx) else "wwl"
+    return ("completion_time_s", workload)
+
+
 def primary_pairs(trials: pd.DataFrame, tlx: pd.DataFrame | None, phase: str | None = "test",
                   comparison: str = PRIMARY_COMPARISON):
-    """The report's analysis of the pilot (no mixed model) and its primary outcomes' pairs.
+    """The report's analysis of the pilot (no mixed model) and its primary outcomes' pairs
+    (:func:`primary_measures`).
 
     Returns
     -------
@@ -208,9 +218,10 @@ def primary_pairs(trials: pd.DataFrame, tlx: pd.DataFrame | None, phase: str | N
         outcome -> wide table (``participant``, unassisted, ``comparison``) of participants with
         both conditions, for each primary outcome with any value.
     """
-    a = analyse(trials, tlx, phase=phase, mixed=False)
+    primary = primary_measures(tlx)
+    a = analyse(trials, tlx, phase=phase, mixed=False, workload=primary[1])
     pairs = {}
-    for m in PRIMARY_MEASURES:
+    for m in primary:
         v = a.values[a.values["measure"] == m]
         if len(v):
             pairs[m] = units.paired(v, comparison, REFERENCE, m)[0]
@@ -242,7 +253,7 @@ def paired_pilots(trials: pd.DataFrame, tlx: pd.DataFrame | None, *,
     Returns
     -------
     dict
-        outcome -> :class:`PairedPilot`, in PRIMARY_MEASURES order.
+        outcome -> :class:`PairedPilot`, in :func:`primary_measures` order.
 
     Raises
     ------
@@ -250,13 +261,14 @@ def paired_pilots(trials: pd.DataFrame, tlx: pd.DataFrame | None, *,
         No primary outcome; fewer than 2 participants with both conditions; differences without
         variance.
     """
+    primary = primary_measures(tlx)
     a, pairs = primary_pairs(trials, tlx, phase, comparison)
     if not pairs:
         raise PowerInputError("the pilot has none of the primary outcomes "
-                              f"({', '.join(PRIMARY_MEASURES)})")
+                              f"({', '.join(primary)})")
     tpc = _trials_per_condition(trials, phase)
     return {m: _paired_pilot(a.statistics, pairs[m], m, tpc, comparison)
-            for m in PRIMARY_MEASURES if m in pairs}
+            for m in primary if m in pairs}
 
 
 def check_outcomes(outcomes: Sequence[str] | None, pilots: dict[str, PairedPilot]) -> list[str]:
@@ -270,10 +282,11 @@ def check_outcomes(outcomes: Sequence[str] | None, pilots: dict[str, PairedPilot
     """
     if not outcomes:
         return list(pilots)
+    family = tuple(dict.fromkeys(PRIMARY_MEASURES + ("raw_tlx",)))
     for m in outcomes:
-        if m not in PRIMARY_MEASURES:
+        if m not in family:
             raise PowerInputError(f"outcomes={m!r} is invalid: the primary family holds "
-                                  f"{', '.join(PRIMARY_MEASURES)}")
+                                  f"{', '.join(family)}")
         if m not in pilots:
             raise PowerInputError(f"outcomes={m!r} is invalid: the pilot has no {m} values "
                                   f"(it has: {', '.join(pilots)})")

@@ -25,8 +25,9 @@ from study.errors import UserError
 from study.storage.config import StorageConfig
 from study.verbs._records import open_store, require_study
 
-#: The outcomes a power analysis can model (the report's primary family).
-OUTCOMES = ("completion_time_s", "wwl")
+#: The outcomes a power analysis can model (the report's primary family: completion time and
+#: the NASA-TLX form's workload measure, WWL for a weighted form, raw TLX for a raw one).
+OUTCOMES = ("completion_time_s", "wwl", "raw_tlx")
 
 
 @dataclass
@@ -40,7 +41,8 @@ class PowerConfig:
     overwrite: bool = False
     #: Include familiarisation trials, as ``study report include_familiarisation=true`` does.
     include_familiarisation: bool = False
-    #: Primary outcomes to report (default: those the pilot has; completion_time_s, wwl).
+    #: Primary outcomes to report (default: those the pilot has; completion_time_s and wwl, or
+    #: raw_tlx for a raw NASA-TLX form).
     outcomes: Optional[List[str]] = None
     #: Participant counts of the paired t-test simulation.
     n: List[int] = field(default_factory=lambda: list(range(4, 41, 2)))

@@ -184,6 +184,21 @@ def test_power_study_on_the_seed_pilot():
     pd.testing.assert_frame_equal(t, again.table)
 
 
+def test_a_raw_tlx_pilot_plans_for_its_raw_tlx():
+    """The report's primary workload outcome follows the NASA-TLX form (raw TLX for a raw
+    form), and so does the power analysis of a pilot recorded with it."""
+    tlx = seed_tlx()
+    tlx["tlx_form"] = "raw-step5-scales"
+    tlx = validate_tlx(tlx.drop(columns=[c for c in tlx.columns if c.startswith("w_")] + ["wwl"]))
+    trials = validate_trials(seed_trials())
+    assert pw.primary_measures(tlx) == ("completion_time_s", "raw_tlx")
+    res = pw.power_study(trials, tlx, ns=[4, 8], replicates=200, mixed=False)
+    assert set(res.table["outcome"]) == {"completion_time_s", "raw_tlx"}
+    assert res.pilot["primary_family"] == ["completion_time_s", "raw_tlx"]
+    with pytest.raises(pw.PowerInputError, match="the pilot has no wwl values"):
+        pw.power_study(trials, tlx, ns=[4], replicates=10, mixed=False, outcomes=["wwl"])
+
+
 # -- the CLI --------------------------------------------------------------------------------------
 
 @pytest.fixture(scope="module")
