@@ -14,7 +14,11 @@ from __future__ import annotations
 
 import mujoco
 import numpy as np
-from numpy.linalg import _umath_linalg
+
+try:  # numpy's own LAPACK wrapper (numpy is pinned); np.linalg.inv calls the same routine
+    from numpy.linalg import _umath_linalg
+except ImportError:  # pragma: no cover - a numpy without the private module
+    _umath_linalg = None
 
 from study.sim.geometry import norm, rotation_error
 from study.sim.scene import ARM_JOINTS, GEN3_LIMITS, WRIST_JOINTS
@@ -28,6 +32,8 @@ _peak, _all, _any = np.maximum.reduce, np.logical_and.reduce, np.logical_or.redu
 def _inverse(a: np.ndarray) -> np.ndarray:
     """``np.linalg.inv`` of a float64 matrix: the same LAPACK routine, without the wrapper's
     checks and error-state context (``J J^T + lambda^2 I`` is positive definite, never singular)."""
+    if _umath_linalg is None:  # pragma: no cover
+        return np.linalg.inv(a)
     return _umath_linalg.inv(a, signature="d->d")
 
 
