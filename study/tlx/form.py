@@ -174,22 +174,9 @@ def run_form(rng: np.random.Generator, *, ask: Optional[Callable[[str], str]] = 
             for line in form.summary_lines():
                 say(line)
 
-            def confirm(t: str):
-                s = t.strip().lower()
-                if s in ("y", "yes"):
-                    return "save"
-                if s in ("n", "no"):
-                    return "discard"
-                if s in {str(i) for i in range(1, len(KEYS) + 1)}:
-                    return int(s)
-                if not s:
-                    raise TlxError("empty entry: type y to save, n to discard, or 1-6 to change a "
-                                   "rating")
-                raise TlxError(f"{t.strip()!r}: type y to save, n to discard, or 1-6 to change a "
-                               "rating")
-
             say("  (1-6: change the rating of that scale, in the order above)")
-            answer = prompt("Save this form? [y/n/1-6]: ", confirm)
+            answer = prompt("Save this form? [y/n/1-6]: ", lambda t: parse_confirm(
+                t, {str(i): i for i in range(1, len(KEYS) + 1)}, "1-6 to change a rating"))
             if answer == "save":
                 return form
             if answer == "discard":
@@ -202,28 +189,33 @@ def run_form(rng: np.random.Generator, *, ask: Optional[Callable[[str], str]] = 
         return None
 
 
+def parse_confirm(text: str, changes: dict, hint: str):
+    """The answer to "Save this form?": ``save`` for y/yes, ``discard`` for n/no, the value of a
+    key of ``changes`` for that key; anything else is a :class:`TlxError` naming what to type
+    (``hint`` says what the changes are)."""
+    s = text.strip().lower()
+    if s in ("y", "yes"):
+        return "save"
+    if s in ("n", "no"):
+        return "discard"
+    if s in changes:
+        return changes[s]
+    said = "empty entry" if not s else repr(text.strip())
+    raise TlxError(f"{said}: type y to save, n to discard, or {hint}")
+
+
 def _confirm_score(spec: TlxFormSpec, prompt, say) -> Optional[TlxForm]:
     """A score-only form: the block's WWL or raw TLX, shown and confirmed (or typed again)."""
     while True:
         score = prompt(f"The block's {spec.workload_name} [0 ... 100]: ",
                        lambda t: parse_score(t, spec))
         form = TlxForm.score_only(score, spec)
-
-        def confirm(t: str):
-            s = t.strip().lower()
-            if s in ("y", "yes"):
-                return "save"
-            if s in ("n", "no"):
-                return "discard"
-            if s in ("c", "change"):
-                return "change"
-            raise TlxError(f"{t.strip()!r}: type y to save, n to discard, or c to change it")
-
         say("")
         say("Summary:")
         for line in form.summary_lines():
             say(line)
-        answer = prompt("Save this form? [y/n/c]: ", confirm)
+        answer = prompt("Save this form? [y/n/c]: ", lambda t: parse_confirm(
+            t, {"c": "change", "change": "change"}, "c to change it"))
         if answer == "save":
             return form
         if answer == "discard":
