@@ -263,8 +263,10 @@ def latex_escape(s: str) -> str:
 
 #: What a document that inputs the report's tables needs in its preamble.
 LATEX_PACKAGES: tuple[str, ...] = ("booktabs", "graphicx")
-
-
+#: Most rows of one LaTeX tabular: a longer table is split into parts of at most this many rows
+#: (each with the header, the parts after the first captioned "continued"), so that every part
+#: fits a page.
+LONG_TABLE_ROWS = 40
 
 
 def to_latex(df: pd.DataFrame, caption: str | None = None, label: str | None = None,
@@ -273,7 +275,10 @@ def to_latex(df: pd.DataFrame, caption: str | None = None, label: str | None = N
     width: a tabular wider than ``\\linewidth`` is scaled down to it (``\\resizebox``), a
     narrower one is left at its size. The including document needs ``\\usepackage{booktabs}``
     and ``\\usepackage{graphicx}`` (:data:`LATEX_PACKAGES`). It is wrapped in a ``table`` float
-    when a caption or label is given. An "All" row gets a rule above.
+    when a caption or label is given. A table of more than :data:`LONG_TABLE_ROWS` rows (a
+    large study's per-participant table) is split into parts of near-equal size, each a tabular
+    of its own with the header (in a float of its own, captioned "(continued)" after the first),
+    so that each fits a page. An "All" row gets a rule above.
 
     Parameters
     ----------
@@ -291,23 +296,37 @@ def to_latex(df: pd.DataFrame, caption: str | None = None, label: str | None = N
     headers = headers or {}
     spec = "".join("r" if is_numeric_column(df[c]) else "l" for c in df.columns)
     head = " & ".join(headers.get(c, latex_escape(c)) for c in df.columns)
+    note = "% needs \\usepackage{" + ",".join(LATEX_PACKAGES) + "}\n"
+    rows = _cells(df, digits)
+    parts = max(1, -(-len(rows) // LONG_TABLE_ROWS))
+    size = -(-len(rows) // parts) if rows else 0
+    chunks = [rows[i:i + size] for i in range(0, len(rows), size)] if rows else [[]]
+    return note + "\n".join(
+        _tabular(chunk, spec, head, caption if k == 0 or caption is None else
+                 f"{caption} (continued)", label if k == 0 else None,
+                 float_=caption is not None or label is not None, last=k == len(chunks) - 1)
+        for k, chunk in enumerate(chunks))
+
+
+def _tabular(rows: list, spec: str, head: str, caption: str | None, label: str | None, *,
+             float_: bool, last: bool) -> str:
+    """One tabular of :func:`to_latex`, scaled to the text width, in a float when captioned."""
     lines = [r"\resizebox{\ifdim\width>\linewidth\linewidth\else\width\fi}{!}{%",
              rf"\begin{{tabular}}{{@{{}}{spec}@{{}}}}", r"\toprule", head + r" \\", r"\midrule"]
-    for row in _cells(df, digits):
+    for row in rows:
         if row and row[0] == ALL:
             lines.append(r"\midrule")
         lines.append(" & ".join(latex_escape(x) for x in row) + r" \\")
     lines += [r"\bottomrule", r"\end{tabular}}"]
     body = "\n".join(lines)
-    note = "% needs \\usepackage{" + ",".join(LATEX_PACKAGES) + "}\n"
-    if caption is None and label is None:
-        return note + body + "\n"
+    if not float_:
+        return body + ("\n" if last else "\n\\par\\medskip\n")
     parts = [r"\begin{table}[tbp]", r"\centering"]
     if caption:
         parts.append(rf"\caption{{{latex_escape(caption)}}}")
     if label:
         parts.append(rf"\label{{{label}}}")
-    return note + "\n".join(parts + [body, r"\end{table}"]) + "\n"
+    return "\n".join(parts + [body, r"\end{table}"]) + "\n"
 
 
 def to_csv(df: pd.DataFrame, path: str | Path) -> Path:

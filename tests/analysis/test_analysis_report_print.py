@@ -97,3 +97,36 @@ def test_every_latex_table_compiles_within_the_page_width(report, tmp_path):
     for col in res.columns[3:]:                  # every number, "< .001" as set in math
         for cell in res[col]:
             assert squeeze(cell) in text, (col, cell)
+
+
+def test_a_long_latex_table_breaks_across_pages_with_its_header(tmp_path):
+    """A large study's per-participant table (more than LONG_TABLE_ROWS rows) is split into
+    parts that each fit a page: it compiles, runs over several pages with its header on each,
+    and keeps every row."""
+    from analysis.tables import LONG_TABLE_ROWS, to_latex
+
+    require_tools("pdflatex", "pdftotext")
+    for pkg in LATEX_PACKAGES:
+        require_latex_package(pkg)
+    n = 120
+    df = pd.DataFrame({"participant": [f"P{i:03d}" for i in range(1, n + 1)],
+                       "unassisted": [40.0 + i / 10 for i in range(n)],
+                       "assisted": [30.0 + i / 10 for i in range(n)]})
+    tex = to_latex(df, caption="Completion time (s) per participant", label="tab:people")
+    assert n > LONG_TABLE_ROWS and tex.count(r"\begin{tabular}") == 3
+    assert tex.count("(continued)") == 2 and tex.count(r"\label{tab:people}") == 1
+    (tmp_path / "people.tex").write_text(tex)
+    doc = tmp_path / "paper.tex"
+    doc.write_text("\n".join([r"\documentclass[a4paper]{article}",
+                              *(rf"\usepackage{{{pkg}}}" for pkg in LATEX_PACKAGES),
+                              r"\begin{document}", r"\input{people.tex}", r"\end{document}", ""]))
+    r = subprocess.run(["pdflatex", "-interaction=nonstopmode", "-halt-on-error", doc.name],
+                       cwd=tmp_path, capture_output=True, text=True, timeout=120)
+    log = (tmp_path / "paper.log").read_text(errors="replace")
+    assert r.returncode == 0, log[-3000:]
+    assert "Overfull \\hbox" not in log
+    pages = int(re.search(r"Output written on paper\.pdf \((\d+) pages?", log).group(1))
+    assert pages >= 2
+    text = pdf_text(tmp_path / "paper.pdf")
+    assert text.count("participant") >= pages          # the header on every page
+    assert all(f"P{i:03d}" in text for i in range(1, n + 1))
