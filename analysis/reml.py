@@ -395,8 +395,9 @@ def satterthwaite_df(g: _Gathered, gamma: np.ndarray, omega: np.ndarray, sigma2:
     ``2 phi^2 / (grad' C grad)`` with ``phi`` the effect's variance as a function of the
     variance parameters (residual, participant and, for ``participant_condition``, the cell's),
     ``grad`` its gradient and ``C`` the inverse of the REML log-likelihood's negative Hessian in
-    those parameters, both by central differences at the estimate (a variance at its boundary 0
-    is differenced on both sides). NaN where the Hessian is not negative definite.
+    those parameters, both by central differences at the estimate (steps of 1e-4 of each
+    variance, or of the residual variance for a smaller one; a variance at its boundary 0 is
+    differenced on both sides). NaN where the Hessian is not negative definite.
 
     Returns
     -------
@@ -406,24 +407,25 @@ def satterthwaite_df(g: _Gathered, gamma: np.ndarray, omega: np.ndarray, sigma2:
     theta = np.stack([sigma2, gamma * sigma2, omega * sigma2], axis=1)
     free = [0, 1] + ([2] if random == "participant_condition" else [])
     P = len(free)
-    step = 1e-4 * sigma2
+    # each parameter's step: 1e-4 of its size, or of the residual variance near the boundary
+    steps = [1e-4 * np.maximum(theta[:, j], sigma2) for j in free]
     unit = np.zeros((P, theta.shape[0], 3))
     for a, j in enumerate(free):
-        unit[a, :, j] = step
+        unit[a, :, j] = steps[a]
     f0 = g.restricted_ll(theta)
     H = np.zeros((theta.shape[0], P, P))
     grad = np.zeros((theta.shape[0], P, g.a_w.shape[1]))
     for a in range(P):
         plus, minus = g.restricted_ll(theta + unit[a]), g.restricted_ll(theta - unit[a])
-        H[:, a, a] = (plus - 2 * f0 + minus) / step ** 2
+        H[:, a, a] = (plus - 2 * f0 + minus) / steps[a] ** 2
         grad[:, a] = (g.fixed_variances(theta + unit[a]) - g.fixed_variances(theta - unit[a])) \
-            / (2 * step[:, None])
+            / (2 * steps[a][:, None])
         for b in range(a + 1, P):
             pp = g.restricted_ll(theta + unit[a] + unit[b])
             pm = g.restricted_ll(theta + unit[a] - unit[b])
             mp = g.restricted_ll(theta - unit[a] + unit[b])
             mm = g.restricted_ll(theta - unit[a] - unit[b])
-            H[:, a, b] = H[:, b, a] = (pp - pm - mp + mm) / (4 * step ** 2)
+            H[:, a, b] = H[:, b, a] = (pp - pm - mp + mm) / (4 * steps[a] * steps[b])
     info = -H
     definite = np.all(np.linalg.eigvalsh(info) > 0, axis=1)
     cov = np.linalg.inv(np.where(definite[:, None, None], info, np.eye(P)[None]))
