@@ -404,6 +404,13 @@ def satterthwaite_df(g: _Gathered, gamma: np.ndarray, omega: np.ndarray, sigma2:
     numpy.ndarray
         (R, p) degrees of freedom.
     """
+    with np.errstate(all="ignore"):
+        return _satterthwaite(g, gamma, omega, sigma2, random)
+
+
+def _satterthwaite(g: _Gathered, gamma, omega, sigma2, random) -> np.ndarray:
+    usable = np.isfinite(sigma2) & (sigma2 > 0)            # a perfect fit has no variance to vary
+    sigma2 = np.where(usable, sigma2, 1.0)
     theta = np.stack([sigma2, gamma * sigma2, omega * sigma2], axis=1)
     free = [0, 1] + ([2] if random == "participant_condition" else [])
     P = len(free)
@@ -427,7 +434,9 @@ def satterthwaite_df(g: _Gathered, gamma: np.ndarray, omega: np.ndarray, sigma2:
             mm = g.restricted_ll(theta - unit[a] - unit[b])
             H[:, a, b] = H[:, b, a] = (pp - pm - mp + mm) / (4 * steps[a] * steps[b])
     info = -H
-    definite = np.all(np.linalg.eigvalsh(info) > 0, axis=1)
+    usable &= np.isfinite(info).all(axis=(1, 2)) & np.isfinite(grad).all(axis=(1, 2))
+    info = np.where(usable[:, None, None], info, np.eye(P)[None])
+    definite = usable & np.all(np.linalg.eigvalsh(info) > 0, axis=1)
     cov = np.linalg.inv(np.where(definite[:, None, None], info, np.eye(P)[None]))
     phi = g.fixed_variances(theta)
     with np.errstate(invalid="ignore", divide="ignore"):

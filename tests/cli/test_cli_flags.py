@@ -86,5 +86,5 @@ def test_shell_completion_installs_and_answers_for_all_verbs():
     assert "correct" in query("study ") and "demos" in query("study ")
     assert "storage.root=" in query("study status storage.")
     assert query("study run protocol=") == ["protocol=calibrate", "protocol=seed",
-                                            "protocol=validity"]
+                                            "protocol=seed_placebo", "protocol=validity"]
     assert query("study nosuchverb x") == []

@@ -59,7 +59,7 @@ def test_run_help_lists_groups_options_and_keys():
     groups = {ln.split(":")[0].strip(): ln.split(":", 1)[1].strip() for ln in
               lines[lines.index("Config groups (GROUP=OPTION; the default first):") + 1:]
               [:5]}
-    assert groups["protocol"] == "seed (default) | calibrate | validity"
+    assert groups["protocol"] == "seed (default) | calibrate | seed_placebo | validity"
     assert groups["operator"] == "synthetic (default) | gamepad | keyboard | network"
     assert groups["assistance"].startswith("assist (default) | ")
     i = lines.index("  seed: int = 0")
