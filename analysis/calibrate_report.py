@@ -123,7 +123,7 @@ def _type_i_items(t: pd.DataFrame) -> list[str]:
         held = g.loc[(g["ci_low"] <= g["alpha"]) & (g["alpha"] <= g["ci_high"]), "n"].tolist()
         rates = ", ".join(f"{_num(r)} (n = {n})" for r, n in zip(g["rate"], g["n"]))
         text = f"{test_label(*key)}: {rates}. "
-        text += (f"Within the binomial range at every n. " if not outside else
+        text += ("Within the binomial range at every n. " if not outside else
                  f"Outside the binomial range at n = {', '.join(map(str, outside))}"
                  + (f", within at n = {', '.join(map(str, inside))}. " if inside else ". "))
         text += ("The population interval holds alpha at every n." if len(held) == len(g) else

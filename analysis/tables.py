@@ -21,7 +21,7 @@ import numpy as np
 import pandas as pd
 
 from . import units
-from .schema import PRIMARY_COMPARISON, REFERENCE, TLX_SCALES
+from .schema import PRIMARY_COMPARISON, REFERENCE
 
 ALL = "All"
 
