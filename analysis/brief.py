@@ -58,17 +58,19 @@ def brief_sentences(statistics: pd.DataFrame, comparisons: list[str], *,
     return out
 
 
-def families_sentence(comparisons: list[str], *, reference: str = REFERENCE) -> str:
-    """Which Holm family the brief's t-tests belong to, and the sign of the differences."""
+def families_sentence(comparisons: list[str], *, reference: str = REFERENCE,
+                      workload: str = "WWL") -> str:
+    """Which Holm family the brief's t-tests belong to, and the sign of the differences
+    (``workload``: the primary workload outcome in words, ``WWL`` or ``raw TLX``)."""
     sign = "differences are condition minus unassisted, so a negative difference means lower " \
            "with that condition."
     if PRIMARY_COMPARISON in comparisons:
-        text = (f"Primary family (Holm-corrected): the paired t-tests on completion time and WWL, "
+        text = (f"Primary family (Holm-corrected): the paired t-tests on completion time and {workload}, "
                 f"{PRIMARY_COMPARISON} vs {reference}")
         others = [c for c in comparisons if c != PRIMARY_COMPARISON]
         if others:
             text += f"; the same tests of {', '.join(others)} vs {reference} are in the secondary family"
         return text + "; " + sign
     return ("This study has no assisted condition, so its primary family is empty: the paired "
-            "t-tests on completion time and WWL of every comparison are Holm-corrected within the "
+            f"t-tests on completion time and {workload} of every comparison are Holm-corrected within the "
             "secondary family (every paired t-test); " + sign)

@@ -227,7 +227,9 @@ def _results_blocks(w: _Writer, a: Analysis, caveats: list[str]) -> None:
         dz = stats.sensitivity_power(n)
         items.append(f"Sensitivity: with n = {n} pairs, a two-sided paired t-test at alpha = .05 has 80% power only "
                      f"for |d_z| >= {dz:.2f}.")
-    w.add(Paragraph(families_sentence(a.design["comparisons"]) + " Each sentence names its comparison."),
+    w.add(Paragraph(families_sentence(a.design["comparisons"],
+                                      workload="raw TLX" if a.design.get("workload") == "raw_tlx"
+                                      else "WWL") + " Each sentence names its comparison."),
           Bullets(items or ["No test could be computed (see the exclusions)."]))
     if caveats:
         w.add(Paragraph("**Synthetic participants.** " + " ".join(caveats)))

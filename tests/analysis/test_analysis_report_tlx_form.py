@@ -49,4 +49,5 @@ def test_a_raw_tlx_form_makes_the_raw_tlx_the_primary_workload_outcome(tmp_path)
     assert sorted(primary.outcome) == ["completion_time_s", "raw_tlx"]
     text = (out / "report.md").read_text()
     assert "NASA-TLX form `raw-step5-scales`" in text and "raw TLX" in text
+    assert "the paired t-tests on completion time and raw TLX" in text
     assert (out / "figures" / "raw_tlx.png").exists()
