@@ -42,11 +42,9 @@ import numpy as np
 import pandas as pd
 from scipy import stats as sps
 
-from . import stats, units
+from . import reml, stats, units
 from .compare import PRIMARY_MEASURES, analyse
-from .schema import tlx_form_of
-from . import reml
-from .schema import PRIMARY_COMPARISON, REFERENCE
+from .schema import PRIMARY_COMPARISON, REFERENCE, tlx_form_of
 
 #: Columns of the power table, in this order.
 POWER_COLUMNS: tuple[str, ...] = ("outcome", "model", "n", "trials_per_condition", "effect",
