@@ -88,14 +88,16 @@ class MemberStats:
     def size(self) -> int:
         return int(self.m.shape[0])
 
-    def between_parts(self):
-        """Per cell ``m xb xb'``, ``m xb yb`` and ``m yb^2`` (0 for an empty cell)."""
-        with np.errstate(invalid="ignore", divide="ignore"):
-            inv = np.where(self.m > 0, 1.0 / np.maximum(self.m, 1e-300), 0.0)
-        xx = np.einsum("nkp,nkq,nk->nkpq", self.x_sum, self.x_sum, inv)
-        xy = self.x_sum * (self.y_sum * inv)[..., None]
-        yy = self.y_sum ** 2 * inv
-        return xx, xy, yy
+
+
+def _between_parts(m: np.ndarray, x_sum: np.ndarray, y_sum: np.ndarray):
+    """Per cell ``m xb xb'``, ``m xb yb`` and ``m yb^2`` (0 for an empty cell), from the cells'
+    counts ``m`` (..., K) and sums ``x_sum`` (..., K, p), ``y_sum`` (..., K)."""
+    inv = np.where(m > 0, 1.0 / np.maximum(m, 1e-300), 0.0)
+    xx = x_sum[..., :, None] * x_sum[..., None, :] * inv[..., None, None]
+    xy = x_sum * (y_sum * inv)[..., None]
+    yy = y_sum ** 2 * inv
+    return xx, xy, yy
 
 
 def member_stats(designs: list[np.ndarray], outcomes: list[np.ndarray], names: list[str],
@@ -226,6 +228,7 @@ class StudyFits:
 
 
 def check_random(random: str) -> str:
+    """``random`` if it is one of :data:`RANDOM_EFFECTS`, else a one-line ValueError."""
     if random not in RANDOM_EFFECTS:
         raise ValueError(f"random={random!r} is invalid: allowed: {', '.join(RANDOM_EFFECTS)}")
     return random
@@ -256,7 +259,7 @@ def fit_studies(stats: MemberStats, studies: np.ndarray, *, random: str = RANDOM
     check_random(random)
     idx = np.asarray(studies, dtype=np.int64)
     parts = [_fit_chunk(stats, idx[s:s + chunk], random, grid, iterations)
-             for s in range(0, max(idx.shape[0], 1), chunk)] if idx.shape[0] else []
+             for s in range(0, idx.shape[0], chunk)]
     if not parts:
         p = len(stats.names)
         empty = np.zeros((0,))
@@ -272,10 +275,9 @@ class _Gathered:
     """One chunk of studies' statistics, gathered from their members."""
 
     def __init__(self, stats: MemberStats, idx: np.ndarray):
-        xx, xy, yy = stats.between_parts()
         self.m = stats.m[idx]                                   # (R, n, K)
         self.x_sum, self.y_sum = stats.x_sum[idx], stats.y_sum[idx]
-        self.xx, self.xy, self.yy = xx[idx], xy[idx], yy[idx]
+        self.xx, self.xy, self.yy = _between_parts(self.m, self.x_sum, self.y_sum)
         R, n, K, p = self.x_sum.shape
         self.xx_flat = self.xx.reshape(R, n * K, p * p)
         self.xy_flat = self.xy.reshape(R, n * K, p)
@@ -409,6 +411,7 @@ def satterthwaite_df(g: _Gathered, gamma: np.ndarray, omega: np.ndarray, sigma2:
 
 
 def _satterthwaite(g: _Gathered, gamma, omega, sigma2, random) -> np.ndarray:
+    """:func:`satterthwaite_df`'s arithmetic (its caller silences numpy's warnings)."""
     usable = np.isfinite(sigma2) & (sigma2 > 0)            # a perfect fit has no variance to vary
     sigma2 = np.where(usable, sigma2, 1.0)
     theta = np.stack([sigma2, gamma * sigma2, omega * sigma2], axis=1)
@@ -439,8 +442,7 @@ def _satterthwaite(g: _Gathered, gamma, omega, sigma2, random) -> np.ndarray:
     definite = usable & np.all(np.linalg.eigvalsh(info) > 0, axis=1)
     cov = np.linalg.inv(np.where(definite[:, None, None], info, np.eye(P)[None]))
     phi = g.fixed_variances(theta)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        df = 2 * phi ** 2 / np.einsum("rap,rab,rbp->rp", grad, cov, grad)
+    df = 2 * phi ** 2 / np.einsum("rap,rab,rbp->rp", grad, cov, grad)
     return np.where(definite[:, None], df, np.nan)
 
 

@@ -19,6 +19,8 @@ import numpy as np
 import pandas as pd
 from scipy import stats as sps
 
+from . import reml
+from .reml import RANDOM_EFFECTS, check_random
 from .schema import PRIMARY_COMPARISON, REFERENCE, STATISTICS_COLUMNS, STATISTICS_EXTRA_COLUMNS, empty_statistics
 
 ALL_COLUMNS = STATISTICS_COLUMNS + STATISTICS_EXTRA_COLUMNS
@@ -256,7 +258,7 @@ DEFAULT_MIXED_INFERENCE = MIXED_INFERENCE[0]
 #: (python -m study.bench.mixed_type_i), and in the simulated population its 95% CI held the
 #: population's effect in 78-83% of studies of 4 against 97-98% with the cell term
 #: (docs/calibrate.md).
-MIXED_RANDOM: tuple[str, ...] = ("participant", "participant_condition")
+MIXED_RANDOM: tuple[str, ...] = RANDOM_EFFECTS
 DEFAULT_MIXED_RANDOM = MIXED_RANDOM[1]
 #: The random part of each structure, in lme4's notation (for notes and methods).
 RANDOM_FORMULA = {"participant": "(1 | participant)",
@@ -332,10 +334,7 @@ def mixed_fit(trials: pd.DataFrame, *, outcome: str = "completion_time_s",
     MixedFit, or str
         The fit, or the reason it cannot be made (``not fitted: ...``).
     """
-    from . import reml
-
-    if random not in MIXED_RANDOM:
-        raise ValueError(f"random={random!r} is invalid: allowed: {', '.join(MIXED_RANDOM)}")
+    check_random(random)
     df = trials[["participant", "condition", "session_index", "order", outcome]].dropna()
     n_groups = df["participant"].nunique()
     if reference not in set(df["condition"]) or n_groups < 2:
@@ -428,8 +427,7 @@ def mixed_model(trials: pd.DataFrame, *, outcome: str = "completion_time_s", fam
     """
     if inference not in MIXED_INFERENCE:
         raise ValueError(f"inference={inference!r} is invalid: allowed: {', '.join(MIXED_INFERENCE)}")
-    if random not in MIXED_RANDOM:
-        raise ValueError(f"random={random!r} is invalid: allowed: {', '.join(MIXED_RANDOM)}")
+    check_random(random)
     df = trials[["participant", "condition", "session_index", "order", outcome]].dropna()
     present = [c for c in df["condition"].unique() if c != reference]
     comparisons = comparisons if comparisons is not None else sorted(present)
