@@ -48,6 +48,8 @@ from typing import Any, Optional
 
 import numpy as np
 
+from study.faults import kill_point
+
 SCHEMA = "assistance-study/trial"
 SCHEMA_VERSION = 1
 SUFFIX = ".trial.zip"
@@ -116,6 +118,7 @@ def link_into_place(tmp: Path, path: Path) -> None:
     folder synced, so the new name survives a power loss."""
     try:
         os.link(tmp, path)
+        kill_point("trial_file_linked")
     finally:
         os.unlink(tmp)
     fsync_dir(path.parent)
@@ -189,7 +192,9 @@ def write_and_verify(path: str | os.PathLike, record, *, compresslevel: int = 1
     except TrialFileError:
         tmp.unlink()
         raise
+    kill_point("trial_file_written")
     link_into_place(tmp, path)
+    kill_point("trial_folder_synced")
     return WrittenTrial(path=path, file_sha256=sha, arrays_sha256=checksum, manifest=manifest)
 
 
