@@ -419,6 +419,24 @@ def _v3(conn: sqlite3.Connection) -> None:
         conn.execute(stmt)
 
 
+V4_TABLES = """
+CREATE TABLE session_owners (
+  session_id INTEGER PRIMARY KEY REFERENCES sessions(id),
+  token TEXT NOT NULL CHECK (length(token) = 32),
+  host TEXT NOT NULL,
+  pid INTEGER NOT NULL CHECK (pid >= 0),
+  owner_since TEXT NOT NULL,
+  heartbeat_at TEXT NOT NULL
+);
+"""
+
+
+def _v4(conn: sqlite3.Connection) -> None:
+    # not audited: the heartbeat changes every few seconds; a takeover is logged by hand
+    for stmt in split_sql(V4_TABLES):
+        conn.execute(stmt)
+
+
 @dataclass(frozen=True)
 class Migration:
     version: int
@@ -432,5 +450,6 @@ MIGRATIONS: tuple[Migration, ...] = (
                  "audit log", _v1),
     Migration(2, "imported records: imports, imported_rows (study import)", _v2),
     Migration(3, "NASA-TLX forms of the declared form: tlx_forms.tlx_form, checks by form", _v3),
+    Migration(4, "the owner of each running session and its heartbeat: session_owners", _v4),
 )
 LATEST_VERSION = MIGRATIONS[-1].version

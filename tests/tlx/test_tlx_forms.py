@@ -276,7 +276,7 @@ def test_a_study_recorded_before_forms_were_declared_opens_as_the_default_form(t
     before = dict(v2.execute("SELECT * FROM tlx_forms").fetchone())
     v2.close()
     with StudyStore.open(tmp_path, "old") as store:
-        assert store.schema_version == S.LATEST_VERSION == 3
+        assert store.schema_version == S.LATEST_VERSION >= 3
         (row,) = store.tlx_forms(1, 3)
         assert row["tlx_form"] == "weighted-step5-scales" and row["id"] == 7
         assert {k: row[k] for k in before} == before
