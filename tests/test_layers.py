@@ -16,8 +16,9 @@ ALLOWED = {
     "contracts": ("contracts",),
     "segmenter": ("contracts", "segmenter"),
     "analysis": ("contracts", "analysis"),
-    "study.errors": ("contracts", "study.errors", "study.trialfile"),
-    "study.trialfile": ("contracts", "study.trialfile"),
+    "study.errors": ("contracts", "study.errors", "study.trialfile", "study.faults"),
+    "study.faults": ("study.faults",),
+    "study.trialfile": ("contracts", "study.trialfile", "study.faults"),
     "study.progress": ("contracts", "study.progress"),
     "study.sim": ("contracts", "segmenter.metrics", "study.sim", "study.trialfile",
                   "study.errors"),
@@ -25,10 +26,11 @@ ALLOWED = {
     "study.tlx": ("contracts", "study.tlx", "study.errors"),
     "study.protocol": ("contracts", "study.protocol", "study.errors"),
     "study.storage": ("contracts", "study.storage", "study.protocol", "study.tlx",
-                      "study.trialfile", "study.errors"),
+                      "study.trialfile", "study.errors", "study.faults"),
     "study.session": ("contracts", "segmenter", "study.session", "study.sim", "study.station",
                       "study.operators", "study.storage", "study.protocol", "study.tlx",
-                      "study.trialfile", "study.closed_loop", "study.errors", "study.progress"),
+                      "study.trialfile", "study.closed_loop", "study.errors", "study.progress",
+                      "study.faults"),
 }
 
 

@@ -25,6 +25,7 @@ from contracts.errors import require
 from contracts.files import model_file
 from contracts.outcomes import Outcome
 from study.errors import UserError
+from study.faults import kill_point
 from study.protocol.schema import ProtocolConfig
 from study.session.conditions import needs_segmenter
 from study.session.lock import SessionLock
@@ -59,6 +60,9 @@ class RunConfig:
     resume: bool = False
     #: Start another session for a participant who has finished one.
     new_session: bool = False
+    #: Take a session over from an owner whose heartbeat stopped but who cannot be shown gone
+    #: (another host, or a live pid): only when that process is known to be dead or stopped.
+    takeover: bool = False
     #: ``confirmed`` records that the experimenter confirmed informed consent on the command line.
     consent: str = ""
     #: The protocol's participant fields, e.g. ``metadata.age_band=18-24``.
@@ -145,13 +149,19 @@ def run_participant(cfg: RunConfig, *, ask=input, out=None,
         ``participant``, ``session``, ``trials_run`` (and ``stopped`` when it stopped early).
     """
     ensure = ensure_prompt_possible or (lambda: None)
-    from study.protocol import make_plan, plan_lines, plan_rng
-    from study.storage import StudyStore
+    from study.protocol import check_participant_id, make_plan, plan_lines, plan_rng
+    from study.storage import DB_NAME, StudyStore
 
+    # the ID names files (the lock, the trial files): checked before anything is opened
+    check_participant_id(cfg.participant, cfg.protocol.participant_id_pattern)
     out = out or sys.stdout
     say = (lambda s: print(s, file=out, flush=True)) if cfg.verbose else (lambda s: None)
     index = cfg.participant_index if cfg.participant_index is not None else \
         default_index(cfg.participant)
+    if cfg.resume and not (Path(cfg.storage.root) / cfg.study / DB_NAME).is_file():
+        raise UserError(f"participant {cfg.participant} has no session to resume in study "
+                        f"{cfg.study} (never enrolled); the study has no records under "
+                        f"{cfg.storage.root} yet: run without resume=true to enrol them")
     make_player = player or default_player
     if not cfg.synthetic and player is None:
         # a person's session: fail before anything is asked or recorded when no screen opens
@@ -163,15 +173,18 @@ def run_participant(cfg: RunConfig, *, ask=input, out=None,
     segmenter = None
     if needs_segmenter(conditions):
         segmenter = load_online_segmenter(model_path(cfg))   # fail before anything is recorded
-    store = StudyStore.from_config(cfg.storage, cfg.study, create=True)
+    store = StudyStore.from_config(cfg.storage, cfg.study, create=not cfg.resume)
     lock = SessionLock(store.folder, cfg.participant)
+    heartbeat = None
+    session = None
     try:
-        lock.acquire()   # one owner per participant's session, released when this process ends
         p = store.get_participant(cfg.participant)
         if p is None and cfg.resume:
             raise UserError(f"participant {cfg.participant} has no session to resume in study "
                             f"{cfg.study} (never enrolled); run without resume=true to enrol "
                             f"them")
+        lock.acquire()   # one owner per participant's session, released when this process ends
+        p = store.get_participant(cfg.participant)
         if p is None:
             p = _enrol(store, cfg, index, ask, out, ensure)
         elif p.index != index and cfg.participant_index is not None:
@@ -182,14 +195,9 @@ def run_participant(cfg: RunConfig, *, ask=input, out=None,
             if not cfg.resume:
                 raise UserError(f"participant {cfg.participant} has session {session.number} in "
                                 f"progress; pass resume=true to continue it")
-            aborted = store.mark_aborted_in_progress(session.id, "crash")
-            for spec in aborted:
-                say(f"resume: {spec.label()} was interrupted; recorded as aborted, run again")
-            from study.storage.store import TRIALS_DIR
-            from study.trialfile import remove_stale_partial_writes
-
-            for tmp in remove_stale_partial_writes(store.folder / TRIALS_DIR / cfg.participant):
-                say(f"resume: removed {tmp.name}, a trial file cut off mid-write (never recorded)")
+            store.claim_session(session.id, takeover=cfg.takeover)
+            heartbeat = _heartbeat(store, session.id)
+            _resume(store, session, cfg, say)
         elif session is not None and not cfg.new_session:
             raise UserError(f"participant {cfg.participant} has already finished session "
                             f"{session.number}; pass new_session=true to start another")
@@ -200,6 +208,10 @@ def run_participant(cfg: RunConfig, *, ask=input, out=None,
                              participant=cfg.participant, study_seed=cfg.seed)
             session = store.start_session(cfg.participant, plan,
                                           config=_snapshot(cfg), code_version=None)
+            store.claim_session(session.id)
+            heartbeat = _heartbeat(store, session.id)
+            kill_point("session_stored")
+            store.checkpoint()   # the enrolment and the plan in the database file itself
             say(f"{cfg.study}: {cfg.participant} session {session.number}, "
                 f"{plan['n_trials']} trials")
             for line in plan_lines(plan):
@@ -207,8 +219,53 @@ def run_participant(cfg: RunConfig, *, ask=input, out=None,
         return _run_trials(store, session.id, cfg, p, segmenter, say, ask, out, ensure,
                            make_player)
     finally:
+        if heartbeat is not None:
+            heartbeat.stop()
+        if session is not None:
+            try:
+                store.release_session(session.id)
+            except Exception:  # noqa: BLE001 - a full disk: the owner's pid is gone anyway
+                pass
         lock.release()
         store.close()
+
+
+def _heartbeat(store, session_id: int):
+    from study.session.heartbeat import Heartbeat
+
+    return Heartbeat(store.db_path, session_id, store._owned[session_id]).start()
+
+
+def _resume(store, session, cfg: RunConfig, say) -> None:
+    """Before a session goes on: temporary files cut off mid-write are removed, trials whose
+    intact file was written but whose row was not committed (or was lost with the write-ahead
+    log) are recorded from their files, and the attempt still in progress is recorded as
+    aborted (it is run again with the same seed)."""
+    from study.session.recovery import recover_session
+    from study.storage.store import TRIALS_DIR
+    from study.trialfile import remove_stale_partial_writes
+
+    for tmp in remove_stale_partial_writes(store.folder / TRIALS_DIR / cfg.participant):
+        say(f"resume: removed {tmp.name}, a trial file cut off mid-write (never recorded)")
+    rec = recover_session(store, session, actor="harness (recovery: study run resume=true)",
+                          why="resume: trial recorded from its intact file")
+    for r in rec.recovered:
+        say(f"resume: {r.spec.label()} was completed and its file written, but {r.describe()}; "
+            f"recorded from {r.spec.file_rel} (audit log: recovery)")
+    for f, why in rec.refused:
+        say(f"resume: {f} was not recorded: {why}")
+    for u in rec.unrecoverable:
+        say(f"resume: {u.file} is kept as it is and not recorded: {u.message}")
+    if rec.wal_lost:
+        say("resume: the database had lost its write-ahead log (records after its last "
+            "checkpoint); the trials above were rebuilt from their files")
+        for block in rec.forms_missing:
+            say(f"resume: block {block}'s NASA-TLX form is not in the database: if it was "
+                "entered, it was lost with the write-ahead log; it is taken again now")
+    aborted = store.mark_aborted_in_progress(session.id, "crash")
+    for spec in aborted:
+        say(f"resume: {spec.label()} was interrupted; recorded as aborted, run again")
+    store.checkpoint()
 
 
 def _require_study_protocol(cfg: RunConfig) -> None:
@@ -358,11 +415,12 @@ def _run_trials(store, session_id, cfg: RunConfig, participant, segmenter, say, 
                 f"{outcome.kind}{'' if ct is None else f' in {ct:.1f} s'}"
                 f"{'' if spec.attempt == 1 else f' (attempt {spec.attempt})'}; "
                 f"{_elapsed_and_left(time.perf_counter() - t_session, done, spec)}")
-            if spec.is_last_of_block and outcome.kind != "aborted":
-                store.checkpoint()   # the block's records in the database file itself
             if spec.is_last_of_block and spec.block_tlx and outcome.kind != "aborted":
                 _take_tlx(store, session_id, spec.block, cfg, participant, ask, out, say,
                           ensure_prompt_possible)
+            if spec.is_last_of_block and outcome.kind != "aborted":
+                store.checkpoint()   # the block's records and form in the database file itself
+                kill_point("checkpoint_done")
             if not go_on:
                 say("  the experimenter stopped the session; continue it with resume=true")
                 raise SessionStopped("experimenter")
@@ -378,6 +436,7 @@ def _run_trials(store, session_id, cfg: RunConfig, participant, segmenter, say, 
                           ensure_prompt_possible)
         store.finish_session(session_id)
         store.checkpoint()
+        kill_point("checkpoint_done")
         say(f"{cfg.participant}: session {session.number} finished")
     return {"participant": cfg.participant, "session": session.number, "trials_run": done}
 
@@ -406,6 +465,7 @@ def _commit(store, spec, outcome: Outcome, record, tolerance_s: float) -> None:
     store.commit_trial(spec, outcome, completion_time_s=record.completion_time_s,
                        trial_file=spec.file_rel, file_sha256=written.file_sha256,
                        metrics=trial_measures(record, tolerance_s).to_dict())
+    kill_point("trial_row_committed")
 
 
 def _take_tlx(store, session_id, block: int, cfg: RunConfig, participant, ask, out, say,
@@ -421,6 +481,7 @@ def _take_tlx(store, session_id, block: int, cfg: RunConfig, participant, ask, o
             say(f"  NASA-TLX after block {block}: no model form ({exc})")
             return
         say(f"  NASA-TLX after block {block}: model form stored ({res.status})")
+        kill_point("tlx_form_stored")
         return
     from study.tlx import presentation_rng, run_form
 
@@ -434,6 +495,7 @@ def _take_tlx(store, session_id, block: int, cfg: RunConfig, participant, ask, o
             f"study={cfg.study} participant={cfg.participant} block={block}'")
         raise KeyboardInterrupt
     store.add_tlx(session_id, block, form, source="cli", entered_by="experimenter")
+    kill_point("tlx_form_stored")
 
 
 def missing_forms(store, session_id) -> list[int]:

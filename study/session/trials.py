@@ -77,8 +77,7 @@ def trial_to_play(spec, participant_id: str, assistance_cfg: AssistanceConfig,
     TrialToPlay
     """
     assist = assistance_for(spec.condition, assistance_cfg)
-    episode = EpisodeSpec(trial_id=f"{participant_id}-s{spec.session_number}-b{spec.block}"
-                                   f"-t{spec.trial}-a{spec.attempt}",
+    episode = EpisodeSpec(trial_id=spec.trial_id,
                           origin=spec.peg_from, target=spec.peg_to, seed=spec.seed,
                           condition=spec.condition, trial_index=spec.seq - 1,
                           extra={"participant": participant_id, "block": spec.block,

@@ -191,7 +191,14 @@ def _next(db: StudyDb, s: Session) -> Optional[TrialSpec]:
         for t in b["trials"]:
             key = (b["block"], t["trial"])
             if key not in final:
-                return R.trial_spec(db, s, key[0], key[1], attempts.get(key, 0) + 1)
+                attempt = attempts.get(key, 0) + 1
+                spec = R.trial_spec(db, s, key[0], key[1], attempt)
+                # a file no row names (an unrecoverable one, kept for ``study verify`` to
+                # report) is never overwritten: the attempt takes the next free name
+                while spec.file_path.exists():
+                    attempt += 1
+                    spec = R.trial_spec(db, s, key[0], key[1], attempt)
+                return spec
     return None
 
 
@@ -248,6 +255,8 @@ def commit_trial(db: StudyDb, spec: TrialSpec, outcome: Outcome, *,
                  trial_file: Optional[str | os.PathLike] = None,
                  file_sha256: Optional[str] = None,
                  metrics: Optional[Mapping[str, Any]] = None,
+                 ended_at: Optional[str] = None,
+                 why: Optional[str] = None,
                  actor: str = "harness") -> int:
     """Record a finished (or aborted) attempt begun with :func:`begin_trial`.
 
@@ -257,7 +266,9 @@ def commit_trial(db: StudyDb, spec: TrialSpec, outcome: Outcome, *,
     verified the file), stored with its path relative to the study folder. Without
     ``file_sha256`` the file is opened, checked as a trial file and hashed here. ``metrics``
     is what the block's TLX model and the report may use (``orientation_corrections``,
-    ``drops``, ``regrasps``, ``closed_loop``, ...).
+    ``drops``, ``regrasps``, ``closed_loop``, ...). ``ended_at`` is when the trial ended
+    (default: now; a recovery gives the file's time); ``why`` the audit log's reason (default
+    ``commit trial (OUTCOME)``).
     A record for the same attempt already present is refused, never replaced.
 
     Returns
@@ -265,6 +276,69 @@ def commit_trial(db: StudyDb, spec: TrialSpec, outcome: Outcome, *,
     int
         The new trial row's id.
     """
+    completion_time_s, rel, sha = _checked_record(db, spec, outcome, completion_time_s,
+                                                  trial_file, file_sha256)
+    with write(db.conn, actor, why or f"commit trial ({outcome.kind})"):
+        st = db.conn.execute(
+            "SELECT st.id, st.started_at FROM trial_starts st JOIN blocks b "
+            "ON b.id = st.block_id WHERE b.session_id = ? AND b.block = ? AND st.trial = ? "
+            "AND st.attempt = ?", (spec.session_id, spec.block, spec.trial, spec.attempt)
+        ).fetchone()
+        if st is None:
+            raise StorageError(f"{spec.label()} was never begun (begin_trial records the "
+                               "start before the trial runs)")
+        return _insert_trial(db, spec, st["id"], st["started_at"], outcome,
+                             completion_time_s, rel, sha, dict(metrics or {}), ended_at)
+
+
+def rebuild_trial(db: StudyDb, spec: TrialSpec, outcome: Outcome, *, started_at: str,
+                  ended_at: str, completion_time_s: Optional[float], file_sha256: str,
+                  metrics: Mapping[str, Any], why: str, actor: str = "harness") -> int:
+    """Record an attempt whose start and row were both lost (the write-ahead log was lost after
+    its trial file was written): its start and its row from the file, in one transaction.
+
+    Parameters
+    ----------
+    spec : TrialSpec
+        The attempt its file's name and manifest name (``study.storage.recovery``).
+    started_at, ended_at : str
+        ISO times as the file shows them (written time less the trial's wall time).
+    file_sha256 : str
+        The SHA-256 of the intact file.
+    why : str
+        The audit log's reason.
+
+    Returns
+    -------
+    int
+        The new trial row's id.
+    """
+    completion_time_s, rel, sha = _checked_record(db, spec, outcome, completion_time_s,
+                                                  spec.file_rel, file_sha256)
+    with write(db.conn, actor, why):
+        require_running(db, R.session(db, spec.session_id))
+        exists = db.conn.execute(
+            "SELECT 1 FROM trial_starts st JOIN blocks b ON b.id = st.block_id WHERE "
+            "b.session_id = ? AND b.block = ? AND st.trial = ? AND st.attempt = ?",
+            (spec.session_id, spec.block, spec.trial, spec.attempt)).fetchone()
+        if exists:
+            raise StorageError(f"{spec.label()}: its start is recorded; it is committed, not "
+                               "rebuilt")
+        cur = db.conn.execute(
+            "INSERT INTO trial_starts (session_id, block_id, trial, attempt, started_at, "
+            "host, pid) VALUES (?, ?, ?, ?, ?, NULL, NULL)",
+            (spec.session_id, R.block_id(db, spec.session_id, spec.block), spec.trial,
+             spec.attempt, started_at))
+        return _insert_trial(db, spec, int(cur.lastrowid), started_at, outcome,
+                             completion_time_s, rel, sha, dict(metrics), ended_at)
+
+
+def _checked_record(db: StudyDb, spec: TrialSpec, outcome: Outcome,
+                    completion_time_s: Optional[float],
+                    trial_file: Optional[str | os.PathLike], file_sha256: Optional[str]):
+    """The completion time, the file's path relative to the study folder and its SHA-256 of a
+    record about to be committed, each checked (the file inside the study folder, present, a
+    trial file)."""
     from study.trialfile import TrialFileError, read_manifest
     from study.trialfile import file_sha256 as hash_file
 
@@ -302,22 +376,12 @@ def commit_trial(db: StudyDb, spec: TrialSpec, outcome: Outcome, *,
             except TrialFileError as exc:
                 raise StorageError(f"{spec.label()}: {exc}") from None
             sha = hash_file(path)
-    with write(db.conn, actor, f"commit trial ({outcome.kind})"):
-        st = db.conn.execute(
-            "SELECT st.id, st.started_at FROM trial_starts st JOIN blocks b "
-            "ON b.id = st.block_id WHERE b.session_id = ? AND b.block = ? AND st.trial = ? "
-            "AND st.attempt = ?", (spec.session_id, spec.block, spec.trial, spec.attempt)
-        ).fetchone()
-        if st is None:
-            raise StorageError(f"{spec.label()} was never begun (begin_trial records the "
-                               "start before the trial runs)")
-        return _insert_trial(db, spec, st["id"], st["started_at"], outcome,
-                             completion_time_s, rel, sha, dict(metrics or {}))
+    return completion_time_s, rel, sha
 
 
 def _insert_trial(db: StudyDb, spec: TrialSpec, start_id: int, started_at: str,
                   outcome: Outcome, completion_time_s: Optional[float], rel: Optional[str],
-                  sha: Optional[str], metrics: dict) -> int:
+                  sha: Optional[str], metrics: dict, ended_at: Optional[str] = None) -> int:
     conn = db.conn
     existing = conn.execute(
         "SELECT outcome, committed_at FROM trials WHERE session_id = ? AND block = ? AND "
@@ -342,7 +406,8 @@ def _insert_trial(db: StudyDb, spec: TrialSpec, start_id: int, started_at: str,
             "?, ?)",
             (spec.session_id, R.block_id(db, spec.session_id, spec.block), start_id,
              spec.block, spec.trial, spec.seq, spec.attempt, spec.phase, spec.condition,
-             spec.peg_from, spec.peg_to, spec.seed, started_at, now_iso(), completion_time_s,
+             spec.peg_from, spec.peg_to, spec.seed, started_at, ended_at or now_iso(),
+             completion_time_s,
              outcome.kind, outcome.reason, rel, sha, to_json(metrics), now_iso()))
     except sqlite3.IntegrityError as exc:
         if "trials.trial_file" in str(exc):

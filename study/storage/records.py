@@ -95,6 +95,12 @@ class TrialSpec:
     def is_last_of_block(self) -> bool:
         return self.trial == self.block_trials
 
+    @property
+    def trial_id(self) -> str:
+        """The attempt's ID as its trial file's manifest carries it (``P01-s1-b2-t3-a1``)."""
+        return (f"{self.participant}-s{self.session_number}-b{self.block}-t{self.trial}"
+                f"-a{self.attempt}")
+
     def label(self) -> str:
         return (f"{self.participant} session {self.session_number} block {self.block} trial "
                 f"{self.trial} attempt {self.attempt}")

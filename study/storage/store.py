@@ -47,6 +47,7 @@ from study.storage import corrections as _corrections
 from study.storage import database as _database
 from study.storage import imports as _imports
 from study.storage import lifecycle as _lifecycle
+from study.storage import ownership as _ownership
 from study.storage import records as _records
 from study.storage import status as _status
 from study.storage import tables as _tables
@@ -73,6 +74,8 @@ class StudyStore:
 
     def __init__(self, conn: sqlite3.Connection, folder: Path, name: str, version: int) -> None:
         self.db = StudyDb(conn, folder, name, version)
+        #: session id -> this process's owner token (:meth:`claim_session`)
+        self._owned: dict[int, str] = {}
 
     @property
     def conn(self) -> sqlite3.Connection:
@@ -212,6 +215,7 @@ class StudyStore:
 
     def finish_session(self, session_id: int, *, actor: str = "harness") -> Session:
         """Mark a session completed; refused while planned trials remain."""
+        self._require_owner(session_id)
         return _lifecycle.finish_session(self.db, session_id, actor=actor)
 
     def abandon_session(self, session_id: int, reason: str, *, actor: str = "experimenter"
@@ -219,6 +223,29 @@ class StudyStore:
         """End a running session without finishing it (its records stay), e.g. before starting
         a new session for the same participant."""
         return _lifecycle.abandon_session(self.db, session_id, reason, actor=actor)
+
+    # -- the owner of a running session: .ownership ----------------------------------------------
+    def claim_session(self, session_id: int, *, takeover: bool = False) -> str:
+        """Make this process the running session's owner (:func:`.ownership.claim`); every later
+        write of the session through this store checks it still is. Returns the token."""
+        s = self.session(session_id)
+        token = _ownership.claim(self.db, session_id,
+                                 f"{s.participant}'s session {s.number}", takeover=takeover)
+        self._owned[session_id] = token
+        return token
+
+    def release_session(self, session_id: int) -> None:
+        """Give up the ownership taken with :meth:`claim_session`."""
+        token = self._owned.pop(session_id, None)
+        if token is not None:
+            _ownership.release(self.db, session_id, token)
+
+    def session_owner(self, session_id: int) -> Optional[_ownership.Owner]:
+        """The session's recorded owner, or None."""
+        return _ownership.owner(self.db, session_id)
+
+    def _require_owner(self, session_id: int) -> None:
+        _ownership.require_owner(self.db, session_id, self._owned.get(session_id))
 
     # -- trials: .lifecycle, .records ------------------------------------------------------------
     def in_progress(self, session_id: int) -> list[TrialSpec]:
@@ -235,12 +262,14 @@ class StudyStore:
         """Record the start of the next unfinished trial and return it (None when the plan is
         done). Refused while an earlier start was never recorded: call
         :meth:`mark_aborted_in_progress` first (``resume`` does)."""
+        self._require_owner(session_id)
         return _lifecycle.begin_trial(self.db, session_id, actor=actor)
 
     def mark_aborted_in_progress(self, session_id: int, reason: str = "crash", *,
                                  actor: str = "harness") -> list[TrialSpec]:
         """Record every started-but-unrecorded attempt of the session as aborted (``reason``),
         so the trial is run again (same seed, next attempt). Returns those attempts."""
+        self._require_owner(session_id)
         return _lifecycle.mark_aborted_in_progress(self.db, session_id, reason, actor=actor)
 
     def commit_trial(self, spec: TrialSpec, outcome: Outcome, *,
@@ -248,14 +277,28 @@ class StudyStore:
                      trial_file: Optional[str | os.PathLike] = None,
                      file_sha256: Optional[str] = None,
                      metrics: Optional[Mapping[str, Any]] = None,
+                     ended_at: Optional[str] = None, why: Optional[str] = None,
                      actor: str = "harness") -> int:
         """Record a finished (or aborted) attempt begun with :meth:`begin_trial`
         (:func:`.lifecycle.commit_trial`: the trial file must already be written and synced;
         ``file_sha256`` is the checksum its writer computed, else it is hashed here)."""
+        self._require_owner(spec.session_id)
         return _lifecycle.commit_trial(self.db, spec, outcome,
                                        completion_time_s=completion_time_s,
                                        trial_file=trial_file, file_sha256=file_sha256,
-                                       metrics=metrics, actor=actor)
+                                       metrics=metrics, ended_at=ended_at, why=why,
+                                       actor=actor)
+
+    def rebuild_trial(self, spec: TrialSpec, outcome: Outcome, *, started_at: str,
+                      ended_at: str, completion_time_s: Optional[float], file_sha256: str,
+                      metrics: Mapping[str, Any], why: str, actor: str = "harness") -> int:
+        """Record an attempt whose start and row were lost with the write-ahead log, from its
+        intact trial file (:func:`.lifecycle.rebuild_trial`)."""
+        self._require_owner(spec.session_id)
+        return _lifecycle.rebuild_trial(self.db, spec, outcome, started_at=started_at,
+                                        ended_at=ended_at, completion_time_s=completion_time_s,
+                                        file_sha256=file_sha256, metrics=metrics, why=why,
+                                        actor=actor)
 
     def trials(self, session_id: int) -> list[dict]:
         return _records.trials(self.db, session_id)
@@ -281,6 +324,7 @@ class StudyStore:
                 actor: Optional[str] = None) -> TlxResult:
         """Store a complete NASA-TLX form for a block that takes one (after its trials)
         (:func:`.tlx_entry.add_tlx`)."""
+        self._require_owner(session_id)
         return _tlx_entry.add_tlx(self.db, session_id, block, form, source=source, entry=entry,
                                   entered_by=entered_by, model_info=model_info,
                                   source_file=source_file, actor=actor)

@@ -19,6 +19,7 @@ from typing import Optional
 from omegaconf import MISSING
 
 from contracts.errors import require
+from contracts.text import printable
 from study.protocol.participants import WHO_ALLOWED, is_who
 from study.storage.config import StorageConfig
 from study.verbs._records import open_store, require_study
@@ -47,25 +48,24 @@ def register(cs) -> None:
 
 
 def run(cfg: VerifyConfig) -> dict:
-    from study.storage.recovery import recoverable
+    from study.storage.ownership import live_owner
+    from study.storage.recovery import recoverable, unrecoverable
     from study.storage.verification import (Problem, audit_problems, database_problems,
                                             orphan_files, trial_file_problems)
 
     with open_store(cfg.storage, cfg.study) as store:
         recovered = []
         if cfg.repair:
-            for spec, path in recoverable(store):
-                record_recovered(store, spec, path, by=cfg.by)
-                recovered.append(spec)
-                print(f"recovered: {spec.label()} from {spec.file_rel} (audit: recovery by "
-                      f"{cfg.by})")
+            recovered = _repair(store, by=cfg.by, live_owner=live_owner)
         db_p = database_problems(store.db)
         audit_p = audit_problems(store.db)
         file_p, n_files = trial_file_problems(store.db, store.folder)
-        pending = {spec.file_rel: spec for spec, _ in recoverable(store)}
+        pending = {r.spec.file_rel: r for r in recoverable(store.db)}
+        kept = {u.file: u.message for u in unrecoverable(store.db)}
         orphans = orphan_files(store.db, store.folder)
         orphan_p = [Problem("orphan_file", p.relative_to(store.folder).as_posix(),
-                            _orphan_message(p.relative_to(store.folder).as_posix(), pending))
+                            _orphan_message(p.relative_to(store.folder).as_posix(), pending,
+                                            kept))
                     for p in orphans]
     rows = [("database", "integrity, foreign keys", len(db_p)),
             ("audit log", "every audited row against its log", len(audit_p)),
@@ -73,8 +73,8 @@ def run(cfg: VerifyConfig) -> dict:
             ("files without a row", f"{len(orphans)} found", len(orphan_p))]
     _print_summary(cfg.study, rows)
     problems = db_p + audit_p + file_p + orphan_p
-    for p in problems:
-        print(f"  {p.check}: {p.subject}: {p.message}")
+    for p in problems:  # a message may quote stored text: shown escaped
+        print(printable(f"  {p.check}: {p.subject}: {p.message}"))
     if problems:
         print(f"study {cfg.study}: {len(problems)} problem(s)", file=sys.stderr)
         raise SystemExit(EXIT_PROBLEMS)
@@ -82,10 +82,46 @@ def run(cfg: VerifyConfig) -> dict:
     return {"problems": 0, "recovered": len(recovered)}
 
 
-def _orphan_message(rel: str, pending: dict) -> str:
+def _repair(store, *, by: str, live_owner) -> list:
+    """Record every recoverable trial of the running sessions from its file; a session whose
+    owner may still be alive is left to it. Prints one line per trial recovered, per file that
+    cannot be, and per NASA-TLX form lost with the write-ahead log."""
+    from study.session.recovery import recover_session
+
+    recovered = []
+    for session in store.sessions():
+        if session.status != "running":
+            continue
+        owner = live_owner(store.db, session.id)
+        if owner is not None:
+            print(f"not repaired: {session.participant}'s session {session.number} is owned by "
+                  f"{owner.describe()}; its own resume recovers it")
+            continue
+        rec = recover_session(store, session, actor=f"{by} (recovery: study verify repair=true)",
+                              why="study verify repair=true: trial recorded from its intact file")
+        for r in rec.recovered:
+            print(f"recovered: {r.spec.label()} from {r.spec.file_rel} ({r.describe()}; audit: "
+                  f"recovery by {by})")
+        for f, why in rec.refused:
+            print(f"not recovered: {f}: {why}")
+        for block in rec.forms_missing:
+            print(f"lost: {session.participant} session {session.number} block {block}'s "
+                  f"NASA-TLX form is not in the database (if it was entered, it was lost with "
+                  f"the write-ahead log): re-enter it with 'study tlx study={store.name} "
+                  f"participant={session.participant} block={block}', or resume the session "
+                  f"(it is asked first)")
+        recovered.extend(rec.recovered)
+    if recovered:
+        store.checkpoint()
+    return recovered
+
+
+def _orphan_message(rel: str, pending: dict, kept: dict) -> str:
+    if rel in kept:
+        return f"no row names it, and it cannot be recorded: {kept[rel]}; kept as it is"
     if rel in pending:
-        return (f"written for {pending[rel].label()}, whose row was never committed; "
-                f"repair=true records it")
+        return (f"written for {pending[rel].spec.label()}, {pending[rel].describe('whose')}; "
+                f"repair=true records it (so does resuming the session)")
     return ("no row names it (its attempt was recorded without it, e.g. as aborted by a "
             "resume); kept as it is")
 
@@ -100,24 +136,3 @@ def _print_summary(study: str, rows: list[tuple[str, str, int]]) -> None:
     for name, what, n in rows:
         table.add_row(name, what, str(n) if n else "0 (ok)")
     Console().print(table)
-
-
-def record_recovered(store, spec, path, *, by: str) -> int:
-    """Commit the row of ``spec`` from its intact trial file, as the session would have, with
-    the recovery in the audit log.
-
-    Returns
-    -------
-    int
-        The new trial row's id.
-    """
-    from study.closed_loop import study_tolerance
-    from study.sim.measures import trial_measures
-    from study.sim.result import read_result
-
-    result = read_result(path, verify=True)
-    return store.commit_trial(spec, result.outcome,
-                              completion_time_s=result.completion_time_s, trial_file=path,
-                              metrics=trial_measures(result, study_tolerance(store.folder))
-                              .to_dict(),
-                              actor=f"{by} (recovery: study verify repair=true)")

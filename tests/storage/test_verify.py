@@ -88,7 +88,8 @@ def _write_without_commit(store):
     ap = Apparatus(cfg)
     try:
         op = make_operator(SyntheticOperatorConfig(), ap, spec.peg_from, spec.peg_to)
-        record = run_episode(ap, TrialSpec(spec.label(), spec.peg_from, spec.peg_to, spec.seed),
+        record = run_episode(ap, TrialSpec(spec.trial_id, spec.peg_from, spec.peg_to, spec.seed,
+                                           spec.condition),
                              op, AssistanceConfig(mode="none"))
     finally:
         ap.close()
