@@ -24,3 +24,36 @@ def require(cond: bool, key: str, value: Any, allowed: str) -> None:
     """
     if not cond:
         raise ConfigError(f"{key}={value!r} is invalid: {allowed}")
+
+
+def require_finite_range(key: str, value: Any, lo: float, hi: float, *, lo_open: bool = False,
+                         hi_open: bool = False, unit: str = "") -> None:
+    """Raise :class:`ConfigError` unless ``value`` is a finite number within ``lo`` .. ``hi``.
+
+    ``nan``, ``inf`` and numbers past the range (``1e308`` rest seconds) are refused in one
+    line naming the key and the range, ``key=inf is invalid: must be a finite number in
+    [0, 3600] s``.
+
+    Parameters
+    ----------
+    key : str
+        The parameter's full name as a user writes it.
+    value : Any
+        The value given.
+    lo, hi : float
+        The range's ends.
+    lo_open, hi_open : bool
+        Exclude that end (``(0, 1]``).
+    unit : str
+        Appended to the range in the message (``s``, ``m``).
+    """
+    import math
+
+    ok = (isinstance(value, (int, float)) and not isinstance(value, bool)
+          and math.isfinite(value)
+          and (value > lo if lo_open else value >= lo)
+          and (value < hi if hi_open else value <= hi))
+    if not ok:
+        span = (f"{'(' if lo_open else '['}{lo:g}, {hi:g}{')' if hi_open else ']'}"
+                + (f" {unit}" if unit else ""))
+        raise ConfigError(f"{key}={value!r} is invalid: must be a finite number in {span}")

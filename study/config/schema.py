@@ -18,6 +18,10 @@ from study.sim.operators.config import SyntheticOperatorConfig, DeviceOperatorCo
 
 _registered = False
 
+#: The largest seed a verb takes (numpy's generators take any whole number >= 0; SQLite stores
+#: up to 2**63 - 1, and plans add to it).
+MAX_SEED = 2**32 - 1
+
 
 @dataclass
 class DemosConfig:
@@ -25,26 +29,29 @@ class DemosConfig:
 
     apparatus: ApparatusConfig = MISSING
     operator: SyntheticOperatorConfig = MISSING
-    #: Number of demonstrations.
+    #: Number of demonstrations, 1..100000.
     n: int = 14
     #: Output folder (created; an existing trial file in it is never overwritten).
     out: str = "demos"
-    #: Seed of the dataset: operator skills, peg pairs and noise all derive from it.
+    #: Seed of the dataset: operator skills, peg pairs and noise all derive from it; 0..2**32-1.
     seed: int = 0
-    #: Spread of the operators' skill (a multiplier drawn from [1 - spread, 1 + spread]).
+    #: Spread of the operators' skill (a multiplier drawn from [1 - spread, 1 + spread]),
+    #: [0, 1).
     skill_spread: float = 0.35
-    #: Worker processes recording in parallel.
+    #: Worker processes recording in parallel, 1..256.
     workers: int = 1
     #: No progress: neither the line per demonstration (with elapsed time and time left) nor
     #: the bar on a terminal.
     quiet: bool = False
 
     def __post_init__(self) -> None:
-        from contracts.errors import require
+        from contracts.errors import require, require_finite_range
 
-        require(self.n >= 1, "n", self.n, "must be >= 1")
+        require(1 <= self.n <= 100_000, "n", self.n, "must be 1..100000")
         require(bool(self.out), "out", self.out, "must be a folder path")
-        require(0 <= self.skill_spread < 1, "skill_spread", self.skill_spread, "must be in [0, 1)")
+        require(0 <= self.seed <= MAX_SEED, "seed", self.seed, f"must be 0..{MAX_SEED}")
+        require_finite_range("skill_spread", self.skill_spread, 0, 1, hi_open=True)
+        require(1 <= self.workers <= 256, "workers", self.workers, "must be 1..256")
 
 
 @dataclass
@@ -58,9 +65,9 @@ class TrialVerbConfig:
     origin: int = 0
     #: Right peg it goes to (an index into apparatus.board's right pegs).
     target: int = 0
-    #: The operator's noise seed.
+    #: The operator's noise seed, 0..2**32-1.
     seed: int = 0
-    #: How many trials the operator has done before (learning).
+    #: How many trials the operator has done before (learning), 0..100000.
     trial_index: int = 0
     #: Output folder of the trial file.
     out: str = "trials"
@@ -74,7 +81,9 @@ class TrialVerbConfig:
                  f"must be a left peg index 0..{n_left - 1}")
         require(0 <= self.target < n_right, "target", self.target,
                  f"must be a right peg index 0..{n_right - 1}")
-        require(self.trial_index >= 0, "trial_index", self.trial_index, "must be >= 0")
+        require(0 <= self.seed <= MAX_SEED, "seed", self.seed, f"must be 0..{MAX_SEED}")
+        require(0 <= self.trial_index <= 100_000, "trial_index", self.trial_index,
+                "must be 0..100000")
 
 
 def register_schemas() -> None:

@@ -23,10 +23,17 @@ from typing import Optional
 from omegaconf import MISSING
 
 from contracts.conditions import CONDITIONS, PHASES
-from contracts.errors import ConfigError, require
+from contracts.errors import ConfigError, require, require_finite_range
+from contracts.text import DESCRIPTION_MAX, NAME_MAX, PROMPT_MAX, VALUE_MAX, check_text
 from contracts.tlx_form import RECORDS, RESOLUTIONS, WEIGHTINGS, TlxFormSpec
 
 COUNTERBALANCE: tuple[str, ...] = ("latin_square", "none")
+#: The longest rest break a protocol may ask for, s (one hour).
+MAX_REST_S = 3600.0
+#: The most trials a block may have.
+MAX_BLOCK_TRIALS = 1000
+#: The most pegs on each side of the board.
+MAX_PEGS = 16
 #: How a phase's conditions share operator noise seeds (see ``trial_seeds``).
 TRIAL_SEEDS: tuple[str, ...] = ("shared", "per_condition")
 
@@ -44,9 +51,12 @@ DEFAULT_ID_PATTERN = r"^[A-Za-z]{1,3}[-_]?[0-9]{1,6}$"
 class ParticipantField:
     """A metadata field recorded for each participant (one of ``allowed``)."""
 
+    #: Lower-case letters, digits and '_', starting with a letter, at most 64 characters.
     name: str = MISSING
-    #: The question shown to the experimenter.
+    #: The question shown to the experimenter (at most 200 characters, no control characters).
     prompt: str = ""
+    #: The values a participant's field may take (each at most 64 characters, no control
+    #: characters).
     allowed: list[str] = MISSING
     #: Required for people; synthetic participants may leave any field out.
     required: bool = True
@@ -56,10 +66,11 @@ class ParticipantField:
 class BlockConfig:
     phase: str = MISSING
     condition: str = MISSING
+    #: Trials in the block, 1..1000.
     trials: int = MISSING
     #: A NASA-TLX form follows the block.
     tlx: bool = False
-    #: Rest break after the block, s (0: none).
+    #: Rest break after the block, s: a finite number in [0, 3600] (0: none).
     rest_after_s: float = 0.0
 
 
@@ -90,7 +101,10 @@ class TlxFormConfig:
 class ProtocolConfig:
     """A protocol (``protocols/protocol/<name>.yaml``)."""
 
+    #: Letters, digits, '_', '.', '-', at most 64 characters.
     name: str = MISSING
+    #: Free text, at most 1000 characters (tabs and line breaks allowed, no other control
+    #: characters).
     description: str = ""
     #: The blocks in order, as participant index 0 does them.
     blocks: list[BlockConfig] = MISSING
@@ -103,10 +117,12 @@ class ProtocolConfig:
     #: ``per_condition`` (the same peg pairs, each block its own operator noise seeds: what a
     #: placebo against unassisted needs, which with shared seeds differ only by learning).
     trial_seeds: str = "shared"
-    #: Pegs on each side of the board (peg indices are 0 .. n-1); must match the apparatus.
+    #: Pegs on each side of the board (peg indices are 0 .. n-1), 1..16 each; must match the
+    #: apparatus.
     n_left_pegs: int = 3
     n_right_pegs: int = 3
-    #: A rest break between every two blocks, s (added to each block's own rest_after_s).
+    #: A rest break between every two blocks, s (added to each block's own rest_after_s): a
+    #: finite number in [0, 3600].
     rest_between_blocks_s: float = 0.0
     #: Participant IDs must match this (letters then digits: a pseudonym, never a name).
     participant_id_pattern: str = DEFAULT_ID_PATTERN
@@ -115,8 +131,10 @@ class ProtocolConfig:
     tlx: TlxFormConfig = field(default_factory=TlxFormConfig)
 
     def __post_init__(self) -> None:
-        require(bool(self.name) and re.fullmatch(r"[A-Za-z0-9_.-]+", self.name) is not None,
-                 "protocol.name", self.name, "letters, digits, '_', '.', '-' only")
+        require(bool(self.name) and re.fullmatch(r"[A-Za-z0-9_.-]+", self.name) is not None
+                and len(self.name) <= NAME_MAX, "protocol.name", self.name,
+                f"letters, digits, '_', '.', '-' only, at most {NAME_MAX} characters")
+        check_text("protocol.description", self.description, DESCRIPTION_MAX, multiline=True)
         require(len(self.blocks) >= 1, "protocol.blocks", list(self.blocks),
                  "needs at least one block")
         for i, b in enumerate(self.blocks):
@@ -124,8 +142,9 @@ class ProtocolConfig:
             require(b.phase in PHASES, f"{key}.phase", b.phase, f"allowed: {', '.join(PHASES)}")
             require(b.condition in CONDITIONS, f"{key}.condition", b.condition,
                      f"allowed: {', '.join(CONDITIONS)}")
-            require(1 <= b.trials <= 1000, f"{key}.trials", b.trials, "must be 1..1000")
-            require(b.rest_after_s >= 0, f"{key}.rest_after_s", b.rest_after_s, "must be >= 0")
+            require(1 <= b.trials <= MAX_BLOCK_TRIALS, f"{key}.trials", b.trials,
+                    f"must be 1..{MAX_BLOCK_TRIALS}")
+            require_finite_range(f"{key}.rest_after_s", b.rest_after_s, 0, MAX_REST_S, unit="s")
         require(self.counterbalance in COUNTERBALANCE, "protocol.counterbalance",
                  self.counterbalance, f"allowed: {', '.join(COUNTERBALANCE)}")
         require(self.trial_seeds in TRIAL_SEEDS, "protocol.trial_seeds", self.trial_seeds,
@@ -134,12 +153,11 @@ class ProtocolConfig:
                 "protocol.trial_seeds", self.trial_seeds,
                 "per_condition needs same_trials_across_conditions=true (otherwise every block "
                 "draws its own peg pairs and seeds)")
-        require(1 <= self.n_left_pegs <= 16, "protocol.n_left_pegs", self.n_left_pegs,
-                 "must be 1..16")
-        require(1 <= self.n_right_pegs <= 16, "protocol.n_right_pegs", self.n_right_pegs,
-                 "must be 1..16")
-        require(self.rest_between_blocks_s >= 0, "protocol.rest_between_blocks_s",
-                 self.rest_between_blocks_s, "must be >= 0")
+        for key in ("n_left_pegs", "n_right_pegs"):
+            n = getattr(self, key)
+            require(1 <= n <= MAX_PEGS, f"protocol.{key}", n, f"must be 1..{MAX_PEGS}")
+        require_finite_range("protocol.rest_between_blocks_s", self.rest_between_blocks_s, 0,
+                             MAX_REST_S, unit="s")
         try:
             re.compile(self.participant_id_pattern)
         except re.error as exc:
@@ -148,14 +166,18 @@ class ProtocolConfig:
         names = set()
         for i, f in enumerate(self.participant_fields):
             key = f"protocol.participant_fields[{i}]"
-            require(re.fullmatch(r"[a-z][a-z0-9_]*", f.name or "") is not None, f"{key}.name",
-                     f.name, "lower-case letters, digits and '_', starting with a letter")
+            require(re.fullmatch(r"[a-z][a-z0-9_]{0,63}", f.name or "") is not None,
+                    f"{key}.name", f.name, "lower-case letters, digits and '_', starting with a "
+                    "letter, at most 64 characters")
             require(f.name not in FORBIDDEN_FIELDS, f"{key}.name", f.name,
                      "the harness never records who a participant is (no names or contacts)")
             require(f.name not in names, f"{key}.name", f.name, "defined twice")
             names.add(f.name)
+            check_text(f"{key}.prompt", f.prompt, PROMPT_MAX)
             require(len(f.allowed) >= 1 and len(set(f.allowed)) == len(f.allowed),
                      f"{key}.allowed", list(f.allowed), "needs at least one value, no repeats")
+            for j, value in enumerate(f.allowed):
+                check_text(f"{key}.allowed[{j}]", value, VALUE_MAX)
         if self.same_trials_across_conditions:
             for phase in PHASES:
                 counts = {(b.condition, b.trials) for b in self.blocks if b.phase == phase}

@@ -4,7 +4,7 @@ from __future__ import annotations
 import re
 from dataclasses import dataclass
 
-from contracts.errors import require
+from contracts.errors import require, require_finite_range
 
 STUDY_NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,63}$")
 
@@ -14,13 +14,13 @@ class StorageConfig:
     #: Folder holding one folder per study (``<root>/<study>/study.sqlite``); relative to the
     #: current directory unless absolute.
     root: str = "studies"
-    #: How long a writer waits for another process's write transaction, s.
+    #: How long a writer waits for another process's write transaction, s, (0, 3600].
     busy_timeout_s: float = 60.0
 
     def __post_init__(self) -> None:
         require(bool(self.root), "storage.root", self.root, "must be a folder path")
-        require(0 < self.busy_timeout_s <= 3600, "storage.busy_timeout_s", self.busy_timeout_s,
-                 "must be in (0, 3600]")
+        require_finite_range("storage.busy_timeout_s", self.busy_timeout_s, 0, 3600,
+                             lo_open=True, unit="s")
 
 
 def check_study_name(name) -> str:

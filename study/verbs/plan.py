@@ -16,16 +16,19 @@ from study.protocol.schema import ProtocolConfig
 @dataclass
 class PlanConfig:
     protocol: ProtocolConfig = MISSING
-    #: Counterbalancing position of the participant (0, 1, ...).
+    #: Counterbalancing position of the participant (0, 1, ...), 0..99999.
     participant_index: int = 0
-    #: The study seed (plans derive from it and the participant index).
+    #: The study seed (plans derive from it and the participant index), 0..2**32-1.
     seed: int = 0
     #: Print the plan as JSON instead of text.
     json: bool = False
 
     def __post_init__(self) -> None:
-        require(self.participant_index >= 0, "participant_index", self.participant_index,
-                 "must be >= 0")
+        from study.config.schema import MAX_SEED
+
+        require(0 <= self.participant_index <= 99_999, "participant_index",
+                self.participant_index, "must be 0..99999")
+        require(0 <= self.seed <= MAX_SEED, "seed", self.seed, f"must be 0..{MAX_SEED}")
 
 
 def register(cs) -> None:

@@ -99,3 +99,54 @@ def test_keys_added_with_plus_are_refused_unless_a_schema_declares_them(verb, ov
     ok = [o.replace("+", "").replace("epoch=", "epochs=") for o in overrides[-1:]]
     if verb == "fit" and "epochs" in ok[0]:  # the declared spelling composes
         assert to_object(compose(verb, overrides[:-1] + ok)).segmenter.visual.epochs == 3
+
+
+#: (verb, its other overrides, a numeric key): every float/int field is a finite number within
+#: the range its schema's comment documents, checked at composition.
+NUMERIC_KEYS = [
+    ("plan", [], "protocol.rest_between_blocks_s"),
+    ("plan", [], "protocol.blocks.0.rest_after_s"),
+    ("trial", [], "apparatus.timestep"),
+    ("trial", [], "apparatus.frames.hz"),
+    ("trial", [], "apparatus.task.timeout_s"),
+    ("trial", [], "apparatus.grasp.capture_radius_m"),
+    ("trial", [], "apparatus.robot.servo_kp"),
+    ("trial", [], "apparatus.board.tube_mass_kg"),
+    ("trial", [], "assistance.blend_s"),
+    ("trial", [], "assistance.yield_time_s"),
+    ("trial", [], "operator.reaction_time_s"),
+    ("trial", [], "operator.motor_noise"),
+    ("trial", ["operator=keyboard"], "operator.linear_speed"),
+    ("trial", ["operator=network"], "operator.network.hold_s"),
+    ("trial", ["operator=gamepad"], "operator.gamepad.scale"),
+    ("status", ["study=s"], "storage.busy_timeout_s"),
+    ("demos", [], "skill_spread"),
+]
+
+
+def _shown(key: str) -> str:
+    """The key as the message names it (list items as [i])."""
+    import re
+
+    return re.sub(r"\.(\d+)\.", r"[\1].", key)
+
+
+@pytest.mark.parametrize("value", ["nan", "inf", "-inf", "1e308", "-1"])
+@pytest.mark.parametrize("verb, overrides, key", NUMERIC_KEYS)
+def test_every_config_number_is_finite_and_in_range(verb, overrides, key, value):
+    with pytest.raises(ConfigError) as info:
+        to_object(compose(verb, [*overrides, f"{key}={value}"]), verb)
+    msg = str(info.value)
+    assert msg.startswith(f"{_shown(key)}=") and "is invalid" in msg and "\n" not in msg, msg
+
+
+@pytest.mark.parametrize("override, key", [
+    ("apparatus.board.view_centre=[0,0,inf]", "apparatus.board.view_centre="),
+    ("apparatus.board.left_pegs=[[nan,0.0]]", "apparatus.board.left_pegs="),
+    ("apparatus.robot.trocar=[0,1e308,0]", "apparatus.robot.trocar="),
+    ("seed=-1", "seed="), ("trial_index=1000001", "trial_index="),
+])
+def test_coordinates_and_seeds_are_finite_and_in_range(override, key):
+    with pytest.raises(ConfigError) as info:
+        to_object(compose("trial", [override]), "trial")
+    assert str(info.value).startswith(key) and "\n" not in str(info.value)

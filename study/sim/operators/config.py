@@ -9,67 +9,93 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-from contracts.errors import require
+from contracts.errors import require, require_finite_range
+
+
+def _finite(prefix: str, obj, ranges: dict) -> None:
+    """Check each ``key: (lo, hi, lo_open, hi_open, unit)`` of ``ranges`` on ``obj``
+    (:func:`contracts.errors.require_finite_range`, named ``prefix.key``)."""
+    for key, (lo, hi, lo_open, hi_open, unit) in ranges.items():
+        require_finite_range(f"{prefix}.{key}", getattr(obj, key), lo, hi, lo_open=lo_open,
+                             hi_open=hi_open, unit=unit)
+
+
+#: The synthetic operator's ranges: key -> (lo, hi, lo_open, hi_open, unit); each field's
+#: comment says its range too.
+SYNTHETIC_RANGES: dict[str, tuple] = {
+    "skill": (0.2, 5.0, False, False, ""),
+    "reaction_time_s": (0, 5, True, False, "s"), "reaction_sd_s": (0, 5, False, False, "s"),
+    "fitts_a_s": (0, 10, True, False, "s"), "fitts_b_s_per_bit": (0, 10, True, False, "s"),
+    "fitts_width_m": (0, 0.1, True, False, "m"), "gain_sd": (0, 1, False, False, ""),
+    "motor_noise": (0, 1, False, False, ""),
+    "position_tolerance_m": (0, 0.05, True, False, "m"),
+    "perception_pos_sd_m": (0, 0.05, False, False, "m"),
+    "perception_rot_sd_deg": (0, 90, False, False, "deg"),
+    "rot_threshold_deg": (0, 90, True, False, "deg"),
+    "rot_a_s": (0, 10, True, False, "s"), "rot_b_s_per_bit": (0, 10, True, False, "s"),
+    "rot_gain_sd": (0, 1, False, False, ""),
+    "rot_drift_deg_per_sqrt_m": (0, 1000, False, False, ""),
+    "dual_task_speed": (0, 1, True, False, ""),
+    "decision_time_s": (0, 10, False, False, "s"), "grip_time_s": (0, 10, True, False, "s"),
+    "learning_rate": (0, 2, False, False, ""),
+    "hover_m": (0, 0.1, True, False, "m"), "carry_height_m": (0, 0.1, True, False, "m"),
+}
 
 
 @dataclass
 class SyntheticOperatorConfig:
     kind: str = "synthetic"
-    #: Skill multiplier: > 1 faster and steadier, < 1 slower and noisier.
+    #: Skill multiplier: > 1 faster and steadier, < 1 slower and noisier; [0.2, 5].
     skill: float = 1.0
-    #: Simple reaction time before each new movement, s (mean and SD).
+    #: Simple reaction time before each new movement, s (mean (0, 5] and SD [0, 5]).
     reaction_time_s: float = 0.30
     reaction_sd_s: float = 0.06
-    #: Fitts' law for a teleoperated reach: MT = a + b log2(2D / W).
+    #: Fitts' law for a teleoperated reach: MT = a + b log2(2D / W); a and b (0, 10] s, W
+    #: (0, 0.1] m.
     fitts_a_s: float = 0.35
     fitts_b_s_per_bit: float = 0.30
     fitts_width_m: float = 0.004
-    #: Amplitude error of a submovement (SD of its gain; overshoot above 1, undershoot below).
+    #: Amplitude error of a submovement (SD of its gain; overshoot above 1, undershoot below),
+    #: [0, 1].
     gain_sd: float = 0.08
-    #: Signal-dependent motor noise: SD of the velocity noise as a fraction of the speed.
+    #: Signal-dependent motor noise: SD of the velocity noise as a fraction of the speed, [0, 1].
     motor_noise: float = 0.10
-    #: A corrective submovement starts when the perceived position error exceeds this, m.
+    #: A corrective submovement starts when the perceived position error exceeds this, m,
+    #: (0, 0.05].
     position_tolerance_m: float = 0.0012
-    #: Perceptual noise on positions seen through the endoscope, m (SD, slowly varying).
+    #: Perceptual noise on positions seen through the endoscope, m (SD, slowly varying),
+    #: [0, 0.05].
     perception_pos_sd_m: float = 0.0006
-    #: Perceptual noise on orientations, deg (SD); orientation is hard to judge from a 2-D view.
+    #: Perceptual noise on orientations, deg (SD); orientation is hard to judge from a 2-D view;
+    #: [0, 90].
     perception_rot_sd_deg: float = 1.5
-    #: Orientation is corrected only while the perceived error exceeds this, deg.
+    #: Orientation is corrected only while the perceived error exceeds this, deg, (0, 90].
     rot_threshold_deg: float = 7.0
-    #: Orientation submovements: duration a + b log2(1 + angle / 1 deg), slower than translation.
+    #: Orientation submovements: duration a + b log2(1 + angle / 1 deg), slower than translation;
+    #: a and b (0, 10] s, the gain's SD [0, 1].
     rot_a_s: float = 0.6
     rot_b_s_per_bit: float = 0.45
     rot_gain_sd: float = 0.15
-    #: Orientation drift of the hand while translating, deg per sqrt(m) of path (random walk).
+    #: Orientation drift of the hand while translating, deg per sqrt(m) of path (random walk),
+    #: [0, 1000].
     rot_drift_deg_per_sqrt_m: float = 30.0
-    #: Translation slows to this fraction while the operator corrects orientation.
+    #: Translation slows to this fraction while the operator corrects orientation, (0, 1].
     dual_task_speed: float = 0.5
-    #: Time to look and decide before each sub-goal, s.
+    #: Time to look and decide before each sub-goal, s, [0, 10].
     decision_time_s: float = 0.30
-    #: Seconds to close or open the jaws.
+    #: Seconds to close or open the jaws, (0, 10].
     grip_time_s: float = 0.45
-    #: Power-law learning across trials: durations and noise scale by (1 + trial_index)^-rate.
+    #: Power-law learning across trials: durations and noise scale by (1 + trial_index)^-rate;
+    #: [0, 2].
     learning_rate: float = 0.08
-    #: Hover height above a tube or peg before descending, m.
+    #: Hover height above a tube or peg before descending, m, (0, 0.1].
     hover_m: float = 0.020
-    #: Height the tube is lifted to for transport (its bottom above the board), m.
+    #: Height the tube is lifted to for transport (its bottom above the board), m, (0, 0.1].
     carry_height_m: float = 0.045
 
     def __post_init__(self) -> None:
         require(self.kind == "synthetic", "operator.kind", self.kind, "must be 'synthetic' here")
-        require(0.2 <= self.skill <= 5.0, "operator.skill", self.skill, "must be in [0.2, 5]")
-        for key in ("reaction_time_s", "fitts_a_s", "fitts_b_s_per_bit", "fitts_width_m",
-                    "position_tolerance_m", "rot_threshold_deg", "rot_a_s", "rot_b_s_per_bit",
-                    "grip_time_s", "hover_m", "carry_height_m"):
-            v = getattr(self, key)
-            require(v > 0, f"operator.{key}", v, "must be > 0")
-        for key in ("reaction_sd_s", "gain_sd", "motor_noise", "perception_pos_sd_m",
-                    "perception_rot_sd_deg", "rot_gain_sd", "rot_drift_deg_per_sqrt_m",
-                    "decision_time_s", "learning_rate"):
-            v = getattr(self, key)
-            require(v >= 0, f"operator.{key}", v, "must be >= 0")
-        require(0 < self.dual_task_speed <= 1, "operator.dual_task_speed", self.dual_task_speed,
-                 "must be in (0, 1]")
+        _finite("operator", self, SYNTHETIC_RANGES)
 
 
 #: Actions a key can be bound to (``operator.key_map``). Motion: translate the tip along the
@@ -116,7 +142,8 @@ class StationWindowConfig:
     render_height: int = 480
     resizable: bool = True
     fullscreen: bool = False
-    #: View frames per second: one every round(control_hz / display_hz) control steps (steady).
+    #: View frames per second: one every round(control_hz / display_hz) control steps (steady);
+    #: [1, 240].
     display_hz: float = 25.0
     #: Bilinear scaling when the render size differs from the window (else nearest neighbour).
     smooth_scale: bool = True
@@ -132,8 +159,7 @@ class StationWindowConfig:
         for key in ("width", "height", "render_width", "render_height"):
             v = getattr(self, key)
             require(16 <= v <= 8192, f"operator.window.{key}", v, "must be 16..8192 px")
-        require(1 <= self.display_hz <= 240, "operator.window.display_hz", self.display_hz,
-                 "must be in [1, 240]")
+        require_finite_range("operator.window.display_hz", self.display_hz, 1, 240, unit="Hz")
 
 
 @dataclass
@@ -147,11 +173,12 @@ class GamepadConfig:
     control (ready, pause, abort) -> button index.
     """
 
-    #: Which joystick to use (pygame device index).
+    #: Which joystick to use (pygame device index), 0..255.
     index: int = 0
-    #: Response curve after the dead zone: out = sign * ((|v| - dz) / (1 - dz)) ** exponent.
+    #: Response curve after the dead zone: out = sign * ((|v| - dz) / (1 - dz)) ** exponent;
+    #: [0.5, 4].
     exponent: float = 1.5
-    #: Overall speed scale of the gamepad on top of linear_speed / angular_speed.
+    #: Overall speed scale of the gamepad on top of linear_speed / angular_speed, (0, 10].
     scale: float = 1.0
     axes: dict = field(default_factory=lambda: {"x": "0", "y": "-1", "yaw": "3", "pitch": "-4"})
     triggers: dict = field(default_factory=lambda: {"z_pos": 5, "z_neg": 2})
@@ -160,10 +187,9 @@ class GamepadConfig:
         "pause": 6, "ready": 7})
 
     def __post_init__(self) -> None:
-        require(self.index >= 0, "operator.gamepad.index", self.index, "must be >= 0")
-        require(0.5 <= self.exponent <= 4, "operator.gamepad.exponent", self.exponent,
-                 "must be in [0.5, 4]")
-        require(self.scale > 0, "operator.gamepad.scale", self.scale, "must be > 0")
+        require(0 <= self.index <= 255, "operator.gamepad.index", self.index, "must be 0..255")
+        _finite("operator.gamepad", self, {"exponent": (0.5, 4, False, False, ""),
+                                           "scale": (0, 10, True, False, "")})
         for name, spec in dict(self.axes).items():
             require(name in GAMEPAD_AXES, f"operator.gamepad.axes.{name}", spec,
                      f"unknown axis; allowed: {', '.join(GAMEPAD_AXES)}")
@@ -174,15 +200,15 @@ class GamepadConfig:
         for name, idx in dict(self.triggers).items():
             require(name in directions + ["open", "close"], f"operator.gamepad.triggers.{name}",
                      idx, "unknown action; allowed: x_pos .. roll_neg, open, close")
-            require(isinstance(idx, int) and idx >= 0, f"operator.gamepad.triggers.{name}", idx,
-                     "must be an axis index >= 0")
+            require(isinstance(idx, int) and 0 <= idx <= 255, f"operator.gamepad.triggers.{name}",
+                    idx, "must be an axis index 0..255")
         allowed = directions + ["open", "close", "slow", "fast", *CONTROL_ACTIONS]
         for name, idx in dict(self.buttons).items():
             require(name in allowed, f"operator.gamepad.buttons.{name}", idx,
                      "unknown action; allowed: x_pos .. roll_neg, open, close, slow, fast, "
                      "ready, pause, abort")
-            require(isinstance(idx, int) and idx >= 0, f"operator.gamepad.buttons.{name}", idx,
-                     "must be a button index >= 0")
+            require(isinstance(idx, int) and 0 <= idx <= 255, f"operator.gamepad.buttons.{name}",
+                    idx, "must be a button index 0..255")
 
 
 @dataclass
@@ -190,12 +216,15 @@ class NetworkConfig:
     """The UDP command input for external devices (see ``study/station/README.md``)."""
 
     host: str = "127.0.0.1"
+    #: UDP port, 1..65535.
     port: int = 47800
     #: Accepted encodings: auto (JSON or binary, told apart by the first bytes), json, binary.
     format: str = "auto"
-    #: A message whose sender time ``t`` is older (or further ahead) than this is stale, s.
+    #: A message whose sender time ``t`` is older (or further ahead) than this is stale, s,
+    #: (0, 60].
     max_age_s: float = 0.25
-    #: With no accepted message for this long the tool stops (velocities zero, jaws held), s.
+    #: With no accepted message for this long the tool stops (velocities zero, jaws held), s,
+    #: (0, 60].
     hold_s: float = 0.2
     #: Binding to a non-loopback address must be asked for explicitly.
     allow_remote: bool = False
@@ -204,8 +233,8 @@ class NetworkConfig:
         require(1 <= self.port <= 65535, "operator.network.port", self.port, "must be 1..65535")
         require(self.format in ("auto", "json", "binary"), "operator.network.format",
                  self.format, "allowed: auto, json, binary")
-        require(self.max_age_s > 0, "operator.network.max_age_s", self.max_age_s, "must be > 0")
-        require(self.hold_s > 0, "operator.network.hold_s", self.hold_s, "must be > 0")
+        _finite("operator.network", self, {"max_age_s": (0, 60, True, False, "s"),
+                                           "hold_s": (0, 60, True, False, "s")})
         loopback = self.host in ("127.0.0.1", "localhost", "::1") or self.host.startswith("127.")
         require(loopback or self.allow_remote, "operator.network.host", self.host,
                  "must be a loopback address unless operator.network.allow_remote=true")
@@ -217,15 +246,17 @@ class DeviceOperatorConfig:
     device drives the tool while the window shows the endoscope view."""
 
     kind: str = "keyboard"
-    #: Tip speed at full deflection (a held key), m/s; slow and fast modes scale it.
+    #: Tip speed at full deflection (a held key), m/s, (0, 1]; slow and fast modes scale it.
     linear_speed: float = 0.03
-    #: Wrist turning rate at full deflection, rad/s.
+    #: Wrist turning rate at full deflection, rad/s, (0, 20].
     angular_speed: float = 0.8
+    #: Speed factors of the slow mode, (0, 1], and the fast mode, [1, 20].
     slow_factor: float = 0.3
     fast_factor: float = 2.0
-    #: Gamepad stick dead zone (fraction of full deflection).
+    #: Gamepad stick dead zone (fraction of full deflection), [0, 1).
     deadzone: float = 0.12
-    #: Jaw target ramp while open/close is held, rad/s, and the widest jaw opening commanded, rad.
+    #: Jaw target ramp while open/close is held, rad/s, (0, 20], and the widest jaw opening
+    #: commanded, rad, (0, 0.7].
     grip_rate: float = 1.2
     grip_open_rad: float = 0.55
     #: Frame of the translation keys: ``view`` (x right on screen, y away from the viewer on the
@@ -243,16 +274,12 @@ class DeviceOperatorConfig:
     def __post_init__(self) -> None:
         require(self.kind in ("keyboard", "gamepad", "network"), "operator.kind", self.kind,
                  "allowed: synthetic, keyboard, gamepad, network")
-        require(self.linear_speed > 0, "operator.linear_speed", self.linear_speed, "must be > 0")
-        require(self.angular_speed > 0, "operator.angular_speed", self.angular_speed,
-                 "must be > 0")
-        require(0 < self.slow_factor <= 1, "operator.slow_factor", self.slow_factor,
-                 "must be in (0, 1]")
-        require(self.fast_factor >= 1, "operator.fast_factor", self.fast_factor, "must be >= 1")
-        require(0 <= self.deadzone < 1, "operator.deadzone", self.deadzone, "must be in [0, 1)")
-        require(self.grip_rate > 0, "operator.grip_rate", self.grip_rate, "must be > 0")
-        require(0 < self.grip_open_rad <= 0.7, "operator.grip_open_rad", self.grip_open_rad,
-                 "must be in (0, 0.7] rad")
+        _finite("operator", self, {
+            "linear_speed": (0, 1, True, False, "m/s"),
+            "angular_speed": (0, 20, True, False, "rad/s"),
+            "slow_factor": (0, 1, True, False, ""), "fast_factor": (1, 20, False, False, ""),
+            "deadzone": (0, 1, False, True, ""), "grip_rate": (0, 20, True, False, "rad/s"),
+            "grip_open_rad": (0, 0.7, True, False, "rad")})
         require(self.translation_frame in ("view", "world"), "operator.translation_frame",
                  self.translation_frame, "allowed: view, world")
         require(self.rotation_frame in ("tool", "view"), "operator.rotation_frame",
