@@ -77,6 +77,44 @@ def recover_trial(store, rec: Recoverable, *, actor: str, why: str) -> int:
                               ended_at=_iso(written), why=why, actor=actor)
 
 
+def promote_complete_temporaries(store, session) -> list:
+    """Link into place the trial files of attempts in progress that a killed writer had fully
+    written and synced under their temporary name (``.NAME.PID.tmp``) but not yet linked: a
+    temporary file that reads back whole, with its arrays' checksum and the planned attempt's
+    manifest, is the trial. Anything else is left for ``remove_stale_partial_writes``.
+
+    Returns
+    -------
+    list of TrialSpec
+        The attempts whose file was linked into place.
+    """
+    from study.storage.ownership import pid_alive
+    from study.storage.recovery import file_mismatch
+    from study.trialfile import TrialFileError, link_into_place, read_trial
+
+    out = []
+    for spec in store.in_progress(session.id):
+        if spec.file_path.exists():
+            continue
+        for tmp in sorted(spec.file_path.parent.glob(f".{spec.file_path.name}.*.tmp")):
+            try:
+                pid = int(tmp.name.rsplit(".", 2)[-2])
+            except ValueError:
+                continue
+            if pid_alive(pid):
+                continue
+            try:
+                record = read_trial(tmp, verify=True)
+            except (TrialFileError, OSError):
+                continue
+            if file_mismatch(spec, record.manifest) is not None:
+                continue
+            link_into_place(tmp, spec.file_path)   # never over an existing file
+            out.append(spec)
+            break
+    return out
+
+
 def recover_session(store, session, *, actor: str, why: str) -> SessionRecovery:
     """Recover every recoverable attempt of a running session, in plan order.
 

@@ -79,6 +79,14 @@ class RunConfig:
         check_study_name(self.study)
         require(bool(self.participant), "participant", self.participant,
                  "required: participant=ID (a pseudonym such as P01)")
+        if isinstance(self.protocol, ProtocolConfig):   # the ID names files: checked first
+            from contracts.errors import ConfigError
+            from study.protocol.participants import check_participant_id
+
+            try:
+                check_participant_id(self.participant, self.protocol.participant_id_pattern)
+            except UserError as exc:
+                raise ConfigError(str(exc)) from None
         require(self.participant_index is None or self.participant_index >= 0,
                  "participant_index", self.participant_index, "must be >= 0")
         require(self.consent in ("", "confirmed"), "consent", self.consent,
@@ -241,10 +249,13 @@ def _resume(store, session, cfg: RunConfig, say) -> None:
     intact file was written but whose row was not committed (or was lost with the write-ahead
     log) are recorded from their files, and the attempt still in progress is recorded as
     aborted (it is run again with the same seed)."""
-    from study.session.recovery import recover_session
+    from study.session.recovery import promote_complete_temporaries, recover_session
     from study.storage.store import TRIALS_DIR
     from study.trialfile import remove_stale_partial_writes
 
+    for spec in promote_complete_temporaries(store, session):
+        say(f"resume: {spec.label()}'s trial file was written whole before the crash and is "
+            f"linked into place as {spec.file_rel}")
     for tmp in remove_stale_partial_writes(store.folder / TRIALS_DIR / cfg.participant):
         say(f"resume: removed {tmp.name}, a trial file cut off mid-write (never recorded)")
     rec = recover_session(store, session, actor="harness (recovery: study run resume=true)",

@@ -5,10 +5,14 @@ logged, every trial file against its row (present, the SHA-256 recorded at its c
 manifest's array checksum), and the trial files no row names. Prints a summary table and every
 problem, one line each; exit status 1 when there is any.
 
-``repair=true`` records the trials whose file was written but whose row was never committed
-(the process died between the two) from the intact file, as the commit would have, logged in the
-audit log as a recovery by ``by=``. It never overwrites or deletes anything: a file of an attempt
-that was already recorded as aborted (a resume came first) is reported and kept.
+``repair=true`` records, from the intact file, the trials whose file was written but whose row
+was never committed (the process died between the two) or was lost with the database's
+write-ahead log, as the commit would have, logged in the audit log as a recovery by ``by=``
+(``study.session.recovery``, as ``study run ... resume=true`` does); it names the NASA-TLX forms
+of blocks rebuilt that way that are not in the database, to be entered again. A session whose
+owner may still be alive is left to it. It never overwrites or deletes anything: a file of an
+attempt that was already recorded as aborted (a resume came first), or that is not the planned
+attempt, is reported and kept.
 """
 from __future__ import annotations
 
@@ -86,7 +90,7 @@ def _repair(store, *, by: str, live_owner) -> list:
     """Record every recoverable trial of the running sessions from its file; a session whose
     owner may still be alive is left to it. Prints one line per trial recovered, per file that
     cannot be, and per NASA-TLX form lost with the write-ahead log."""
-    from study.session.recovery import recover_session
+    from study.session.recovery import promote_complete_temporaries, recover_session
 
     recovered = []
     for session in store.sessions():
@@ -97,6 +101,9 @@ def _repair(store, *, by: str, live_owner) -> list:
             print(f"not repaired: {session.participant}'s session {session.number} is owned by "
                   f"{owner.describe()}; its own resume recovers it")
             continue
+        for spec in promote_complete_temporaries(store, session):
+            print(f"linked: {spec.file_rel}, written whole under a temporary name before a "
+                  f"crash")
         rec = recover_session(store, session, actor=f"{by} (recovery: study verify repair=true)",
                               why="study verify repair=true: trial recorded from its intact file")
         for r in rec.recovered:
