@@ -8,15 +8,15 @@ those). The report opens with its provenance and with what was excluded and why;
 
 An existing, non-empty report folder is never overwritten silently: without ``overwrite=True``
 :func:`write_report` raises ``FileExistsError`` naming the path. The new report is built in a
-temporary folder beside the target and moved in only when complete, so a failure leaves the old
-report as it was.
+temporary folder beside the target (``.NAME.stage-HOST-PID-...``, :mod:`analysis.output_folder`)
+and moved in only when complete, so a failure leaves the old report as it was; staging that a
+killed run left behind is removed by the next one, and is never taken for a report.
 """
 from __future__ import annotations
 
 import json
 import os
 import shutil
-import tempfile
 from pathlib import Path
 from typing import Iterable, Mapping
 
@@ -28,6 +28,7 @@ from contracts.tlx_form import TlxFormSpec
 from . import figures, labels, methods, stats, tables, units
 from .brief import brief_sentences, families_sentence
 from .compare import Analysis, analyse
+from .output_folder import holds_output, new_stage, remove_stale_stages
 from .render import Bullets, Heading, Image, Paragraph, Table, to_html_doc, to_markdown_doc
 from .results_table import LATEX_HEADERS, other_tests_table, results_table
 from .schema import TLX_SCALES, tlx_form_of, validate_tlx, validate_trials
@@ -110,7 +111,7 @@ class _Writer:
         self.files: list[str] = []
         self.blocks: list = []
         for sub in ("figures", "tables", "data"):
-            (root / sub).mkdir(parents=True, exist_ok=True)
+            (root / sub).mkdir(mode=0o700, parents=True, exist_ok=True)
 
     def csv(self, df: pd.DataFrame, name: str) -> str:
         """Write ``data/<name>.csv`` (counts as integers); returns its path in the report."""
@@ -357,7 +358,7 @@ def write_report(out_dir: str | Path, trials: pd.DataFrame, tlx: pd.DataFrame | 
     out_dir = Path(out_dir)
     if out_dir.exists() and not out_dir.is_dir():
         raise FileExistsError(f"{out_dir} exists and is not a folder")
-    if out_dir.is_dir() and any(p.name != POWER_DIR for p in out_dir.iterdir()) and not overwrite:
+    if out_dir.is_dir() and holds_output(out_dir, keep=(POWER_DIR,)) and not overwrite:
         first = out_dir / "report.md" if (out_dir / "report.md").exists() else out_dir
         raise FileExistsError(f"{first} already exists; pass overwrite=True to replace the report in {out_dir}")
     trials = validate_trials(trials)
@@ -376,8 +377,8 @@ def write_report(out_dir: str | Path, trials: pd.DataFrame, tlx: pd.DataFrame | 
         a.exclusions = pd.concat([declared_rows, a.exclusions], ignore_index=True)
     context = dict(protocol=protocol, tlx_form=tlx_form, software=software, mixed=mixed)
 
-    out_dir.parent.mkdir(parents=True, exist_ok=True)
-    stage = Path(tempfile.mkdtemp(prefix=f".{out_dir.name}.", dir=out_dir.parent))
+    remove_stale_stages(out_dir.parent, out_dir.name)
+    stage = new_stage(out_dir)
     try:
         w = _Writer(stage)
         _build(w, a, trials, tlx, provenance, segmentation, declared_rows, people, power_section, context)
@@ -396,7 +397,7 @@ def write_report(out_dir: str | Path, trials: pd.DataFrame, tlx: pd.DataFrame | 
 
 def _install(stage: Path, out_dir: Path, files: list[str]) -> None:
     """Replace the previous report's files (those its manifest lists) with the staged ones."""
-    out_dir.mkdir(parents=True, exist_ok=True)
+    out_dir.mkdir(mode=0o700, parents=True, exist_ok=True)
     old = out_dir / MANIFEST
     if old.exists():
         try:
@@ -409,7 +410,7 @@ def _install(stage: Path, out_dir: Path, files: list[str]) -> None:
                 p.unlink()
     for f in files:
         dest = out_dir / f
-        dest.parent.mkdir(parents=True, exist_ok=True)
+        dest.parent.mkdir(mode=0o700, parents=True, exist_ok=True)
         os.replace(stage / f, dest)
 
 

@@ -31,6 +31,16 @@ os.environ.setdefault("PYOPENGL_PLATFORM", os.environ["MUJOCO_GL"])
 EXIT_USAGE, EXIT_PIPE, EXIT_INTERRUPTED = 2, 141, 130
 #: The shells whose completion Hydra provides.
 SHELLS = ("bash", "zsh", "fish")
+#: The process's file-mode creation mask: everything the tool writes (study folders, trial
+#: files, exports, reports, Hydra's multirun folders) is readable by its owner only, folders
+#: 0700 and files 0600.
+UMASK = 0o077
+
+
+def owner_only() -> None:
+    """Set :data:`UMASK`; called at the console script's entry and again in every Hydra job (a
+    ``--multirun`` launcher's workers run the job, not :func:`main`)."""
+    os.umask(UMASK)
 
 
 @dataclass(frozen=True)
@@ -127,13 +137,17 @@ def version() -> str:
 
 
 def _fail(verb: str, message: str) -> "NoReturn":  # noqa: F821
+    from contracts.text import printable
+
     prefix = f"study {verb}" if verb else "study"
-    print(f"{prefix}: error: {message}", file=sys.stderr)
+    # a message may quote stored free text: its control characters are shown, not run
+    print(f"{prefix}: error: {printable(message)}", file=sys.stderr)
     raise SystemExit(EXIT_USAGE)
 
 
 def main(argv: list[str] | None = None) -> None:
     """The console script: :func:`dispatch` with Ctrl-C and a closed stdout made quiet."""
+    owner_only()  # before anything is written
     args = list(sys.argv[1:] if argv is None else argv)
     verb = args[0] if args and args[0] in VERBS else ""
     _quiet_sigint_in_forked_workers()
@@ -279,6 +293,7 @@ def _run_hydra(name: str, module, args) -> None:
     register_schemas()
 
     def task(cfg):
+        owner_only()
         try:
             return module.run(to_object(cfg, name))
         except USER_ERRORS as exc:
@@ -289,7 +304,9 @@ def _run_hydra(name: str, module, args) -> None:
             line = environment_error(exc)
             if line is None:
                 raise
-            print(f"study {name}: error: {line}", file=sys.stderr)
+            from contracts.text import printable
+
+            print(f"study {name}: error: {printable(line)}", file=sys.stderr)
             raise SystemExit(EXIT_ENVIRONMENT) from None
 
     sys.argv = args.hydra_argv(f"study {name}")

@@ -11,7 +11,9 @@ import re
 import sqlite3
 from typing import Any, Optional
 
+from contracts.errors import ConfigError
 from contracts.outcomes import KNOWN_REASONS, Outcome
+from contracts.text import REASON_MAX, WHO_MAX, check_text
 from study.protocol.participants import check_metadata, fields_from_data
 from study.storage import records as R
 from study.storage.database import StudyDb, to_json, write
@@ -26,6 +28,11 @@ def _check_correction(reason: str, actor: str) -> None:
         raise StorageError("a correction needs a reason (reason=...)")
     if not actor or not str(actor).strip():
         raise StorageError("a correction needs who made it (by=...)")
+    try:  # the verb checks these too; a library caller gets the same one line
+        check_text("reason", reason, REASON_MAX)
+        check_text("by", actor, WHO_MAX)
+    except ConfigError as exc:
+        raise StorageError(str(exc)) from None
 
 
 def correct_tlx(db: StudyDb, session_id: int, block: int, entry: int, field: str, value: Any,
@@ -125,6 +132,10 @@ def correct_trial(db: StudyDb, session_id: int, block: int, trial: int, attempt:
         The corrected ``trials`` row.
     """
     _check_correction(reason, actor)
+    try:  # a trial's reason is free text too (an abort's, typed)
+        check_text("value", str(value), REASON_MAX)
+    except ConfigError as exc:
+        raise StorageError(str(exc)) from None
     conn = db.conn
     with write(conn, actor, reason):
         r = conn.execute("SELECT * FROM trials WHERE session_id = ? AND block = ? AND "

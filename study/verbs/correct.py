@@ -8,8 +8,12 @@ and new value of every changed column). Records are never deleted or silently re
     study correct study=NAME target=trial participant=P01 block=2 trial=1 attempt=1 \\
         field=outcome value=failed:timeout reason=... by=...
 
-A reason with a comma needs Hydra's quotes: ``"reason='typo, checked against the sheet'"``.
-``target=audit`` prints the audit log instead (optionally for one participant's records).
+A reason with a comma needs Hydra's quotes: ``"reason='typo, checked against the sheet'"``. A
+reason or value is text of at most 500 characters without control characters (no escape
+sequences, tabs or line breaks), refused in one line otherwise. ``target=audit`` prints the audit
+log instead (optionally for one participant's records), every stored text through
+:func:`contracts.text.printable`, so control characters show as escapes (``\x1b``) and never
+reach the terminal as such.
 """
 from __future__ import annotations
 
@@ -19,6 +23,7 @@ from typing import Optional
 from omegaconf import MISSING
 
 from contracts.errors import require
+from contracts.text import REASON_MAX, check_text, printable
 from study.protocol.participants import WHO_ALLOWED, is_who
 from study.storage.config import StorageConfig
 from study.verbs._records import open_store, require_study
@@ -49,11 +54,12 @@ class CorrectConfig:
     #: score-only TLX form (wwl, raw_tlx), a trial column (outcome, ...), or a participant
     #: metadata field.
     field: Optional[str] = None
-    #: The new value.
+    #: The new value (text of at most 500 characters, no control characters).
     value: Optional[str] = None
-    #: Why (required; kept in the audit log).
+    #: Why (required; kept in the audit log): text of at most 500 characters, no control
+    #: characters.
     reason: Optional[str] = None
-    #: Who corrects: initials or a short name (kept in the audit log).
+    #: Who corrects: initials or a short name, at most 64 characters (kept in the audit log).
     by: Optional[str] = None
     storage: StorageConfig = MISSING
 
@@ -70,8 +76,10 @@ class CorrectConfig:
             require(self.trial is not None, "trial", self.trial, "required: trial=K")
         require(bool(self.field), "field", self.field, "required: field=NAME")
         require(self.value is not None, "value", self.value, "required: value=...")
+        check_text("value", str(self.value), REASON_MAX)
         require(bool(self.reason and str(self.reason).strip()), "reason", self.reason,
                  "required: why the value is corrected")
+        check_text("reason", str(self.reason), REASON_MAX)
         require(bool(self.by and str(self.by).strip()), "by", self.by,
                  "required: who makes the correction")
         require(is_who(self.by), "by", self.by, WHO_ALLOWED)
@@ -90,22 +98,24 @@ def run(cfg: CorrectConfig):
             p = store.correct_participant(cfg.participant, cfg.field, cfg.value,
                                           reason=cfg.reason, actor=cfg.by)
             old = before.metadata.get(cfg.field) if before else None
-            print(f"{cfg.participant}: {cfg.field} {old!r} -> {p.metadata.get(cfg.field)!r} "
-                  "(recorded in the audit log)")
+            print(printable(f"{cfg.participant}: {cfg.field} {old!r} -> "
+                            f"{p.metadata.get(cfg.field)!r} (recorded in the audit log)"))
             return p
         session = store.find_session(cfg.participant, cfg.session)
         if cfg.target == "tlx":
             res = store.correct_tlx(session.id, cfg.block, cfg.entry, cfg.field, cfg.value,
                                     reason=cfg.reason, actor=cfg.by)
-            print(f"{cfg.participant} block {cfg.block} entry {cfg.entry}: {cfg.field} set to "
-                  f"{cfg.value} (recorded in the audit log); form status: {res.status}")
+            print(printable(f"{cfg.participant} block {cfg.block} entry {cfg.entry}: "
+                            f"{cfg.field} set to {cfg.value} (recorded in the audit log); form "
+                            f"status: {res.status}"))
             for m in res.mismatches:
-                print(f"  still differs: {m}")
+                print(printable(f"  still differs: {m}"))
             return res
         row = store.correct_trial(session.id, cfg.block, cfg.trial, cfg.attempt, cfg.field,
                                   cfg.value, reason=cfg.reason, actor=cfg.by)
-        print(f"{cfg.participant} block {cfg.block} trial {cfg.trial} attempt {cfg.attempt}: "
-              f"now {row['outcome']} ({row['reason']}) (recorded in the audit log)")
+        print(printable(f"{cfg.participant} block {cfg.block} trial {cfg.trial} attempt "
+                        f"{cfg.attempt}: now {row['outcome']} ({row['reason']}) (recorded in "
+                        "the audit log)"))
         return row
 
 
@@ -124,6 +134,7 @@ def _print_audit(store, participant: Optional[str]):
     for r in rows:
         what = (f"{r['field']}: {r['old_value']!r} -> {r['new_value']!r}" if r["action"] == "update"
                 else "inserted")
-        print(f"{r['at']}  {r['table_name']}#{r['row_id']}  {what}  by {r['actor']}: "
-              f"{r['reason']}")
+        # stored text (an older record's, an import's) may hold escape sequences: shown escaped
+        print(printable(f"{r['at']}  {r['table_name']}#{r['row_id']}  {what}  by {r['actor']}: "
+                        f"{r['reason']}"))
     return rows

@@ -2,9 +2,11 @@
 ``trials`` (one row per trial attempt), ``tlx`` (one row per NASA-TLX form that counts) and
 ``participants`` (pseudonymous ID, synthetic flag, consent record, metadata fields), with their
 codebook beside them (``codebook.csv``, ``codebook.md``: every column's type, unit, meaning and
-allowed values; see ``docs/data-dictionary.md``). In the CSV files a text cell that a
-spreadsheet would run as a formula starts with a single quote (:func:`neutralise_formulas`);
-Parquet keeps the exact value.
+allowed values; see ``docs/data-dictionary.md``). In the CSV files (the tables and the codebook)
+a text cell or a header that a spreadsheet would run as a formula starts with a single quote
+(:func:`neutralise_formulas`); Parquet keeps the exact value. Each file is written into staging
+beside it (``.NAME.stage-HOST-PID-...``) and renamed into place; staging that a killed export
+left behind is removed by the next one.
 
     study export study=NAME [out=FOLDER] [overwrite=true] [formats=[csv]]
 
@@ -70,7 +72,10 @@ def export_tables(store, out: Path, *, formats=FORMATS, overwrite: bool = False,
     if existing and not overwrite:
         raise UserError(f"refusing to overwrite {', '.join(str(p) for p in existing)} (pass "
                         "overwrite=true, or choose another out=FOLDER)")
-    out.mkdir(parents=True, exist_ok=True)
+    from analysis.output_folder import remove_stale_stages
+
+    out.mkdir(mode=0o700, parents=True, exist_ok=True)
+    remove_stale_stages(out)
     written = []
     for name in TABLES:
         df = tables[name]
@@ -80,7 +85,8 @@ def export_tables(store, out: Path, *, formats=FORMATS, overwrite: bool = False,
                 (lambda p, df=df: neutralise_formulas(df).to_csv(p, index=False))
                 if fmt == "csv" else
                 (lambda p, df=df: df.to_parquet(p, index=False, engine="pyarrow"))))
-    written.append(_write_atomically(out / "codebook.csv", lambda p: book.to_csv(p, index=False)))
+    written.append(_write_atomically(out / "codebook.csv",
+                                     lambda p: neutralise_formulas(book).to_csv(p, index=False)))
     written.append(_write_atomically(out / "codebook.md", lambda p: p.write_text(
         f"# Codebook of study {store.name}\n\n" + to_markdown(book))))
     return written
@@ -90,26 +96,39 @@ def export_tables(store, out: Path, *, formats=FORMATS, overwrite: bool = False,
 FORMULA_START = ("=", "+", "-", "@", "\t", "\r")
 
 
+def neutralise_cell(value):
+    """``value`` with a single quote in front when it is text a spreadsheet would run as a
+    formula (starting with one of :data:`FORMULA_START`); anything else unchanged."""
+    return "'" + value if isinstance(value, str) and value.startswith(FORMULA_START) else value
+
+
 def neutralise_formulas(df):
-    """A copy of ``df`` whose text cells that a spreadsheet would run as a formula (starting with
-    ``=``, ``+``, ``-``, ``@``, tab or carriage return) start with a single quote, as OWASP's
-    CSV-injection guidance advises. For the CSV files only: numbers are untouched, and Parquet
-    keeps every value exactly."""
+    """A copy of ``df`` whose text cells and column names that a spreadsheet would run as a
+    formula (starting with ``=``, ``+``, ``-``, ``@``, tab or carriage return) start with a
+    single quote, as OWASP's CSV-injection guidance advises. For the CSV files only (the tables
+    and the codebook): numbers are untouched, and Parquet keeps every value and name exactly."""
     out = df.copy()
     for c in out.columns:
         if out[c].dtype == object or str(out[c].dtype).startswith("str"):
-            out[c] = out[c].map(lambda v: "'" + v if isinstance(v, str) and
-                                v.startswith(FORMULA_START) else v)
+            out[c] = out[c].map(neutralise_cell)
+    out.columns = [neutralise_cell(c) for c in out.columns]
     return out
 
 
 def _write_atomically(path: Path, write) -> Path:
-    """``write(tmp)`` into a temporary file beside ``path``, sync it, then rename it into place."""
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    write(tmp)
-    with open(tmp, "rb") as fh:
-        os.fsync(fh.fileno())
-    os.replace(tmp, path)
+    """``write(tmp)`` into a staging file (0600) beside ``path``, named after this process
+    (:func:`analysis.output_folder.new_stage_file`), sync it, then rename it into place."""
+    from analysis.output_folder import new_stage_file
+
+    tmp = new_stage_file(path)
+    try:
+        write(tmp)
+        with open(tmp, "rb") as fh:
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+    finally:
+        if tmp.exists():
+            tmp.unlink()
     return path
 
 

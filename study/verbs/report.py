@@ -74,9 +74,11 @@ def segmentation_inputs(folder: Path, trials: pd.DataFrame,
         seg["timeline"] = json.loads((ev / EF.TIMELINE).read_text())
     cl, live_latency, left_out = study_closed_loop(folder, trials, tolerance_s=tolerance_of(
         seg.get("evaluation")), stored=stored)
+    from contracts.text import printable
+
     for r in left_out.itertuples():
-        print(f"study report: trial file {r.trial_file} left out of the closed-loop measures: "
-              f"{r.reason}; run 'study verify'", file=sys.stderr)
+        print(printable(f"study report: trial file {r.trial_file} left out of the closed-loop "
+                        f"measures: {r.reason}; run 'study verify'"), file=sys.stderr)
     if len(left_out):
         seg["closed_loop_left_out"] = left_out
     if len(cl):

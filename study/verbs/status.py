@@ -11,6 +11,7 @@ from typing import Optional
 
 from omegaconf import MISSING
 
+from contracts.text import printable
 from study.storage.config import StorageConfig
 from study.storage.status import StudyStatus
 from study.verbs._records import open_store, require_study
@@ -33,7 +34,8 @@ def register(cs) -> None:
 def run(cfg: StatusConfig):
     with open_store(cfg.storage, cfg.study) as store:
         st = store.status()
-    print("\n".join(status_lines(st)))
+    # stored text (an import's actor and paths, who entered a form) is shown escaped
+    print("\n".join(printable(line) for line in status_lines(st)))
     return st
 
 

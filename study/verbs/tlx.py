@@ -26,6 +26,7 @@ from typing import Optional
 from omegaconf import MISSING
 
 from contracts.errors import require
+from contracts.text import printable
 from study.errors import UserError
 from study.protocol.participants import WHO_ALLOWED, is_who
 from study.storage.config import StorageConfig
@@ -114,7 +115,7 @@ def _report_paper(cfg: TlxVerbConfig, res) -> None:
         print(f"{who}: paper entry {res.entry} recorded, but entries 1 and 2 differ "
               f"({len(res.mismatches)}):")
         for m in res.mismatches:
-            print(f"  - {m}")
+            print(printable(f"  - {m}"))
         print("Check the paper original, then fix the wrong entry: study correct "
               f"study={cfg.study} target=tlx participant={cfg.participant} block={cfg.block} "
               "entry=N field=FIELD value=VALUE reason=... by=...")
