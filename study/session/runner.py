@@ -21,7 +21,7 @@ from typing import Any, Callable, Optional
 import numpy as np
 from omegaconf import MISSING
 
-from contracts.errors import require
+from contracts.errors import require, require_finite_range
 from contracts.files import model_file
 from contracts.outcomes import Outcome
 from study.errors import UserError
@@ -87,8 +87,10 @@ class RunConfig:
                 check_participant_id(self.participant, self.protocol.participant_id_pattern)
             except UserError as exc:
                 raise ConfigError(str(exc)) from None
-        require(self.participant_index is None or self.participant_index >= 0,
-                 "participant_index", self.participant_index, "must be >= 0")
+        if self.participant_index is not None:
+            require_finite_range("participant_index", self.participant_index, 0, 99999)
+        # the plan's seeds are seed + 1000 x (session - 1) + ...: bounded well inside 2**32
+        require_finite_range("seed", self.seed, 0, 2**31 - 1)
         require(self.consent in ("", "confirmed"), "consent", self.consent,
                  "allowed: confirmed (the experimenter confirmed informed consent)")
         require(0 <= self.skill_sd <= 1, "skill_sd", self.skill_sd, "must be in [0, 1]")
