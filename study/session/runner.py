@@ -74,6 +74,9 @@ class RunConfig:
     #: For a person: the experimenter's live view of the trial in the terminal (never shown in
     #: the participant's window).
     experimenter_view: bool = True
+    #: Read the experimenter's answers (consent, participant fields, NASA-TLX at the prompt)
+    #: from a pipe or file instead of a terminal, as ``study tlx`` does (a rehearsal, a script).
+    allow_piped_input: bool = False
 
     def __post_init__(self) -> None:
         check_study_name(self.study)

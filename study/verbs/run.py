@@ -7,7 +7,8 @@ taken where the protocol says. ``resume=true`` continues an interrupted session 
 progress is recorded as aborted and run again with the same seed); ``new_session=true`` starts
 another session for a participant who has finished. For a person, ``consent=confirmed`` records
 that the experimenter confirmed informed consent (otherwise it is asked), and the protocol's
-metadata fields are asked unless given as ``metadata.FIELD=VALUE``.
+metadata fields are asked unless given as ``metadata.FIELD=VALUE``. The answers come from the
+terminal; ``allow_piped_input=true`` reads them from a pipe or file (one answer per line).
 
 Many synthetic participants in parallel, into the same study:
 ``study run --multirun study=S participant=P01,P02,P03,P04 hydra/launcher=joblib``
@@ -29,4 +30,5 @@ def run(cfg: RunConfig) -> dict:
     from study.verbs._records import require_prompt_possible
 
     torch.set_num_threads(1)
-    return run_participant(cfg, ensure_prompt_possible=lambda: require_prompt_possible("run"))
+    return run_participant(cfg, ensure_prompt_possible=lambda: require_prompt_possible(
+        "run", cfg.allow_piped_input))
