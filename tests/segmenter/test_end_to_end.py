@@ -82,7 +82,7 @@ def test_online_rejects_bad_samples(fitted, demos):
 def test_save_and_load_give_identical_predictions(fitted, demos, config, tmp_path):
     path = save_model(fitted, tmp_path / "model.pt")
     header = read_header(path)
-    assert header["format_version"] == 1 and header["fingerprint"] == fitted.fingerprint_
+    assert header["format_version"] == 2 and header["fingerprint"] == fitted.fingerprint_
     assert set(header["versions"]) >= {"torch", "numpy", "scikit-learn", "python"}
     assert header["summary"]["visual_k"] == fitted.summary()["visual_k"]
     loaded = load_model(path, expected=config)
