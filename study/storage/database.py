@@ -5,6 +5,13 @@ Durability and concurrency: WAL journal, ``synchronous=FULL`` (a commit is on di
 returns), foreign keys on, and a busy timeout. Every write is one ``BEGIN IMMEDIATE`` transaction
 (:func:`write`), so two processes writing the same study are serialised by SQLite and each sees a
 consistent state. The schema itself and its migrations are in :mod:`.schema`.
+
+An existing file is given a schema only when it has no content at all (:func:`check_existing`):
+one that is not SQLite, a SQLite database of another application, or a study database whose
+tables are missing is refused as it is, byte for byte, before anything connects to it in WAL mode
+(which would rewrite its header). What decides is the file's 100-byte header (the SQLite magic,
+``application_id``, schema cookie), or, while a ``-wal`` file holds frames the header may not yet
+reflect, a read-only query.
 """
 from __future__ import annotations
 
@@ -13,6 +20,7 @@ import os
 import sqlite3
 import uuid
 from contextlib import contextmanager
+from functools import lru_cache
 from dataclasses import dataclass
 from datetime import datetime, timezone
 from pathlib import Path
@@ -100,12 +108,137 @@ def schema_version(conn: sqlite3.Connection) -> int:
     return int(v or 0)
 
 
-def _check_is_study_db(conn: sqlite3.Connection, path: Path) -> None:
+#: The first 16 bytes of every SQLite database file.
+SQLITE_MAGIC = b"SQLite format 3\x00"
+#: What :func:`inspect_file` finds: a study database, or a file with no content at all.
+STUDY, BLANK = "study", "blank"
+
+
+def inspect_file(path: Path) -> str:
+    """What the existing database file ``path`` is, found without changing it or creating a
+    ``-wal`` or ``-shm`` file beside it.
+
+    Returns
+    -------
+    str
+        :data:`STUDY` (SQLite with the study's ``application_id``; its tables are checked once
+        connected, :func:`migrate`) or :data:`BLANK` (no content: zero bytes, or SQLite's header
+        with no schema, ``application_id`` 0 and ``user_version`` 0, what connecting to an empty
+        file in WAL mode writes).
+
+    Raises
+    ------
+    StorageError
+        The file is not SQLite, or is SQLite of another application.
+    """
+    try:
+        with open(path, "rb") as fh:
+            header = fh.read(100)
+        wal = path.with_name(path.name + "-wal")
+        wal_frames = wal.is_file() and wal.stat().st_size > 0
+    except OSError as exc:
+        raise StorageError(f"{path}: cannot read the study database ({exc.strerror or exc})"
+                           ) from None
+    if not header and not wal_frames:
+        return BLANK
+    if header and (len(header) < 100 or not header.startswith(SQLITE_MAGIC)):
+        raise StorageError(f"{path} is not a SQLite database (its first bytes are not SQLite's "
+                           "header): the study database is damaged or was replaced; refusing "
+                           "to touch it (nothing was changed)")
+    if wal_frames:  # committed transactions the header may not reflect yet: ask SQLite
+        app_id, user_version, cookie = _read_only_header(path)
+    else:
+        app_id, user_version, cookie = (int.from_bytes(header[i:i + 4], "big")
+                                        for i in (68, 60, 40))
+    if app_id == S.APPLICATION_ID:
+        return STUDY
+    if app_id == 0 and user_version == 0 and cookie == 0:
+        return BLANK
+    raise StorageError(f"{path} is not a study database (SQLite application_id {app_id}, "
+                       f"expected {S.APPLICATION_ID}); refusing to touch it (nothing was "
+                       "changed)")
+
+
+def _read_only_header(path: Path) -> tuple[int, int, int]:
+    """``application_id``, ``user_version`` and the schema cookie as SQLite reads them (with
+    the ``-wal`` file's frames), on a read-only connection."""
+    try:
+        conn = sqlite3.connect(f"{path.resolve().as_uri()}?mode=ro", uri=True, timeout=30.0)
+        try:
+            return tuple(int(conn.execute(f"PRAGMA {name}").fetchone()[0])
+                         for name in ("application_id", "user_version", "schema_version"))
+        finally:
+            conn.close()
+    except sqlite3.DatabaseError as exc:
+        raise StorageError(f"{path} is not a readable SQLite database ({exc}): the study "
+                           "database is damaged; refusing to touch it (nothing was changed)"
+                           ) from None
+
+
+def check_existing(path: Path, *, create: bool) -> None:
+    """Refuse an existing database file that must not be given a schema, before connecting.
+
+    A study database passes (its tables are checked by :func:`migrate`). A file with no content
+    (:data:`BLANK`) is what a first ``study run`` killed between creating the file and
+    committing its schema leaves: with ``create`` it is treated as new, so that run can be
+    repeated, unless trial files lie beside it (their records would be in it: refused); without
+    ``create`` (the verbs that only read or change records) it is refused, as it holds no
+    records. Anything else is refused (:func:`inspect_file`). Nothing is changed.
+    """
+    from contracts.files import TRIALS_DIR
+
+    _refuse_read_only(path)
+    if inspect_file(path) != BLANK:
+        return
+    if not create:
+        raise StorageError(f"{path} holds no study records (the file is empty: a first session "
+                           "stopped before it stored anything?); nothing was changed")
+    trials = path.parent / TRIALS_DIR
+    if trials.is_dir() and any(p.is_file() for p in trials.rglob("*")):
+        raise StorageError(f"{path} is empty but {trials} holds trial files: their records are "
+                           "not in this database; refusing to start the study over on them "
+                           "(nothing was changed)")
+
+
+@lru_cache(maxsize=None)
+def _expected_tables(version: int) -> frozenset[str]:
+    """The tables of a study database at schema ``version`` (the harness's migrations up to it,
+    replayed in memory)."""
+    conn = sqlite3.connect(":memory:", isolation_level=None)
+    try:
+        for m in S.MIGRATIONS:
+            if m.version <= version:
+                m.apply(conn)
+        return frozenset(r[0] for r in conn.execute(
+            "SELECT name FROM sqlite_master WHERE type = 'table'"))
+    finally:
+        conn.close()
+
+
+def _check_is_study_db(conn: sqlite3.Connection, path: Path,
+                       migrations: Sequence[S.Migration]) -> None:
+    """A database without any schema object is new; one with objects must be a study database
+    with the tables of its schema version (plus the ``schema_version`` table itself)."""
     n_objects = conn.execute("SELECT COUNT(*) FROM sqlite_master").fetchone()[0]
+    if not n_objects:
+        return
     app_id = conn.execute("PRAGMA application_id").fetchone()[0]
-    if n_objects and app_id != S.APPLICATION_ID:
+    if app_id != S.APPLICATION_ID:
         raise StorageError(f"{path} is not a study database (SQLite application_id {app_id}); "
                            "refusing to touch it")
+    version = schema_version(conn)
+    if not version:
+        expected = {"schema_version", "study"}
+    elif version > migrations[-1].version:  # newer than this harness: refused as such
+        expected = set()
+    else:
+        expected = _expected_tables(min(version, S.LATEST_VERSION)) | {"schema_version"}
+    tables = {r[0] for r in conn.execute("SELECT name FROM sqlite_master WHERE type = 'table'")}
+    missing = sorted(expected - tables)
+    if missing:
+        raise StorageError(f"{path} is a damaged study database: its table(s) "
+                           f"{', '.join(missing)} are missing; refusing to touch it (nothing was "
+                           "changed; restore the file from a backup)")
 
 
 def _refuse_newer(path: Path, version: int, latest: int) -> None:
@@ -120,7 +253,7 @@ def migrate(conn: sqlite3.Connection, path: Path,
             migrations: Sequence[S.Migration] = S.MIGRATIONS) -> int:
     """Apply the missing migrations in order (one transaction); return the resulting version."""
     latest = migrations[-1].version
-    _check_is_study_db(conn, path)
+    _check_is_study_db(conn, path, migrations)
     current = schema_version(conn)
     _refuse_newer(path, current, latest)
     if current == latest:

@@ -98,10 +98,17 @@ class StudyStore:
     def open(cls, root: str | os.PathLike, study: str, *, create: bool = True,
              busy_timeout_s: float = 60.0) -> "StudyStore":
         """Open (and with ``create`` make) the study ``root/study``; migrates an older schema,
-        refuses a newer one."""
+        refuses a newer one.
+
+        Only a database file created by this call is given a schema, or, with ``create``, an
+        existing one with no content at all beside no trial files (what a first session killed
+        before its first commit leaves, so it can be repeated); any other existing file that is
+        not a study database, or is one whose tables are missing, is refused untouched
+        (:func:`.database.check_existing`)."""
         check_study_name(study)
         folder = Path(root) / study
         path = folder / DB_NAME
+        created = False
         if not path.exists():
             if not create:
                 raise StorageError(f"no study {study!r} under {Path(root)} (no {path}); a study "
@@ -110,7 +117,13 @@ class StudyStore:
             folder.parent.mkdir(parents=True, exist_ok=True)
             folder.mkdir(mode=0o700, exist_ok=True)
             os.chmod(folder, 0o700)
-            os.close(os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600))
+            try:
+                os.close(os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600))
+                created = True
+            except FileExistsError:  # another process created it meanwhile
+                pass
+        if not created:
+            _database.check_existing(path, create=create)
         conn = _database.connect(path, busy_timeout_s)
         try:
             version = migrate(conn, path)
