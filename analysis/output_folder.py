@@ -20,6 +20,8 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import Iterable, Iterator
 
+from contracts.processes import pid_alive
+
 _STAGE = re.compile(r"^\.(?P<name>.+)\.stage-(?P<host>[0-9a-f]{8})-(?P<pid>[0-9]+)-[a-z0-9_]+$")
 
 
@@ -49,19 +51,6 @@ def new_stage_file(path: str | Path) -> Path:
     fd, name = tempfile.mkstemp(prefix=_prefix(path.name), dir=path.parent)
     os.close(fd)
     return Path(name)
-
-
-def pid_alive(pid: int) -> bool:
-    """Whether process ``pid`` exists on this machine (one of another user counts)."""
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except PermissionError:
-        return True
-    except (OverflowError, OSError):
-        return False
-    return True
 
 
 def remove_stale_stages(folder: str | Path, name: str | None = None) -> list[Path]:

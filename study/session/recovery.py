@@ -88,7 +88,7 @@ def promote_complete_temporaries(store, session) -> list:
     list of TrialSpec
         The attempts whose file was linked into place.
     """
-    from study.storage.ownership import pid_alive
+    from contracts.processes import pid_alive
     from study.storage.recovery import file_mismatch
     from study.trialfile import TrialFileError, link_into_place, read_trial
 
