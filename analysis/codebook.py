@@ -83,21 +83,28 @@ TRIALS: tuple[Column, ...] = (
     Column("ended_at", "string", "when the attempt's row was recorded", allowed=_UTC),
     Column("participant_index", "int64", "the participant's counterbalancing index",
            allowed=">= 0, unique in a study"),
-    Column("drops", "Int64", "times the held tube ended off every peg and out of the jaws",
-           unit="count", allowed="whole number >= 0, or empty"),
-    Column("regrasps", "Int64", "the synthetic operator's regrasps after a failed grasp and "
-           "pick-ups after a failed seat (0 for a person's device, which does not count them)",
-           unit="count", allowed="whole number >= 0, or empty"),
-    Column("orientation_corrections", "Int64", "the synthetic operator's orientation "
-           "corrections (0 for a person's device)", unit="count",
-           allowed="whole number >= 0, or empty"),
-    Column("grasp_failures", "Int64", "jaw closings that did not capture the tube",
-           unit="count", allowed="whole number >= 0, or empty"),
+    Column("drops", "Int64", "times the held tube ended off every peg and out of the jaws "
+           "('drop' events)", unit="count", allowed="whole number >= 0, or empty"),
+    Column("regrasps", "Int64", "grasp attempts (jaw closings on the tube, 'grasp' or "
+           "'grasp_failed' events) after the first successful grasp of the same half of the "
+           "task (segments 0-4, 5-8, by the label at the event): pick-ups after a drop or to "
+           "re-place the tube", unit="count", allowed="whole number >= 0, or empty"),
+    Column("orientation_corrections", "Int64", "movements of the tool that turn it by at "
+           "least 10 deg from start to end; a movement is a maximal run of 50 Hz samples with "
+           "angular speed above 0.02 rad/s or tip speed above 1 mm/s (pauses up to 0.1 s "
+           "bridged) in which the assistance does not override the orientation; the same for "
+           "every operator", unit="count", allowed="whole number >= 0, or empty"),
+    Column("grasp_failures", "Int64", "jaw closings that did not capture the tube "
+           "('grasp_failed' events)", unit="count", allowed="whole number >= 0, or empty"),
     Column("grasp_orientation_error_rad", "float64", "mean angle between the jaws' approach "
            "axis and the tube axis over the trial's valid grasps", unit="rad",
            allowed=">= 0, or empty when no grasp was valid"),
     Column("path_length_m", "float64", "length of the tool tip's path (50 Hz samples)",
            unit="m", allowed=">= 0, or empty"),
+    Column("idle_time_s", "float64", "time after the first motion with the tip slower than "
+           "2 mm/s, the jaws slower than 0.05 rad/s and, unless the assistance turns it, the "
+           "tool turning slower than 0.05 rad/s (50 Hz samples)", unit="s",
+           allowed=">= 0, or empty"),
     Column("rcm_error_max_mm", "float64", "worst distance of the shaft from the trocar point",
            unit="mm", allowed=">= 0, or empty"),
     Column("assist_fraction", "float64", "fraction of the control steps in which the assistance "

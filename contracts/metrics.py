@@ -11,6 +11,7 @@ TRIAL_METRICS: dict[str, str] = {
     "grasp_failures": "count",
     "grasp_orientation_error_rad": "rad",
     "path_length_m": "m",
+    "idle_time_s": "s",
     "rcm_error_max_mm": "mm",
     "assist_fraction": "0-1",
 }
