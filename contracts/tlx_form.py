@@ -29,6 +29,12 @@ RECORDS: tuple[str, ...] = ("scales", "score")
 STEPS: dict[str, Optional[int]] = {"step5": 5, "step1": 1, "continuous": None}
 RATING_MAX = 100
 
+#: Where a person's form is taken (``protocol.tlx.where``): on the participant's screen (the
+#: station's window, the default) or at the experimenter's prompt. Not part of the form's identity:
+#: both store the same form.
+TLX_WHERE: tuple[str, ...] = ("participant_screen", "experimenter_prompt")
+DEFAULT_TLX_WHERE = "participant_screen"
+
 _RULES = {"step5": "0-100 in steps of 5", "step1": "whole numbers 0-100",
           "continuous": "any number from 0 to 100"}
 _SCALE_TEXT = {"step5": "rated 0-100 in steps of 5 (the 21-mark paper scale)",

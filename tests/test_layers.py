@@ -22,7 +22,7 @@ ALLOWED = {
     "study.progress": ("contracts", "study.progress"),
     "study.sim": ("contracts", "segmenter.metrics", "study.sim", "study.trialfile",
                   "study.errors"),
-    "study.station": ("contracts", "study.station", "study.sim", "study.errors"),
+    "study.station": ("contracts", "study.station", "study.sim", "study.tlx", "study.errors"),
     "study.tlx": ("contracts", "study.tlx", "study.errors"),
     "study.protocol": ("contracts", "study.protocol", "study.errors"),
     "study.storage": ("contracts", "study.storage", "study.protocol", "study.tlx",

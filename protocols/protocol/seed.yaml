@@ -28,6 +28,9 @@ tlx:
   resolution: step5
   weighting: weighted
   record: scales
+  # where a person fills it in: participant_screen (the station's window) or
+  # experimenter_prompt (typed at the terminal)
+  where: participant_screen
 # One to three letters, then digits (P01, S12, SUB-7): a pseudonym, never a name (JaneDoe1 is
 # refused).
 participant_id_pattern: "^[A-Za-z]{1,3}[-_]?[0-9]{1,6}$"

@@ -26,5 +26,8 @@ tlx:
   resolution: step5
   weighting: weighted
   record: scales
+  # where a person fills it in: participant_screen (the station's window) or
+  # experimenter_prompt (typed at the terminal)
+  where: participant_screen
 participant_id_pattern: "^[A-Za-z]{1,3}[-_]?[0-9]{1,6}$"
 participant_fields: []

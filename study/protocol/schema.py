@@ -25,7 +25,8 @@ from omegaconf import MISSING
 from contracts.conditions import CONDITIONS, PHASES
 from contracts.errors import ConfigError, require, require_finite_range
 from contracts.text import DESCRIPTION_MAX, NAME_MAX, PROMPT_MAX, VALUE_MAX, check_text
-from contracts.tlx_form import RECORDS, RESOLUTIONS, WEIGHTINGS, TlxFormSpec
+from contracts.tlx_form import (DEFAULT_TLX_WHERE, RECORDS, RESOLUTIONS, TLX_WHERE, WEIGHTINGS,
+                                TlxFormSpec)
 
 COUNTERBALANCE: tuple[str, ...] = ("latin_square", "none")
 #: The longest rest break a protocol may ask for, s (one hour).
@@ -85,10 +86,15 @@ class TlxFormConfig:
     weighting: str = "weighted"
     #: ``scales`` (the six ratings) or ``score`` (only each block's WWL or raw TLX).
     record: str = "scales"
+    #: Where a person fills in the form: ``participant_screen`` (the station's window, by
+    #: keyboard, mouse or gamepad; the default) or ``experimenter_prompt`` (the experimenter
+    #: types the answers at the terminal). Either stores the same form; a synthetic participant's
+    #: comes from the response model.
+    where: str = DEFAULT_TLX_WHERE
 
     def __post_init__(self) -> None:
         for key, allowed in (("resolution", RESOLUTIONS), ("weighting", WEIGHTINGS),
-                             ("record", RECORDS)):
+                             ("record", RECORDS), ("where", TLX_WHERE)):
             require(getattr(self, key) in allowed, f"protocol.tlx.{key}", getattr(self, key),
                     f"allowed: {', '.join(allowed)}")
 

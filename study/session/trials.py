@@ -173,5 +173,13 @@ class StationTrials:
                 view.end("stopped" if o is None else f"{o.kind} ({o.reason})")
         return record, go_on
 
+    def window(self):
+        """The participant's window (the process's station window, the one the trials use;
+        opened here when no trial has run yet, as on a resume that takes a form first): where
+        :func:`study.station.tlx_screen.take_form_on_screen` shows the NASA-TLX."""
+        from study.station import shared_station
+
+        return shared_station(self.operator_cfg)
+
     def close(self) -> None:
         self.apparatus.close()

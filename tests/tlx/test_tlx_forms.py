@@ -59,7 +59,7 @@ def test_the_protocol_declares_its_form_and_defaults_to_the_manual():
                                "protocol.tlx.weighting=raw", "protocol.tlx.record=score"])
     assert p.tlx.spec().id == "raw-continuous-score"
     assert asdict(p)["tlx"] == {"resolution": "continuous", "weighting": "raw",
-                                "record": "score"}
+                                "record": "score", "where": "participant_screen"}
     with pytest.raises(ConfigError, match=r"^protocol.tlx.resolution='step3' is invalid: "
                                           r"allowed: step5, step1, continuous$"):
         load_protocol("seed", ["protocol.tlx.resolution=step3"])
