@@ -58,7 +58,9 @@ def register(cs) -> None:
 def export_tables(store, out: Path, *, formats=FORMATS, overwrite: bool = False,
                   include_unconfirmed_tlx: bool = False) -> list[Path]:
     """Write the tables into ``out``; refuse (before writing anything) to replace a file."""
-    tables = {"trials": store.trials_table(),
+    from study.measures_read import trials_table
+
+    tables = {"trials": trials_table(store),
               "tlx": store.tlx_table(include_unconfirmed=include_unconfirmed_tlx),
               "participants": store.participants_table()}
     from analysis.codebook import codebook, to_markdown

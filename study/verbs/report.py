@@ -96,7 +96,9 @@ def run(cfg: ReportConfig) -> Path:
     study = require_study(cfg.study)
     out = Path(cfg.out) if cfg.out else Path("reports") / study
     with open_store(cfg.storage, study, create=False) as store:
-        trials = store.trials_table()
+        from study.measures_read import trials_table
+
+        trials = trials_table(store)
         tlx = store.tlx_table()
         sessions = store.sessions()
         protocol = _stored_protocol(store, sessions)

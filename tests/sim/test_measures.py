@@ -104,3 +104,41 @@ def test_assistance_driven_rotation_is_not_an_orientation_correction(apparatus, 
     from dataclasses import replace
 
     assert orientation_corrections(replace(res, arrays=arrays)) == 0
+
+
+def test_trials_recorded_before_the_measures_are_recomputed_on_read(apparatus, tmp_path,
+                                                                    monkeypatch):
+    """A stored row without measures_version has its measures recomputed from its trial file
+    (study.measures_read, what report and export read); a row with it is read as stored."""
+    import sys
+    from pathlib import Path
+
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "helpers"))
+    from harness_helpers import enroll_and_start
+
+    from contracts.outcomes import SUCCESS
+    from study.measures_read import trials_table
+    from study.storage import StudyStore
+
+    monkeypatch.setattr(apparatus.cfg.task, "timeout_s", 6.0)
+    res = run_episode(apparatus, TrialSpec("turn", 0, 0, 0, "none", 0), _Turner(),
+                      AssistanceConfig(mode="none", source="oracle"))
+    store = StudyStore.open(tmp_path / "studies", "old")
+    try:
+        _, session = enroll_and_start(store, "S01")
+        old = {"orientation_corrections": 0, "regrasps": 0, "drops": 0, "grasp_failures": 0,
+               "path_length_m": 0.0}
+        new = dict(trial_measures(res).to_dict(), orientation_corrections=7)
+        for metrics in (old, new):
+            spec = store.begin_trial(session.id)
+            written = write_and_verify(spec.file_path, res)
+            store.commit_trial(spec, SUCCESS, completion_time_s=5.0, trial_file=spec.file_rel,
+                               file_sha256=written.file_sha256, metrics=metrics)
+        stored = store.trials_table()
+        read = trials_table(store)
+    finally:
+        store.close()
+    assert list(stored.orientation_corrections) == [0, 7]
+    assert list(read.orientation_corrections) == [3, 7]
+    assert read.idle_time_s.iloc[0] == pytest.approx(trial_measures(res).idle_time_s)
+    assert str(read.orientation_corrections.dtype) == str(stored.orientation_corrections.dtype)
