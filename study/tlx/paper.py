@@ -40,7 +40,7 @@ from typing import Any, Optional
 import yaml
 
 from contracts.tlx_form import DEFAULT_FORM, TlxFormSpec
-from study.tlx.scales import KEYS, Pick, TlxError, TlxForm
+from study.tlx.scales import BY_KEY, KEYS, Pick, TlxError, TlxForm
 
 FORMAT = "nasa-tlx-paper/1"
 _HEADER = ("format", "form", "participant", "block")
@@ -81,6 +81,10 @@ def parse_paper_form(data: Any, *, where: str = "form",
     if unknown:
         raise TlxError(f"{where}: unknown key {unknown[0]!r} (allowed: "
                        f"{', '.join(_HEADER + keys)}){_why_not(unknown[0], spec)}")
+    for k in ("participant", "block") + keys:
+        if k in data and data[k] is None:
+            raise TlxError(f"{where}: {k} is empty: fill it in from the paper sheet"
+                           + (" or delete the line" if k in ("participant", "block") else ""))
     header = {k: data[k] for k in ("participant", "block") if k in data}
     if not spec.per_scale:
         if "score" not in data:
@@ -99,11 +103,18 @@ def parse_paper_form(data: Any, *, where: str = "form",
     for k in KEYS:
         if k not in ratings:
             raise TlxError(f"{where}: ratings.{k} is missing")
+        if ratings[k] is None:
+            raise TlxError(f"{where}: ratings.{k} is empty: fill in the rating from the paper "
+                           "sheet")
     picks_data = data.get("picks") if spec.has_picks else []
     if not isinstance(picks_data, list):
         raise TlxError(f"{where}: picks must be a list of 15 [left, right, circled] entries")
     picks = []
     for i, item in enumerate(picks_data, start=1):
+        if isinstance(item, list) and (len(item) == 2
+                                       or (len(item) == 3 and item[2] is None)):
+            raise TlxError(f"{where}: picks[{i}] has no circled entry: type the one circled "
+                           "on the paper sheet as its third entry")
         if not (isinstance(item, list) and len(item) == 3
                 and all(isinstance(x, str) for x in item)):
             raise TlxError(f"{where}: picks[{i}] must be [left, right, circled], got {item!r}")
@@ -180,27 +191,31 @@ def paper_form_yaml(form: TlxForm, *, participant: Optional[str] = None,
 
 
 def template(spec: TlxFormSpec = DEFAULT_FORM) -> str:
-    """A complete example file of form ``spec`` (for a weighted form all 15 pairs, in the
-    canonical order) to copy and fill in."""
-    from study.tlx.scales import PAIRS
+    """An empty file of form ``spec`` to fill in from a paper sheet (``study tlx sheet=...``):
+    every value is left empty, with comments saying how to fill it; a value left empty is
+    refused at entry, naming the field. For a weighted form all 15 pairs, in the order the sheet
+    prints them."""
+    from study.tlx.sheet import sheet_pairs
 
-    head = ("# NASA-TLX paper form, typed in (study tlx ... file=PATH entry=1|2 entered_by=WHO)\n"
-            f"# form {spec.id}. ")
+    lines = ["# NASA-TLX paper form, typed in from the printed sheet (study tlx sheet=FILE.pdf)",
+             "# and entered with: study tlx ... file=PATH entry=1|2 entered_by=WHO",
+             f"# form {spec.id}. Fill in every empty value; one left empty is refused.",
+             f"format: {FORMAT}"]
+    if spec != DEFAULT_FORM:
+        lines.append(f"form: {spec.id}")
+    lines += ["participant:      # as printed on the sheet (optional: delete the line)",
+              "block:            # likewise"]
     if not spec.per_scale:
-        example = TlxForm.score_only(54.2, spec)
-        head += f"score: the block's {spec.workload_name}, 0-100.\n"
-        return head + paper_form_yaml(example, participant="P01", block=3)
-    ratings = {"mental": 55, "physical": 20, "temporal": 40, "performance": 25, "effort": 50,
-               "frustration": 30}
-    if spec.step is None:
-        ratings["mental"] = 55.5
-    picks = tuple(Pick(i, a, b, a) for i, (a, b) in enumerate(PAIRS, start=1)) \
-        if spec.has_picks else ()
-    example = TlxForm(ratings, picks, spec)
-    head += f"ratings: {spec.rating_rule}"
-    head += (" (on paper: (mark count - 1) x 5)" if spec.step == 5 else "") + ";\n"
-    head += "# performance runs 0 = Good to 100 = Poor."
+        lines.append(f"score:            # the block's {spec.workload_name}, 0-100")
+        return "\n".join(lines) + "\n"
+    lines.append(f"# ratings: {spec.rating_rule}; performance runs 0 = Good to 100 = Poor.")
+    if spec.step == 5:
+        lines.append("# On the sheet: (mark count - 1) x 5, counting the marks from the left "
+                     "end to the cross.")
+    lines.append("ratings:")
+    lines += [f"  {k}:" for k in BY_KEY]
     if spec.has_picks:
-        head += (" picks: the 15 pairs in the order printed on the\n# sheet, each as [left, "
-                 "right, circled].")
-    return head + "\n" + paper_form_yaml(example, participant="P01", block=3)
+        lines += ["# picks: the 15 pairs in the order printed on the sheet, left and right as "
+                  "printed;", "# type the circled one as the third entry.", "picks:"]
+        lines += [f"  - [{a}, {b}, ]" for a, b in sheet_pairs(spec)]
+    return "\n".join(lines) + "\n"

@@ -13,8 +13,12 @@ people; the entries count once they agree, and ``study correct`` fixes the wrong
 Both follow the NASA-TLX form the study's protocol declares (``protocol.tlx``: ratings in steps
 of 5, of 1 or continuous; weighted or raw; the six ratings or only the block's score), and an
 entry off that form is refused in one line before anything is written. The file format is
-documented in ``study.tlx.paper``; ``template=true`` prints an example (of the study's form with
-``study=NAME``). The form is never shown the block's condition (the placebo condition stays
+documented in ``study.tlx.paper``; ``template=true`` prints an empty one to fill in (of the
+study's form with ``study=NAME``). The printable sheet the participant fills in, with the pairs in
+the order the file lists them:
+
+    study tlx sheet=P01-block3.pdf participant=P01 block=3 [study=NAME] [overwrite=true]
+ The form is never shown the block's condition (the placebo condition stays
 blind). It never prompts inside a --multirun job, nor with stdin not a terminal unless
 ``allow_piped_input=true``.
 """
@@ -26,6 +30,7 @@ from typing import Optional
 from omegaconf import MISSING
 
 from contracts.errors import require
+from contracts.tlx_form import DEFAULT_FORM
 from contracts.text import printable
 from study.errors import UserError
 from study.protocol.participants import WHO_ALLOWED, is_who
@@ -51,12 +56,26 @@ class TlxVerbConfig:
     entered_by: Optional[str] = None
     #: Read the answers from stdin even when it is not a terminal (scripted entry, tests).
     allow_piped_input: bool = False
-    #: Print an example paper-form file (of the study's NASA-TLX form with study=NAME) and exit.
+    #: Print an empty paper-form file to fill in (of the study's NASA-TLX form with study=NAME)
+    #: and exit.
     template: bool = False
+    #: Write the printable paper form (PDF) for participant=ID block=K to this file and exit
+    #: (of the study's NASA-TLX form with study=NAME).
+    sheet: Optional[str] = None
+    #: Replace an existing sheet= file.
+    overwrite: bool = False
     storage: StorageConfig = MISSING
 
     def __post_init__(self) -> None:
         if self.template:
+            return
+        if self.sheet is not None:
+            require(str(self.sheet).lower().endswith(".pdf"), "sheet", self.sheet,
+                    "a PDF file to write: sheet=FILE.pdf")
+            require(bool(self.participant), "participant", self.participant,
+                    "required with sheet=: participant=ID (printed on the sheet)")
+            require(self.block is not None and self.block >= 1, "block", self.block,
+                    "required with sheet=: block=K (blocks count from 1)")
             return
         require_study(self.study)
         require(bool(self.participant), "participant", self.participant,
@@ -77,6 +96,19 @@ def register(cs) -> None:
 def run(cfg: TlxVerbConfig):
     from study.tlx.paper import read_paper_form, template
 
+    if cfg.sheet is not None:
+        from study.tlx.sheet import write_sheet
+
+        if cfg.study is None:
+            spec = DEFAULT_FORM
+        else:
+            with open_store(cfg.storage, cfg.study) as store:
+                spec = store.tlx_form_spec()
+        out = write_sheet(cfg.sheet, participant=cfg.participant, block=cfg.block,
+                          study=cfg.study, spec=spec, overwrite=cfg.overwrite)
+        print(f"wrote {out}: the NASA-TLX paper form ({spec.id}) for {cfg.participant} block "
+              f"{cfg.block}")
+        return out
     if cfg.template:
         if cfg.study is None:
             print(template(), end="")

@@ -308,11 +308,24 @@ def test_tlx_verb_never_prompts_in_a_multirun_job(finished, tmp_path):
     assert store.tlx_forms(session.id, 3) == []
 
 
-def test_paper_template_is_a_valid_form(tmp_path):
+def test_the_paper_template_is_empty_and_refused_unfilled(tmp_path):
     from study.tlx.paper import template
 
     p = tmp_path / "t.yaml"
     p.write_text(template())
+    with pytest.raises(TlxError, match=r"participant is empty: fill it in"):
+        read_paper_form(p, participant="P01", block=3)
+    text = template().replace("participant:", "participant: P01").replace("block:", "block: 3")
+    p.write_text(text)
+    with pytest.raises(TlxError, match=r"^[^\n]*ratings\.mental is empty[^\n]*$"):
+        read_paper_form(p, participant="P01", block=3)
+    for k in ("mental", "physical", "temporal", "performance", "effort", "frustration"):
+        text = text.replace(f"  {k}:\n", f"  {k}: 50\n")
+    p.write_text(text)
+    with pytest.raises(TlxError, match=r"picks\[1\] has no circled entry"):
+        read_paper_form(p, participant="P01", block=3)
+    import re
+    p.write_text(re.sub(r"- \[(\w+), (\w+), \]", r"- [\1, \2, \1]", text))
     form = read_paper_form(p, participant="P01", block=3)
     assert sum(form.weights.values()) == 15
 

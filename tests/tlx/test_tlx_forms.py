@@ -151,9 +151,18 @@ def test_paper_sheets_follow_the_form(tmp_path):
         p.write_text(text)
         return read_paper_form(p, participant="P01", block=3, spec=spec)
 
-    for form_id in FORM_IDS:  # each form's template is a valid sheet of that form
+    for form_id in FORM_IDS:  # each form's template is an empty sheet of that form
         spec = TlxFormSpec.from_id(form_id)
-        assert read(template(spec), spec).spec == spec
+        filled = template(spec).replace("participant:", "participant: P01").replace(
+            "block:", "block: 3")
+        with pytest.raises(TlxError, match="(score|ratings.mental) is empty"):
+            read(filled, spec)
+        filled = filled.replace("score:", "score: 54.2")
+        for k in ("mental", "physical", "temporal", "performance", "effort", "frustration"):
+            filled = filled.replace(f"  {k}:\n", f"  {k}: 50\n")
+        filled = "\n".join(line.replace(", ]", ", " + line.split("[")[1].split(",")[0] + "]")
+                           if line.startswith("  - [") else line for line in filled.split("\n"))
+        assert read(filled, spec).spec == spec
     raw = TlxForm(RATINGS, (), RAW1)
     assert read(paper_form_yaml(raw), RAW1) == raw
     weighted = paper_form_yaml(TlxForm(RATINGS, PICKS))
