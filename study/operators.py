@@ -15,5 +15,10 @@ def device_operator(cfg, apparatus) -> Operator:
 
 
 def make_operator(cfg, apparatus, origin: int, target: int) -> Operator:
-    """The operator of one trial (see :func:`study.sim.operators.make_operator`)."""
-    return _make_operator(cfg, apparatus, origin, target, device_operator=device_operator)
+    """The operator of one trial (see :func:`study.sim.operators.make_operator`); a person's
+    device operator is told the trial's pegs, which its window marks."""
+    op = _make_operator(cfg, apparatus, origin, target, device_operator=device_operator)
+    set_task = getattr(op, "set_task", None)
+    if set_task is not None:
+        set_task(origin, target)
+    return op

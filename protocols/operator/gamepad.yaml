@@ -2,7 +2,7 @@
 # study.sim.operators.config.DeviceOperatorConfig; see study/station/README.md).
 #
 # Defaults suit an XInput pad under SDL on Linux (axes 0/1 left stick, 3/4 right stick, 2/5
-# triggers; buttons A=0 B=1 X=2 Y=3 LB=4 RB=5 Back=6 Start=7); check yours with
+# triggers; buttons A=0 B=1 X=2 Y=3 LB=4 RB=5 Back=6 Start=7 Guide=8); check yours with
 # `python -m study.station.padtest` and remap here. The keyboard's experimenter keys (P pause,
 # Escape twice abort) still work.
 # Unplugging the gamepad mid-trial pauses the trial and says so on screen; it resumes once the
@@ -39,5 +39,6 @@ gamepad:
     open: 1             # B (hold)
     slow: 2             # X (hold)
     fast: 3             # Y (hold)
-    pause: 6            # Back
+    help: 6             # Back: show / hide the controls diagram
     ready: 7            # Start
+    pause: 8            # Guide (the centre button; was Back before the help overlay)

@@ -40,6 +40,7 @@ key_map:
   ready: [space, return]  # start a trial; continue after one
   pause: [p]            # experimenter: pause / resume
   abort: [escape]       # experimenter: twice aborts the trial; on the complete screen, stops
+  help: [h, f1]         # show / hide the controls diagram over the view
 window:
   width: 640            # initial window size (resizable; the view scales to fit)
   height: 480

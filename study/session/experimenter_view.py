@@ -42,6 +42,12 @@ class ExperimenterView:
         self.info: dict = {}
         self._last_draw = 0.0
         self._next_line_t = 0.0
+        #: The station's latest note for the experimenter (the outcome and the keys on the
+        #: trial-complete screen, an abort to confirm, a pause): never on the participant's
+        #: screen.
+        self.station_note = ""
+        #: The experimenter's keys at the station, e.g. ``P: pause / resume, Escape twice: abort``.
+        self.keys = ""
 
     @property
     def is_terminal(self) -> bool:
@@ -50,6 +56,7 @@ class ExperimenterView:
     def begin(self, label: str) -> None:
         """A trial starts: ``label`` such as ``trial 3 of 12 (test, assisted)``."""
         self.trial, self.t, self.info = label, 0.0, {}
+        self.station_note = ""
         self._next_line_t = 0.0
         if self.is_terminal:
             from rich.console import Console
@@ -69,6 +76,15 @@ class ExperimenterView:
         elif t >= self._next_line_t:
             self._next_line_t = t + self.line_every_s
             self.out.write(f"  [experimenter] {self.line()}\n")
+            self.out.flush()
+
+    def note(self, line: str) -> None:
+        """A line from the station for the experimenter: shown in the live panel, or written."""
+        self.station_note = line
+        if self.live is not None:
+            self.live.update(self.render())
+        else:
+            self.out.write(f"  [station] {line}\n")
             self.out.flush()
 
     def end(self, summary: str) -> None:
@@ -109,4 +125,10 @@ class ExperimenterView:
         tab.add_row("assistance acts on", "none" if predicted is None or predicted < 0
                     else _segment(predicted))
         tab.add_row("assistance", "[green]engaged[/green]" if i.get("assist") else "off")
+        if self.keys:
+            tab.add_row("keys", self.keys)
+        if self.station_note:
+            from rich.markup import escape
+
+            tab.add_row("station", escape(self.station_note))
         return Panel(tab, title="experimenter (not shown to the participant)", expand=False)

@@ -6,7 +6,9 @@ trial's start, writes its file and commits its row. What happens between a trial
 end is a :class:`TrialPlayer`'s job: :class:`SimulatedTrials` runs the episode headless with the
 synthetic operator, :class:`StationTrials` runs it in the participant's window with the ready and
 trial-complete screens. The runner takes any object with the same two methods, which is how its
-tests drive a whole session without the simulator.
+tests drive a whole session without the simulator; the session's screens between trials
+(:meth:`StationTrials.show_instructions`, ``show_rest``, ``show_questionnaire``, ``show_end``)
+are no-ops in :class:`SimulatedTrials`.
 """
 from __future__ import annotations
 
@@ -55,6 +57,23 @@ class TrialPlayer(Protocol):
 
     def close(self) -> None:
         """Release what the player holds (the simulator, the window)."""
+
+    def show_instructions(self, phase: str) -> bool:
+        """Before the first trial of a phase: the welcome (first time only) and the phase's
+        instructions, until the participant is ready. Returns whether the session goes on."""
+        return True
+
+    def show_rest(self, seconds: float) -> bool:
+        """A rest of ``seconds`` with its countdown, returning when it is over. Returns whether
+        the session goes on."""
+        return True
+
+    def show_questionnaire(self, block: int) -> None:
+        """While block ``block``'s NASA-TLX form is taken at the experimenter's prompt: show
+        "please fill in the questionnaire" (returns at once)."""
+
+    def show_end(self) -> None:
+        """The session is over: the end screen."""
 
 
 def trial_to_play(spec, participant_id: str, assistance_cfg: AssistanceConfig,
@@ -112,6 +131,19 @@ class SimulatedTrials:
         return run_episode(self.apparatus, ep, operator, trial.assistance,
                            segmenter=trial.segmenter), True
 
+    # a synthetic participant needs no screens
+    def show_instructions(self, phase: str) -> bool:
+        return True
+
+    def show_rest(self, seconds: float) -> bool:
+        return True
+
+    def show_questionnaire(self, block: int) -> None:
+        return None
+
+    def show_end(self) -> None:
+        return None
+
     def close(self) -> None:
         self.apparatus.close()
 
@@ -130,6 +162,9 @@ class StationTrials:
         Where the experimenter's live view goes.
     experimenter_view : bool
         Show the live view.
+    protocol : ProtocolConfig, optional
+        The study's protocol: the participant's texts (``instructions``) and whether the
+        assistance's state is shown (``show_assistance_state``); the defaults without it.
 
     Raises
     ------
@@ -138,8 +173,8 @@ class StationTrials:
         anything).
     """
 
-    def __init__(self, apparatus_cfg, operator_cfg, *, out, experimenter_view: bool = True
-                 ) -> None:
+    def __init__(self, apparatus_cfg, operator_cfg, *, out, experimenter_view: bool = True,
+                 protocol=None) -> None:
         from study.sim.apparatus import Apparatus
         from study.station import require_display
 
@@ -148,26 +183,73 @@ class StationTrials:
         self.operator_cfg = operator_cfg
         self.out = out
         self.experimenter_view = experimenter_view
+        self.instructions = getattr(protocol, "instructions", None)
+        self.show_assistance_state = bool(getattr(protocol, "show_assistance_state", False))
+        self._welcomed = False
+
+    def station(self):
+        """The participant's window (the process's one), with this study's texts."""
+        from study.station.window import shared_station
+
+        st = shared_station(self.operator_cfg)
+        if getattr(st, "_instructions_of", None) is not self:
+            st.set_instructions(self.instructions)
+            st._instructions_of = self
+        st.show_assistance_state = self.show_assistance_state
+        st.experimenter = self._note
+        return st
+
+    def _note(self, line: str) -> None:
+        view = getattr(self, "_view", None)
+        if view is not None:
+            view.note(line)
+        else:
+            self.out.write(f"  [station] {line}\n")
+            self.out.flush()
+
+    def show_instructions(self, phase: str) -> bool:
+        st = self.station()
+        go_on = st.instructions_screens(phase, welcome=not self._welcomed)
+        self._welcomed = True
+        return go_on
+
+    def show_rest(self, seconds: float) -> bool:
+        if seconds <= 0:
+            return True
+        return self.station().rest_screen(seconds)
+
+    def show_questionnaire(self, block: int) -> None:
+        self.station().questionnaire_screen(block)
+        self._note(f"the participant's window asks for the questionnaire (block {block})")
+
+    def show_end(self) -> None:
+        self.station().end_screen()
 
     def play(self, trial: TrialToPlay) -> tuple[TrialResult, bool]:
         from study.operators import make_operator
         from study.station.session import run_station_trial
 
         ep = trial.episode
+        st = self.station()
         operator = make_operator(self.operator_cfg, self.apparatus, ep.origin, ep.target)
         assist = trial.assistance
         if trial.segmenter is not None:
             assist = replace(assist, prediction_delay_s=0.0)
         view = ExperimenterView(self.out) if self.experimenter_view else None
+        self._view = view
         if view is not None:
+            view.keys = (f"{st.key_names('pause')}: pause / resume, {st.key_names('abort')} "
+                         f"twice: abort the trial")
             view.begin(f"{ep.extra['participant']} trial {trial.seq} of {trial.n_trials} "
                        f"({trial.phase}, {ep.condition})")
         record: Optional[TrialResult] = None
         try:
             record, go_on = run_station_trial(
                 self.apparatus, ep, operator, assist, trial.segmenter, k=trial.seq,
-                n=trial.n_trials, on_step=None if view is None else view.on_step)
+                n=trial.n_trials, on_step=None if view is None else view.on_step,
+                phase=trial.phase)
         finally:
+            self._view = None
             if view is not None:
                 o = None if record is None else record.outcome
                 view.end("stopped" if o is None else f"{o.kind} ({o.reason})")

@@ -216,6 +216,18 @@ class RobotConfig:
 
 
 @dataclass
+class ViewConfig:
+    """What the participant's view adds to the scene. The marks are MuJoCo sites in their own
+    site group (:data:`study.sim.scene.MARK_GROUP`) that only the station's window renders: the
+    recorded endoscope frames, the segmenter's input, never show them, and sites take no part in
+    the physics."""
+
+    #: Mark the tube's current peg and the peg it goes to next (coloured halos on the board) and
+    #: the view centre the tool returns to; false: the bare view.
+    mark_target: bool = True
+
+
+@dataclass
 class ApparatusConfig:
     """The whole apparatus: physics and control rates, board, robot, grasp, task, frames."""
 
@@ -232,6 +244,8 @@ class ApparatusConfig:
     robot: RobotConfig = field(default_factory=RobotConfig)
     grasp: GraspConfig = field(default_factory=GraspConfig)
     task: TaskConfig = field(default_factory=TaskConfig)
+    #: The participant's view (the station's window only).
+    view: ViewConfig = field(default_factory=ViewConfig)
 
     def __post_init__(self) -> None:
         require_finite_range("apparatus.timestep", self.timestep, 0, 0.01, lo_open=True,

@@ -42,6 +42,12 @@ JAW_CENTRE_M = 0.010
 WRIST_LINK_M = 0.008
 GRIP_MAX_RAD = 0.7
 N_STAVES = 12
+#: The site group of the participant's marks (``apparatus.view.mark_target``): MuJoCo renders
+#: site groups 0-2 by default, so ``Apparatus.render`` (the recorded frames) never shows them;
+#: only the station's window turns this group on.
+MARK_GROUP = 4
+#: Radius of a peg's halo on the board, m (the tube's outer radius is 5.5 mm).
+MARK_RADIUS_M = 0.0095
 
 
 def _q(R: np.ndarray) -> str:
@@ -165,6 +171,29 @@ def _board_xml(cfg: ApparatusConfig) -> str:
     return "".join(parts)
 
 
+def mark_site(side: str, k: int) -> str:
+    """The name of peg ``k``'s halo on ``side`` (``left``, ``right``)."""
+    return f"mark_{side}_{k}"
+
+
+def _marks_xml(cfg: ApparatusConfig) -> str:
+    """The participant's marks: a flat halo under each peg and a small sphere at the view centre,
+    all invisible (alpha 0) until the station colours them, in :data:`MARK_GROUP`. Sites have no
+    mass and no contacts, so the physics is the same with or without them."""
+    if not cfg.view.mark_target:
+        return ""
+    b = cfg.board
+    parts = []
+    for side, pegs in (("left", b.left_pegs), ("right", b.right_pegs)):
+        for k, (x, y) in enumerate(pegs):
+            parts.append(f'<site name="{mark_site(side, k)}" type="cylinder" '
+                         f'size="{MARK_RADIUS_M} 0.0004" pos="{x} {y} 0.0005" '
+                         f'group="{MARK_GROUP}" rgba="0 0 0 0"/>')
+    parts.append(f'<site name="mark_centre" type="sphere" size="0.003" '
+                 f'pos="{_v(b.view_centre)}" group="{MARK_GROUP}" rgba="0 0 0 0"/>')
+    return "".join(parts)
+
+
 def _camera_xml(cfg: ApparatusConfig) -> str:
     """An endoscope-like camera above the board on the arm's side, looking down at it."""
     eye = np.array([0.0, -0.115, 0.19])
@@ -201,6 +230,7 @@ def build_scene_xml(cfg: ApparatusConfig) -> str:
           contype="0" conaffinity="0"/>
     {_board_xml(cfg)}
     {_camera_xml(cfg)}
+    {_marks_xml(cfg)}
     <site name="trocar" pos="{_v(rc.trocar)}" size="0.003" rgba="0.1 0.9 0.1 0.6"/>
     <body name="arm_base" pos="{_v(rc.base_position)}" quat="{_q(base_R)}">
       <geom type="cylinder" size="0.05 0.02" pos="0 0 0.02" contype="0" conaffinity="0"

@@ -38,18 +38,27 @@ class Intent:
     mode: str = "normal"
 
 
+#: Actions whose default keys give way to an override that binds them (help came after the key
+#: maps labs had written: ``operator.key_map.x_pos=[h]`` leaves help on F1).
+SOFT_DEFAULTS: tuple[str, ...] = ("help",)
+
+
 def resolve_key_map(overrides: dict | None) -> dict[int, str]:
     """Key code -> action from DEFAULT_KEY_MAP with ``overrides`` (action -> name or names).
-    A bad key name or a key bound to two actions is one line naming the key."""
+    A bad key name or a key bound to two actions is one line naming the key; a default key of
+    :data:`SOFT_DEFAULTS` that an override binds is left to the override."""
     merged: dict[str, list[str]] = {a: list(k) for a, k in DEFAULT_KEY_MAP.items()}
+    explicit: set[str] = set()
     for action, keys in dict(overrides or {}).items():
         if action not in KEY_ACTIONS:
             raise ConfigError(f"operator.key_map.{action}={keys!r} is invalid: unknown action; "
                               f"allowed: {', '.join(KEY_ACTIONS)}")
         merged[action] = [keys] if isinstance(keys, str) else [str(k) for k in keys]
+        explicit.add(action)
+    soft = [a for a in merged if a in SOFT_DEFAULTS and a not in explicit]
     out: dict[int, str] = {}
-    for action, names in merged.items():
-        for name in names:
+    for action in [a for a in merged if a not in soft] + soft:
+        for name in merged[action]:
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore")
                 try:
@@ -59,6 +68,8 @@ def resolve_key_map(overrides: dict | None) -> dict[int, str]:
                         f"operator.key_map.{action}={name!r} is invalid: not a key name "
                         f"(pygame names, e.g. 'a', 'left shift', 'page up', 'escape')") from None
             if code in out and out[code] != action:
+                if action in soft:
+                    continue
                 raise ConfigError(f"operator.key_map.{action}={name!r} is invalid: the key is "
                                   f"already bound to {out[code]!r}")
             out[code] = action

@@ -98,7 +98,15 @@ class DeviceOperator:
                                             cfg.window.display_hz)))
         self.clock = PausableClock()
         self._stats: dict = {}
+        #: The trial's pegs (left origin, right target) once known (:meth:`set_task`): marked in
+        #: the participant's view.
+        self.task: Optional[tuple[int, int]] = None
         self._reset_state()
+
+    def set_task(self, origin: int, target: int) -> None:
+        """The pegs of the coming trial (``study.operators.make_operator`` and
+        ``run_station_trial`` set them), so that the view can mark them."""
+        self.task = (int(origin), int(target))
 
     # --- lifecycle ----------------------------------------------------------------------------
     def _reset_state(self) -> None:
@@ -127,6 +135,10 @@ class DeviceOperator:
             st.gamepad.stats = {k: 0 for k in st.gamepad.stats}
         if st.network is not None:
             st.network.reset()
+        if self.task is not None:
+            st.set_task(self.ap, *self.task)
+        else:
+            st._marks = None
         st.refresh_still(self.ap)
         if self.cfg.window.ready_screen:
             self._ready_screen()
@@ -141,32 +153,37 @@ class DeviceOperator:
         confirm = {"on": False}
 
         def draw() -> None:
-            lines = [(f"{st.trial_label()}", WHITE)]
+            ins = st.instructions
+            keys = st.key_fields()
+            head = st.trial_label()
+            if st.phase == "familiarisation" and ins.familiarisation_banner:
+                head = f"{head} - {ins.familiarisation_banner}"
+            lines = [(head, WHITE)]
             if confirm["on"]:
-                lines += [("Abort this trial?", AMBER),
-                          (f"{st.key_names('abort')} again: abort    "
-                           f"{st.key_names('ready')}: start", GREY)]
+                lines += [(ins.paused_text, AMBER)]
             elif st.gamepad is not None and not st.gamepad.connected:
                 lines += [("No gamepad connected: connect one to start", RED)]
             else:
-                start = st.key_names("ready")
-                if st.gamepad is not None:
-                    start += " (or Start)"
-                lines += [(f"Press {start} when ready", WHITE)]
+                lines += [(ins.task_short, AMBER), (ins.format("ready", **keys), WHITE),
+                          (ins.format("help_hint", **keys), GREY)]
             dev = st.device_status()
             st.show_screen(lines, overlay=[dev] if dev else [])
 
         def handle(actions: list[str]) -> Optional[str]:
             if "quit" in actions:
                 return "quit"
+            st.toggle_help(actions)
             for a in actions:
                 if a == "abort":
                     if confirm["on"]:
                         return "abort"
                     confirm["on"] = True
+                    st.note(f"abort {st.trial_label()}? {st.key_names('abort')} again: abort, "
+                            f"{st.key_names('ready')}: start it")
                 elif a in ("ready", "pause"):
                     if confirm["on"]:
                         confirm["on"] = False
+                        st.note("abort cancelled")
                     elif st.gamepad is None or st.gamepad.connected:
                         return "ready"
             return None
@@ -259,17 +276,23 @@ class DeviceOperator:
     def _controls(self, actions: list[str]) -> None:
         if "quit" in actions:
             raise AbortTrial("window_closed")
+        self.station.toggle_help(actions)
         for a in actions:
             if a == "abort":
                 if self.paused == "confirm_abort":
                     raise AbortTrial("device" if self._pause_cause == "device" else
                                      "experimenter")
                 self._pause("confirm_abort")
+                self.station.note(f"abort {self.station.trial_label()}? "
+                                  f"{self.station.key_names('abort')} again: abort, "
+                                  f"{self.station.key_names('pause')}: resume")
             elif a == "disconnected":
                 self._pause("device")
             elif a == "pause":
                 if self.paused is None:
                     self._pause("experimenter")
+                    self.station.note(f"paused; {self.station.key_names('pause')}: resume, "
+                                      f"{self.station.key_names('abort')} twice: abort")
                 elif self.paused == "confirm_abort" and self._pause_cause is not None:
                     self.paused = self._pause_cause
                     self._resume()
@@ -285,20 +308,16 @@ class DeviceOperator:
         st.refresh_still(self.ap)
 
         def draw() -> None:
-            if self.paused == "confirm_abort":
-                lines = [("Abort this trial?", AMBER),
-                         (f"{st.key_names('abort')} again: abort    "
-                          f"{st.key_names('pause')}: resume", GREY)]
-            elif self.paused == "device":
+            ins = st.instructions
+            if self.paused == "device":
                 ok = st.gamepad is not None and st.gamepad.connected
                 lines = [("Gamepad disconnected: trial paused", RED),
                          ("Gamepad back: press Start or " + st.key_names("ready") +
-                          " to resume" if ok else "Reconnect the gamepad to go on", WHITE),
-                         (f"{st.key_names('abort')} twice: abort the trial", GREY)]
+                          " to resume" if ok else "Reconnect the gamepad to go on", WHITE)]
             else:
-                lines = [("Paused", AMBER),
-                         (f"{st.key_names('pause')}: resume    {st.key_names('abort')}: abort",
-                          GREY)]
+                # paused by the experimenter, or an abort being confirmed: the participant
+                # sees the same neutral screen (the keys are in the experimenter's view)
+                lines = [(ins.paused, AMBER), (ins.paused_text, GREY)]
             st.show_screen(lines, overlay=self._overlay(None))
 
         def handle(actions: list[str]) -> Optional[str]:
@@ -314,9 +333,11 @@ class DeviceOperator:
         if self.cfg.window.show_time:
             el = 0.0 if self.t_first is None else self._t - self.t_first
             lines.append((f"Time {el:5.1f} s", WHITE))
-        if st.assist_shown is not None:
-            lines.append(("Assistance ON", GREEN) if st.assist_shown else
-                         ("Assistance off", GREY))
+        if st.assist_shown is not None and st.show_assistance_state:
+            # what the assistance shows (a placebo shows it too), never the segment
+            ins = st.instructions
+            lines.append((ins.assistance_on, GREEN) if st.assist_shown else
+                         (ins.assistance_off, GREY))
         grip = self.ap.grip if p is None else p.grip
         lines.append((f"Jaws {'closed' if grip < 0.08 else 'open'} ({np.degrees(grip):.0f} deg)",
                       WHITE))

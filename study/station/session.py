@@ -15,14 +15,18 @@ def run_station_trial(apparatus, spec: TrialSpec, operator: DeviceOperator,
                       k: Optional[int] = None, n: Optional[int] = None,
                       threaded_segmenter: bool = True,
                       on_step: Optional[Callable[[float, dict], None]] = None,
+                      phase: Optional[str] = None,
                       ) -> tuple[TrialResult, bool]:
     """Run trial ``k`` of ``n`` with a person at the station. A segmenter runs in its own thread
     (:class:`AsyncSegmenter`) unless ``threaded_segmenter`` is False, so the view never waits for
     it. Returns the result (aborted trials included: outcome ``aborted`` with its reason) and
     whether the session goes on (False when the experimenter stops it on the complete screen or the
-    window was closed)."""
+    window was closed). ``phase`` (``familiarisation`` or ``test``) puts the practice banner on
+    familiarisation trials; the trial's pegs are marked in the view (``apparatus.view``)."""
     st = operator.station
     st.set_trial(k, n)
+    st.phase = phase
+    operator.set_task(spec.origin, spec.target)
     st.assist_shown = False  # fed by on_step from here on
     seg = segmenter
     wrapped = False

@@ -103,12 +103,13 @@ class SyntheticOperatorConfig:
 #: axis, yaw about the axis the jaws swing about, roll about the approach axis; ``rotation_frame``),
 #: open or close the jaws (held: the jaw target ramps at ``grip_rate``), slow or fast mode (held).
 #: Control: ``ready`` starts a trial and continues after one, ``pause`` pauses and resumes,
-#: ``abort`` asks to abort (press it again to confirm) and stops the session on the complete screen.
+#: ``abort`` asks to abort (press it again to confirm) and stops the session on the complete screen,
+#: ``help`` shows or hides the controls diagram over the view (the trial goes on).
 MOTION_ACTIONS: tuple[str, ...] = (
     "x_pos", "x_neg", "y_pos", "y_neg", "z_pos", "z_neg", "pitch_pos", "pitch_neg",
     "yaw_pos", "yaw_neg", "roll_pos", "roll_neg",
     "open", "close", "slow", "fast")
-CONTROL_ACTIONS: tuple[str, ...] = ("ready", "pause", "abort")
+CONTROL_ACTIONS: tuple[str, ...] = ("ready", "pause", "abort", "help")
 KEY_ACTIONS: tuple[str, ...] = MOTION_ACTIONS + CONTROL_ACTIONS
 
 #: The default key map (pygame key names): left hand translates and works the jaws, right hand
@@ -122,7 +123,7 @@ DEFAULT_KEY_MAP: dict[str, list[str]] = {
     "roll_pos": ["o"], "roll_neg": ["u"],
     "open": ["q"], "close": ["e"],
     "slow": ["left shift"], "fast": ["left ctrl"],
-    "ready": ["space", "return"], "pause": ["p"], "abort": ["escape"],
+    "ready": ["space", "return"], "pause": ["p"], "abort": ["escape"], "help": ["h", "f1"],
 }
 
 #: Gamepad action axes (stick axes, signed) and one-directional actions (triggers, buttons).
@@ -184,7 +185,7 @@ class GamepadConfig:
     triggers: dict = field(default_factory=lambda: {"z_pos": 5, "z_neg": 2})
     buttons: dict = field(default_factory=lambda: {
         "roll_neg": 4, "roll_pos": 5, "close": 0, "open": 1, "slow": 2, "fast": 3,
-        "pause": 6, "ready": 7})
+        "help": 6, "ready": 7, "pause": 8})
 
     def __post_init__(self) -> None:
         require(0 <= self.index <= 255, "operator.gamepad.index", self.index, "must be 0..255")
@@ -206,7 +207,7 @@ class GamepadConfig:
         for name, idx in dict(self.buttons).items():
             require(name in allowed, f"operator.gamepad.buttons.{name}", idx,
                      "unknown action; allowed: x_pos .. roll_neg, open, close, slow, fast, "
-                     "ready, pause, abort")
+                     "ready, pause, abort, help")
             require(isinstance(idx, int) and 0 <= idx <= 255, f"operator.gamepad.buttons.{name}",
                     idx, "must be a button index 0..255")
 
