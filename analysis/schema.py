@@ -1,48 +1,48 @@
 """The tidy tables (``docs/design.md``, "Contracts"), as constants, and their validators.
 
 Export, import and analysis share these tables, so their column names live in one place and are
-never renamed silently. The validators back ``study import``: a table is checked completely before
-anything is accepted, and the first bad row (the lowest row number with any problem) is reported in
-one line that names the row, the column, the value and what is allowed. The validators return a
-canonical copy (strings as ``str``, integers as ``int64``, flags as ``bool``) and never modify their
-input.
+never renamed silently. Every column's type, range, allowed values and the rules between columns
+come from the codebook (:mod:`analysis.codebook`); the validators here check a table against it
+and back ``study import``: a table is checked completely before anything is accepted, and the
+first bad row (the lowest row number with any problem) is reported in one line that names the
+row, the column, the value and what is allowed. The validators return a canonical copy (strings
+as ``str``, integers as ``int64``, flags as ``bool``) and never modify their input;
+:func:`stored_types` gives the copy ``study import`` stores (each codebook column as its type,
+everything else as read).
 
 Row numbers count data rows from 1 in the order of the DataFrame, so "row N" is line N + 1 of a
 CSV file that has a header line.
 """
 from __future__ import annotations
 
+import unicodedata
 from dataclasses import dataclass
+from typing import Iterable
 
 import numpy as np
 import pandas as pd
 
-from contracts.conditions import CONDITIONS, PHASES, PRIMARY_COMPARISON, REFERENCE
+from analysis.codebook import (FORMULA_START, MAX_CELL_CHARS, MAX_COMPLETION_TIME_S,  # noqa: F401
+                               MAX_COUNT, MAX_NAME_CHARS, MAX_PEG, TLX_FORM_COLUMN, TLX_KEY,
+                               TRIAL_KEY, Column, allowed_words, parse_timestamp,
+                               required_columns, rules, show, table_columns)
+from contracts.conditions import CONDITIONS, PHASES, PRIMARY_COMPARISON, REFERENCE  # noqa: F401
 from contracts.metrics import SECONDARY_OUTCOMES, TRIAL_METRICS
-from contracts.outcomes import KNOWN_REASONS, OUTCOMES
+from contracts.outcomes import KNOWN_REASONS, OUTCOMES  # noqa: F401
 from contracts.tlx import SCALES as TLX_SCALES
 from contracts.tlx import WEIGHTS as TLX_WEIGHTS
 from contracts.tlx_form import DEFAULT_FORM, FORMS_ALLOWED, TlxFormDescription, TlxFormSpec
 
 
-TRIAL_COLUMNS: tuple[str, ...] = (
-    "study", "participant", "session", "block", "phase", "condition", "trial", "attempt",
-    "peg_from", "peg_to", "outcome", "reason", "completion_time_s", "synthetic", "trial_file",
-)
-#: Optional per-trial secondary outcomes: a trials table may carry any of these extra columns
-#: (name -> unit). Counts are non-negative integers; the others are non-negative floats (SI units).
+#: The columns a trials table must have (the codebook's required ones, in its order).
+TRIAL_COLUMNS: tuple[str, ...] = required_columns("trials")
+#: Optional per-trial secondary outcomes (name -> unit): the analysis's secondary outcomes among
+#: the optional columns. Counts are non-negative integers; the others are non-negative floats (SI
+#: units). Like every column of the codebook, they are checked when a table has them.
 TRIAL_OPTIONAL_COLUMNS: dict[str, str] = {c: TRIAL_METRICS[c] for c in SECONDARY_OUTCOMES}
-#: The key that identifies one attempt at one trial; a repeated key is a duplicate trial.
-TRIAL_KEY: tuple[str, ...] = ("study", "participant", "session", "block", "trial", "attempt")
 
-TLX_COLUMNS: tuple[str, ...] = (
-    ("study", "participant", "block", "condition") + TLX_SCALES + TLX_WEIGHTS
-    + ("wwl", "raw_tlx", "entry", "synthetic")
-)
-TLX_KEY: tuple[str, ...] = ("study", "participant", "block", "entry")
-#: The column naming each row's NASA-TLX form (:mod:`contracts.tlx_form`); a table without it
-#: holds forms of the default form (``weighted-step5-scales``), or, at import, the protocol's.
-TLX_FORM_COLUMN = "tlx_form"
+#: The columns a NASA-TLX table of the default form must have (the codebook's required ones).
+TLX_COLUMNS: tuple[str, ...] = required_columns("tlx")
 #: Tolerance for a stored WWL or raw TLX against the one computed from ratings and weights; 0.05
 #: accepts values rounded to one decimal, as paper forms transcribed elsewhere often are.
 TLX_TOLERANCE = 0.05
@@ -59,11 +59,6 @@ STATISTICS_EXTRA_COLUMNS: tuple[str, ...] = ("comparison", "note")
 _TRIAL_STR = ("study", "participant", "phase", "condition", "outcome", "reason")
 _TRIAL_INT = ("session", "block", "trial", "attempt")
 _TLX_STR = ("study", "participant", "condition")
-#: Bounds of the counters (session, block, trial, attempt: from 1) and of the peg indices.
-MAX_COUNT = 1_000_000
-MAX_PEG = 63
-#: The longest completion time a table may hold (a day), s.
-MAX_COMPLETION_TIME_S = 86_400.0
 #: Entries of a NASA-TLX form: 1, or 2 for the second typing of a paper form.
 TLX_ENTRIES = ("1", "2")
 
@@ -109,6 +104,36 @@ class _Checker:
             raise SchemaError(self.table, [(r, c, m) for r, _, c, m in ordered])
 
 
+def column_name_problem(name) -> str | None:
+    """What is wrong with a column name, or None: a name must be text, not empty, at most
+    :data:`MAX_NAME_CHARS` characters, without control characters, and must not start with
+    what a spreadsheet runs as a formula (:data:`FORMULA_START`)."""
+    if not isinstance(name, str):
+        return f"column name {name!r} is not text"
+    if not name.strip():
+        return f"column name {name!r} is empty"
+    if len(name) > MAX_NAME_CHARS:
+        return (f"column name {name[:20]!r}... is {len(name)} characters long; allowed: at most "
+                f"{MAX_NAME_CHARS}")
+    if name.startswith(FORMULA_START):
+        return (f"column name {name!r} starts with {name[0]!r}, which a spreadsheet runs as a "
+                "formula; allowed: a name not starting with =, +, -, @, tab or carriage return")
+    bad = next((ch for ch in name if unicodedata.category(ch) in ("Cc", "Cf", "Zl", "Zp")), None)
+    if bad is not None:
+        return (f"column name {name!r} holds the control character U+{ord(bad):04X}; allowed: "
+                "printable characters")
+    return None
+
+
+def check_column_names(names: Iterable, table: str) -> None:
+    """Raise :class:`SchemaError` (on the header, row 0) for the first bad column name
+    (:func:`column_name_problem`)."""
+    for name in names:
+        problem = column_name_problem(name)
+        if problem:
+            raise SchemaError(table, [(0, str(name), problem)])
+
+
 def _require_columns(df: pd.DataFrame, required: tuple[str, ...], table: str) -> None:
     if not isinstance(df, pd.DataFrame):
         raise TypeError(f"{table}: expected a pandas DataFrame, got {type(df).__name__}")
@@ -121,9 +146,7 @@ def _require_columns(df: pd.DataFrame, required: tuple[str, ...], table: str) ->
         raise SchemaError(table, [(0, dup[0], f"duplicate column(s) {', '.join(map(str, dup))}")])
 
 
-def _show(v) -> str:
-    """A cell value as the user typed it: repr of the plain Python value (no numpy wrapper)."""
-    return repr(v.item() if isinstance(v, np.generic) else v)
+_show = show
 
 
 def _missing(s: pd.Series) -> np.ndarray:
@@ -131,8 +154,11 @@ def _missing(s: pd.Series) -> np.ndarray:
 
 
 def _text(ck: _Checker, df: pd.DataFrame, column: str, allowed: tuple[str, ...] | None = None,
-          required: bool = True) -> pd.Series:
-    """A text column as ``str``; flags missing or blank values and values not in ``allowed``."""
+          required: bool = True, pattern: str = "", words: str = "") -> pd.Series:
+    """A text column as ``str``; flags missing or blank values, values not in ``allowed`` and
+    values that do not match ``pattern`` (whole) with ``words`` as what is allowed."""
+    import re
+
     raw = df[column]
     miss = _missing(raw)
     as_str = pd.Series([None if m else str(v).strip() for v, m in zip(raw.astype(object), miss)],
@@ -143,28 +169,38 @@ def _text(ck: _Checker, df: pd.DataFrame, column: str, allowed: tuple[str, ...] 
     if allowed is not None:
         bad = np.array([v is not None and v != "" and v not in allowed for v in as_str], dtype=bool)
         ck.flag(bad, column, lambda i: f"{column} {as_str.iloc[i]!r} is not one of {', '.join(allowed)}")
+    if pattern:
+        rx = re.compile(pattern)
+        bad = np.array([v is not None and v != "" and rx.fullmatch(v) is None for v in as_str],
+                       dtype=bool)
+        ck.flag(bad, column, lambda i: f"{column} {as_str.iloc[i]!r} is not allowed; allowed: "
+                                       f"{words or pattern}")
     return as_str.astype(object).where(~blank, None if not required else "")
 
 
 def _number(ck: _Checker, df: pd.DataFrame, column: str, *, integer: bool = False,
-            low: float | None = None, high: float | None = None, required: bool = True) -> pd.Series:
+            low: float | None = None, high: float | None = None, required: bool = True,
+            words: str = "") -> pd.Series:
     """A numeric column as float64; flags non-numbers, missing values, non-integers and values
     outside [low, high]."""
     raw = df[column]
     num = pd.to_numeric(raw, errors="coerce").astype("float64")
     miss = _missing(raw)
     not_num = (~miss) & num.isna().to_numpy()
-    ck.flag(not_num, column, lambda i: f"{column} {_show(raw.iloc[i])} is not a number")
+    kind = "a whole number" if integer else "a number"
+    also = f"; allowed: {words}" if words else ""
+    ck.flag(not_num, column, lambda i: f"{column} {_show(raw.iloc[i])} is not a number{also}")
     if required:
-        ck.flag(miss, column, lambda i: f"{column} is empty; a number is required")
+        ck.flag(miss, column, lambda i: f"{column} is empty; {kind} is required{also}")
     vals = num.to_numpy()
     ok = np.isfinite(vals)
     ck.flag((~miss) & (~not_num) & ~ok & ~np.isnan(vals), column,
-            lambda i: f"{column} {_show(raw.iloc[i])} is not finite")
+            lambda i: f"{column} {_show(raw.iloc[i])} is not finite{also}")
     if integer:
         finite = np.where(ok, vals, 0.0)
         frac = ok & (np.abs(finite - np.round(finite)) > 1e-9)
-        ck.flag(frac, column, lambda i: f"{column} {_show(raw.iloc[i])} is not a whole number")
+        ck.flag(frac, column, lambda i: f"{column} {_show(raw.iloc[i])} is not a whole number"
+                                        f"{also}")
     if low is not None:
         ck.flag(ok & (vals < low), column,
                 lambda i: f"{column} {_show(raw.iloc[i])} is below {_num(low)}"
@@ -183,7 +219,28 @@ def _num(x: float) -> str:
 def _range(low, high) -> str:
     if low is not None and high is not None:
         return f"; allowed: {_num(low)} to {_num(high)}"
+    if low is not None:
+        return f"; allowed: {_num(low)} or more"
+    if high is not None:
+        return f"; allowed: {_num(high)} or less"
     return ""
+
+
+def _timestamp(ck: _Checker, df: pd.DataFrame, column: str, required: bool = True) -> pd.Series:
+    """An ISO 8601 date-and-time column (with its UTC offset) as stripped ``str`` (None where
+    empty); flags other values, and missing ones when ``required``."""
+    raw = df[column]
+    miss = _missing(raw)
+    as_str = pd.Series([None if m else (v.strip() if isinstance(v, str) else v)
+                        for v, m in zip(raw.astype(object), miss)], index=raw.index, dtype=object)
+    blank = np.array([v is None or v == "" for v in as_str], dtype=bool)
+    if required:
+        ck.flag(blank, column, lambda i: f"{column} is empty; a value is required")
+    bad = ~blank & np.array([parse_timestamp(v) is None for v in as_str], dtype=bool)
+    ck.flag(bad, column, lambda i: (
+        f"{column} {_show(raw.iloc[i])} is not an ISO 8601 date and time with its UTC offset; "
+        "allowed: e.g. 2026-12-22T06:13:38.863Z or 2026-12-22T07:13:38+01:00"))
+    return as_str.where(~blank, None)
 
 
 _TRUE = {"true", "1", "yes"}
@@ -216,87 +273,75 @@ def _flag(ck: _Checker, df: pd.DataFrame, column: str) -> pd.Series:
     return parsed.fillna(False).astype(bool)
 
 
-def _duplicates(ck: _Checker, df: pd.DataFrame, key: tuple[str, ...], what: str) -> None:
-    keyed = df[list(key)].astype(str).reset_index(drop=True)
-    dup = keyed.duplicated(keep="first").to_numpy()
-    if dup.any():
-        first_pos = {}
-        for i, k in enumerate(map(tuple, keyed.to_numpy())):
-            first_pos.setdefault(k, i)
-        keys = list(map(tuple, keyed.to_numpy()))
-        ck.flag(dup, key[-1], lambda i: (
-            f"duplicate {what} ({', '.join(f'{c}={v}' for c, v in zip(key, keys[i]))}) "
-            f"already in row {first_pos[keys[i]] + 1}"))
+def _column(ck: _Checker, df: pd.DataFrame, c: Column, table: str) -> pd.Series:
+    """One column checked against its codebook entry; returns its canonical values."""
+    if c.dtype in ("int", "float"):
+        return _number(ck, df, c.name, integer=c.dtype == "int", low=c.min, high=c.max,
+                       required=not c.nullable, words=allowed_words(c, table))
+    if c.dtype == "bool":
+        return _flag(ck, df, c.name)
+    if c.dtype == "timestamp":
+        return _timestamp(ck, df, c.name, required=not c.nullable)
+    return _text(ck, df, c.name, c.values or None, required=not c.nullable, pattern=c.pattern,
+                 words=allowed_words(c, table))
 
 
-def _consistent(ck: _Checker, df: pd.DataFrame, group: list[str], column: str, what: str,
-                allowed: tuple[str, ...]) -> None:
-    """Flag rows whose ``column`` differs from the first row of their ``group``; rows whose value
-    is not in ``allowed`` are already reported and take no part."""
-    valid = df[column].isin(allowed).to_numpy()
-    keyed = df.loc[valid, group + [column]].astype(str).reset_index()
-    first = keyed.groupby(group, sort=False, dropna=False)[column].transform("first")
-    first_row = keyed.groupby(group, sort=False, dropna=False)["index"].transform("first")
-    bad = np.zeros(len(df), dtype=bool)
-    bad[keyed["index"].to_numpy()[(keyed[column] != first).to_numpy()]] = True
-    pos = {int(r): k for k, r in enumerate(keyed["index"])}
-    ck.flag(bad, column, lambda i: (
-        f"{column} {keyed[column].iloc[pos[i]]!r} differs from {first.iloc[pos[i]]!r} in row "
-        f"{first_row.iloc[pos[i]] + 1} of the same {what}"))
+def _check_codebook(ck: _Checker, df: pd.DataFrame, out: pd.DataFrame, table: str, *,
+                    skip: Iterable[str] = (), fields: Iterable = ()) -> None:
+    """Check every column of ``df`` the codebook defines (but those in ``skip``, which the
+    caller checks) and put its canonical values into ``out``."""
+    skip = set(skip)
+    for name, c in table_columns(table, fields).items():
+        if name in df.columns and name not in skip:
+            out[name] = _column(ck, df, c, table)
 
 
-def validate_trials(trials: pd.DataFrame, *, table: str = "trials") -> pd.DataFrame:
+def _check_rules(ck: _Checker, out: pd.DataFrame, table: str, scopes: Iterable[str]) -> None:
+    """The codebook's rules of ``table`` on the canonical table, each where it has every
+    column the rule needs."""
+    for r in rules(table, scopes=scopes):
+        if all(c in out.columns for c in r.needs):
+            bad, message = r.check(out)
+            ck.flag(bad, r.column, message)
+
+
+def _cells(ck: _Checker, df: pd.DataFrame) -> None:
+    """No text cell longer than :data:`MAX_CELL_CHARS` (CSV files are checked as they are read;
+    this holds for any DataFrame)."""
+    for c in df.columns:
+        s = df[c]
+        if s.dtype == object or str(s.dtype).startswith(("str", "string")):
+            lengths = s.map(lambda v: len(v) if isinstance(v, str) else 0).to_numpy()
+            ck.flag(lengths > MAX_CELL_CHARS, str(c), lambda i, c=c, lengths=lengths: (
+                f"{c}: the cell is {lengths[i]} characters long; allowed: at most "
+                f"{MAX_CELL_CHARS}"))
+
+
+def validate_trials(trials: pd.DataFrame, *, table: str = "trials",
+                    study_files: bool = False) -> pd.DataFrame:
     """Check a trials table completely and return a canonical copy, or raise :class:`SchemaError`
     (a ``ValueError``) naming the first bad row.
 
-    Checks: the columns of ``TRIAL_COLUMNS``; conditions, phases and outcomes from their
-    vocabularies; a non-empty reason; whole non-negative session, block, trial and attempt; a
-    finite positive completion time for every success (failed and aborted trials may leave it
-    empty); a true/false ``synthetic``; no duplicate ``TRIAL_KEY``; one condition and one phase per
-    block of a session; and, for the optional columns of ``TRIAL_OPTIONAL_COLUMNS`` present,
-    non-negative values (whole numbers for counts). Other extra columns are kept unchanged.
+    Checks every column of the codebook (:data:`analysis.codebook.TRIALS`) the table has: the
+    required ones present; conditions, phases and outcomes from their vocabularies; whole
+    session, block, trial, attempt, seq and peg numbers in range; a completion time 0-86400 s;
+    a true/false ``synthetic``; ISO 8601 timestamps; the metrics in their units' ranges; and the
+    codebook's rules: a reason of the outcome, a completion time for every success and for
+    nothing else, ``ended_at`` not before ``started_at``, one participant_index per participant,
+    no duplicate ``TRIAL_KEY`` or trial file, one condition and one phase per block of a session.
+    ``study_files`` adds the rules of a study folder (``trial_file`` names
+    ``trials/<participant>/sNN-bNN-tNN-aN.trial.zip``), as ``study import`` checks them. Other
+    extra columns are kept unchanged.
     """
     _require_columns(trials, TRIAL_COLUMNS, table)
     df = trials.reset_index(drop=True)
-    ck = _Checker(table, TRIAL_COLUMNS + tuple(TRIAL_OPTIONAL_COLUMNS))
+    ck = _Checker(table, tuple(table_columns("trials")))
     out = df.copy()
-    out["study"] = _text(ck, df, "study")
-    out["participant"] = _text(ck, df, "participant")
-    out["condition"] = _text(ck, df, "condition", CONDITIONS)
-    out["phase"] = _text(ck, df, "phase", PHASES)
-    out["outcome"] = _text(ck, df, "outcome", OUTCOMES)
-    out["reason"] = _text(ck, df, "reason")
-    for c in _TRIAL_INT:
-        out[c] = _number(ck, df, c, integer=True, low=1, high=MAX_COUNT)
-    for c in ("peg_from", "peg_to"):
-        out[c] = _number(ck, df, c, integer=True, low=0, high=MAX_PEG)
-    _reasons(ck, out)
-    t = _number(ck, df, "completion_time_s", low=0, high=MAX_COMPLETION_TIME_S, required=False)
-    success = (out["outcome"] == "success").to_numpy()
-    ck.flag(success & ~np.isfinite(t.to_numpy()), "completion_time_s",
-            lambda i: f"completion_time_s {_show(df['completion_time_s'].iloc[i])} is missing for a "
-                      "success; a successful trial needs its time in seconds")
-    ck.flag(success & (t.to_numpy() == 0), "completion_time_s",
-            lambda i: "completion_time_s 0 is not a possible time for a success")
-    out["completion_time_s"] = t
-    out["synthetic"] = _flag(ck, df, "synthetic")
+    _cells(ck, df)
+    _check_codebook(ck, df, out, "trials", skip=("trial_file",))
     tf = df["trial_file"]
     out["trial_file"] = tf.astype(object).where(~tf.isna(), "").map(str)
-    for c, unit in TRIAL_OPTIONAL_COLUMNS.items():
-        if c in df.columns:
-            out[c] = _number(ck, df, c, integer=(unit == "count"), low=0, required=False)
-    _duplicates(ck, out, TRIAL_KEY, "trial")
-    named = (out["trial_file"] != "").to_numpy()
-    if named.any():
-        files = out.loc[named, ["trial_file"]]
-        dup = np.zeros(len(out), dtype=bool)
-        dup[np.flatnonzero(named)[files.duplicated(keep="first").to_numpy()]] = True
-        first = {v: i for i, v in reversed(list(enumerate(out["trial_file"])))}
-        ck.flag(dup, "trial_file", lambda i: (
-            f"trial_file {out['trial_file'].iloc[i]!r} is already named in row "
-            f"{first[out['trial_file'].iloc[i]] + 1}; each attempt has its own file"))
-    _consistent(ck, out, ["study", "participant", "session", "block"], "condition", "block", CONDITIONS)
-    _consistent(ck, out, ["study", "participant", "session", "block"], "phase", "block", PHASES)
+    _check_rules(ck, out, "trials", ("table", "import") if study_files else ("table",))
     ck.raise_if_any()
     for c in _TRIAL_INT + ("peg_from", "peg_to"):
         out[c] = out[c].astype("int64")
@@ -305,16 +350,56 @@ def validate_trials(trials: pd.DataFrame, *, table: str = "trials") -> pd.DataFr
     return out
 
 
-def _reasons(ck: _Checker, out: pd.DataFrame) -> None:
-    """A success has reason ``completed``; a failure one of the harness's failure reasons; an
-    abort any reason (an experimenter may type one)."""
-    for kind in ("success", "failed"):
-        allowed = KNOWN_REASONS[kind]
-        bad = ((out["outcome"] == kind) & ~out["reason"].isin(allowed)
-               & (out["reason"] != "")).to_numpy()
-        ck.flag(bad, "reason", lambda i, kind=kind, allowed=allowed: (
-            f"reason {out['reason'].iloc[i]!r} is not a reason for outcome {kind!r}; allowed: "
-            f"{', '.join(allowed)}"))
+def validate_participants(participants: pd.DataFrame, *, fields: Iterable = (),
+                          table: str = "participants") -> pd.DataFrame:
+    """Check a participants table against the codebook (:data:`analysis.codebook.PARTICIPANTS`
+    and the protocol's participant ``fields``: each column the table has) and its rules (one row
+    per participant and per participant_index; consent ``not_applicable_synthetic`` exactly for a
+    synthetic participant, a person's consent confirmed); return a canonical copy or raise
+    :class:`SchemaError`."""
+    if not isinstance(participants, pd.DataFrame):
+        raise TypeError(f"{table}: expected a pandas DataFrame, got "
+                        f"{type(participants).__name__}")
+    df = participants.reset_index(drop=True)
+    ck = _Checker(table, tuple(table_columns("participants", fields)))
+    out = df.copy()
+    _cells(ck, df)
+    _check_codebook(ck, df, out, "participants", fields=fields)
+    _check_rules(ck, out, "participants", ("table",))
+    ck.raise_if_any()
+    return out
+
+
+def stored_types(df: pd.DataFrame, table: str, *, fields: Iterable = ()) -> pd.DataFrame:
+    """A validated table as ``study import`` stores it: each column the codebook defines as its
+    type (text and timestamps stripped; a number held as text becomes a number, ``int64``, or
+    ``Int64`` with empty cells, for whole-number columns; true/false words become ``bool``),
+    numbers already numeric and every other column exactly as read, so export then import
+    round-trips a table unchanged."""
+    out = df.copy()
+    for name, c in table_columns(table, fields).items():
+        if name not in out.columns:
+            continue
+        s = out[name]
+        numeric = pd.api.types.is_numeric_dtype(s) and not pd.api.types.is_bool_dtype(s)
+        if c.dtype in ("int", "float") and not numeric:
+            num = pd.to_numeric(s.astype(object).map(_strip), errors="raise")
+            if c.dtype == "float":
+                num = num.astype("float64")
+            elif not pd.api.types.is_integer_dtype(num):  # whole numbers (validated), or empty
+                num = num.astype("int64") if not num.isna().any() else num.astype("Int64")
+            out[name] = num
+        elif c.dtype == "bool" and not pd.api.types.is_bool_dtype(s):
+            out[name] = parse_flags(s).astype(bool)
+        elif c.dtype in ("string", "timestamp") and not numeric:
+            padded = s.map(lambda v: isinstance(v, str) and v != v.strip()).astype(bool)
+            if padded.any():
+                out.loc[padded, name] = s[padded].map(_strip)
+    return out
+
+
+def _strip(v):
+    return v.strip() if isinstance(v, str) else v
 
 
 def _tournament_possible(weights: np.ndarray) -> bool:
@@ -416,6 +501,10 @@ def _absent(ck: _Checker, df: pd.DataFrame, columns, why: str) -> None:
                 f"{c} {_show(df[c].iloc[i])} has no place in this form: {why}"))
 
 
+#: The TLX columns whose values the table's NASA-TLX form decides (:func:`validate_tlx`).
+_FORM_COLUMNS = TLX_SCALES + TLX_WEIGHTS + ("wwl", "raw_tlx", "entry", TLX_FORM_COLUMN)
+
+
 def validate_tlx(tlx: pd.DataFrame, *, table: str = "tlx", tolerance: float = TLX_TOLERANCE,
                  form: TlxFormSpec | None = None) -> pd.DataFrame:
     """Check a NASA-TLX table completely and return a canonical copy, or raise
@@ -430,7 +519,9 @@ def validate_tlx(tlx: pd.DataFrame, *, table: str = "tlx", tolerance: float = TL
     whole numbers 0-5 summing to 15 that 15 pairwise comparisons can produce and ``wwl`` equal to
     sum(w x r) / 15; ``raw_tlx`` equal to the mean rating (per-scale forms) within ``tolerance``;
     for a score-only form its score (``wwl`` or ``raw_tlx``) 0-100; no value in a column the form
-    does not record; a non-empty ``entry``; a true/false ``synthetic``; no duplicate ``TLX_KEY``.
+    does not record; a non-empty ``entry``; and every other column of the codebook
+    (:data:`analysis.codebook.TLX`) the table has, with its rules (no duplicate ``TLX_KEY``;
+    ``model_output`` exactly when ``source`` is ``model``).
 
     Returns
     -------
@@ -443,16 +534,17 @@ def validate_tlx(tlx: pd.DataFrame, *, table: str = "tlx", tolerance: float = TL
     spec = _table_form(tlx, table, form)
     _require_columns(tlx, tlx_required_columns(spec), table)
     df = tlx.reset_index(drop=True)
-    ck = _Checker(table, TLX_COLUMNS + (TLX_FORM_COLUMN,))
+    book = table_columns("tlx")
+    ck = _Checker(table, tuple(book))
     out = df.copy()
-    for c in _TLX_STR:
-        out[c] = _text(ck, df, c, CONDITIONS if c == "condition" else None)
-    out["block"] = _number(ck, df, "block", integer=True, low=1, high=MAX_COUNT)
+    _cells(ck, df)
+    # the form decides the ratings, weights, scores and entry (below); the rest as the codebook
+    _check_codebook(ck, df, out, "tlx", skip=_FORM_COLUMNS)
     n = len(df)
     nan = np.full(n, np.nan)
     if spec.per_scale:
-        ratings = np.column_stack([_number(ck, df, s, low=0, high=100).to_numpy()
-                                   for s in TLX_SCALES]) if n else np.zeros((0, 6))
+        ratings = np.column_stack([_number(ck, df, s, low=book[s].min, high=book[s].max)
+                                   .to_numpy() for s in TLX_SCALES]) if n else np.zeros((0, 6))
         _on_grid(ck, df, ratings, spec)
     else:
         _absent(ck, df, TLX_SCALES, f"the form {spec.id} records only the block's "
@@ -461,7 +553,8 @@ def validate_tlx(tlx: pd.DataFrame, *, table: str = "tlx", tolerance: float = TL
     for j, s in enumerate(TLX_SCALES):
         out[s] = ratings[:, j]
     if spec.has_picks:
-        weights = np.column_stack([_number(ck, df, w, integer=True, low=0, high=5).to_numpy()
+        weights = np.column_stack([_number(ck, df, w, integer=True, low=book[w].min,
+                                           high=book[w].max).to_numpy()
                                    for w in TLX_WEIGHTS]) if n else np.zeros((0, 6))
         _tournament(ck, weights)
     else:
@@ -477,7 +570,7 @@ def validate_tlx(tlx: pd.DataFrame, *, table: str = "tlx", tolerance: float = TL
             _absent(ck, df, (col,), f"the form {spec.id} records no {col}")
             out[col] = nan
             continue
-        stored = _number(ck, df, col, low=0, high=100).to_numpy()
+        stored = _number(ck, df, col, low=book[col].min, high=book[col].max).to_numpy()
         if spec.per_scale:
             bad = (np.isfinite(stored) & np.isfinite(calc)
                    & (np.abs(stored - calc) > tolerance + 1e-9))
@@ -486,8 +579,7 @@ def validate_tlx(tlx: pd.DataFrame, *, table: str = "tlx", tolerance: float = TL
                 f"{col} {stored[i]:g} does not match {rule} = {calc[i]:.3f}"))
         out[col] = stored
     out["entry"] = _entry(ck, df)
-    out["synthetic"] = _flag(ck, df, "synthetic")
-    _duplicates(ck, out, TLX_KEY, "form")
+    _check_rules(ck, out, "tlx", ("table",))
     ck.raise_if_any()
     out["block"] = out["block"].astype("int64")
     if spec.has_picks:
@@ -535,12 +627,14 @@ def _entry(ck: _Checker, df: pd.DataFrame) -> pd.Series:
 
 
 def validate_study(trials: pd.DataFrame, tlx: pd.DataFrame | None = None, *,
-                   tlx_form: TlxFormSpec | None = None) -> tuple[pd.DataFrame, pd.DataFrame | None]:
+                   tlx_form: TlxFormSpec | None = None, study_files: bool = False
+                   ) -> tuple[pd.DataFrame, pd.DataFrame | None]:
     """Validate both tables, then check that every TLX form belongs to a block of the trials table
     with the same condition. ``tlx_form``: the protocol's NASA-TLX form, which every TLX row must
     follow (see :func:`validate_tlx`). Returns the canonical copies; raises on the first problem,
-    so nothing is accepted unless everything is."""
-    t = validate_trials(trials)
+    so nothing is accepted unless everything is. ``study_files``: also the rules of a study
+    folder's files (see :func:`validate_trials`)."""
+    t = validate_trials(trials, study_files=study_files)
     if tlx is None:
         return t, None
     f = validate_tlx(tlx, form=tlx_form)
