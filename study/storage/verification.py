@@ -78,8 +78,11 @@ def _same(a, b) -> bool:
 
 
 def trial_file_problems(db: StudyDb, folder: Path) -> tuple[list[Problem], int]:
-    """Every trial row's file: present, its recorded SHA-256, its manifest's array checksum.
-    Returns the problems and how many files were checked."""
+    """Every trial row's file, and every file an import brought in (against its imported row):
+    present, its recorded SHA-256, its manifest's array checksum. Returns the problems and how
+    many files were checked."""
+    from study.storage.imports import imported_trial_files
+
     out = []
     n = 0
     for r in db.conn.execute("SELECT id, trial_file, file_sha256 FROM trials "
@@ -89,6 +92,11 @@ def trial_file_problems(db: StudyDb, folder: Path) -> tuple[list[Problem], int]:
         problem = check_trial_file(folder / r["trial_file"], r["file_sha256"])
         if problem:
             out.append(Problem("trial_file", subject, problem))
+    for row, rel, sha in imported_trial_files(db.conn):
+        n += 1
+        problem = check_trial_file(folder / rel, sha)
+        if problem:
+            out.append(Problem("trial_file", f"imported trials row {row}: {rel}", problem))
     return out, n
 
 
@@ -114,9 +122,13 @@ def check_trial_file(path: Path, sha256: Optional[str], *, arrays: bool = True
 
 
 def orphan_files(db: StudyDb, folder: Path) -> list[Path]:
-    """Trial files under the study's trials folder that no trial row names."""
+    """Trial files under the study's trials folder that no trial row names, recorded here or
+    imported (``study import trial_files=``)."""
+    from study.storage.imports import imported_trial_files
+
     named = {r[0] for r in db.conn.execute("SELECT trial_file FROM trials "
                                            "WHERE trial_file IS NOT NULL")}
+    named |= {rel for _, rel, _ in imported_trial_files(db.conn)}
     root = folder / TRIALS_DIR
     if not root.is_dir():
         return []
