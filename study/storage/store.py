@@ -129,6 +129,7 @@ class StudyStore:
             version = migrate(conn, path)
             store = cls(conn, folder, study, version)
             _database.ensure_study_row(store.db)
+            _imports.settle_staging(store.db)  # an import's staged files: published or removed
         except BaseException:
             conn.close()
             raise
