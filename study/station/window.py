@@ -592,8 +592,11 @@ class Station:
             self.screen.blit(box, (W - box.get_width() - 6, 6))
             self.screen.blit(t, (W - t.get_width() - 12, 9))
         if not self.help_visible and self.wcfg.show_overlay:
-            t = self._text(ins.format("help_hint", **self.key_fields()), size, GREY)
-            self.screen.blit(t, (r.left + 8, H - t.get_height() - 6))
+            t = self._text(ins.format("help_hint", **self.key_fields()), size, WHITE)
+            box = pygame.Surface((t.get_width() + 12, t.get_height() + 6), pygame.SRCALPHA)
+            box.fill((0, 0, 0, 140))
+            self.screen.blit(box, (r.left + 6, H - box.get_height() - 6))
+            self.screen.blit(t, (r.left + 12, H - t.get_height() - 9))
 
     # --- the task's marks in the view -------------------------------------------------------------
     def set_task(self, apparatus, origin: int, target: int) -> None:
