@@ -13,6 +13,7 @@ import pandas as pd
 from . import stats, units
 from .results_table import comparison_name
 from .schema import PRIMARY_COMPARISON, REFERENCE
+from .settings import AnalysisSettings
 
 #: The measures the brief reports, in order.
 BRIEF_MEASURES: tuple[str, ...] = ("completion_time_s", "wwl")
@@ -26,7 +27,8 @@ def _label(comparison: str, measure: str) -> str:
 
 
 def brief_sentences(statistics: pd.DataFrame, comparisons: list[str], *,
-                    reference: str = REFERENCE, measures=BRIEF_MEASURES) -> list[str]:
+                    reference: str = REFERENCE, measures=BRIEF_MEASURES,
+                    settings: AnalysisSettings | None = None) -> list[str]:
     """The results in brief, per comparison.
 
     Parameters
@@ -39,12 +41,16 @@ def brief_sentences(statistics: pd.DataFrame, comparisons: list[str], *,
         The reference condition.
     measures : sequence of str
         The measures whose t-test and Wilcoxon test are given.
+    settings : AnalysisSettings, optional
+        What the analysis ran with (default its defaults): the mixed model's sentence names
+        its random structure.
 
     Returns
     -------
     list of str
         Sentences, each starting with its comparison (``assisted_oracle vs unassisted, ...``).
     """
+    settings = settings or AnalysisSettings()
     out = []
     for comp in comparisons:
         label = f"{comp} - {reference}"
@@ -54,7 +60,8 @@ def brief_sentences(statistics: pd.DataFrame, comparisons: list[str], *,
         for test, measure in picks:
             r = rows[(rows["test"] == test) & (rows["outcome"] == measure)]
             for row in r.itertuples(index=False):
-                out.append(stats.apa(row._asdict(), label=_label(label, measure)))
+                out.append(stats.apa(row._asdict(), label=_label(label, measure),
+                                     mixed_random=settings.mixed_random))
     return out
 
 

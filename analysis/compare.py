@@ -22,13 +22,15 @@ participant values every number came from, the exclusions, and the sensitivity p
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 import pandas as pd
 
 from . import stats, units
-from .schema import PRIMARY_COMPARISON, REFERENCE, TRIAL_OPTIONAL_COLUMNS, empty_statistics
+from .schema import PRIMARY_COMPARISON, REFERENCE, TRIAL_OPTIONAL_COLUMNS
+from .settings import AnalysisSettings
+from .stats import empty_statistics
 from .units import TLX_MEASURES
 
 PRIMARY_MEASURES: tuple[str, ...] = ("completion_time_s", "wwl")
@@ -38,13 +40,15 @@ PRIMARY_MEASURES: tuple[str, ...] = ("completion_time_s", "wwl")
 class Analysis:
     """What :func:`analyse` found. ``statistics`` has the columns of docs/design.md ("Contracts") (+ comparison, note);
     ``values`` is the long table of participant values (units.VALUE_COLUMNS); ``exclusions`` uses
-    units.EXCLUSION_COLUMNS; ``power`` has n, alpha, power, min_d_z; ``design`` summarises counts."""
+    units.EXCLUSION_COLUMNS; ``power`` has n, alpha, power, min_d_z; ``design`` summarises counts;
+    ``settings`` is what the analysis ran with (every sentence, table and caption takes it)."""
 
     statistics: pd.DataFrame
     values: pd.DataFrame
     exclusions: pd.DataFrame
     power: pd.DataFrame
     design: dict = field(default_factory=dict)
+    settings: AnalysisSettings = field(default_factory=AnalysisSettings)
 
 
 def family_of(test: str, measure: str, comparison: str,
@@ -73,16 +77,17 @@ def _collapse(excl: pd.DataFrame) -> pd.DataFrame:
     return out[list(units.EXCLUSION_COLUMNS)]
 
 
-def analyse(trials: pd.DataFrame, tlx: pd.DataFrame | None = None, *, phase: str | None = "test",
-            mixed: bool = True, alpha: float = 0.05, power: float = 0.8,
-            workload: str = "wwl") -> Analysis:
-    """Run the analysis plan on validated tidy tables (see :mod:`analysis.schema`). ``phase=None``
-    includes familiarisation trials. Missing data never raises: it is excluded and recorded.
-    ``workload`` is the primary workload outcome: ``wwl`` for a weighted NASA-TLX form,
-    ``raw_tlx`` for a raw one (``contracts.tlx_form.TlxFormDescription.workload_measure``)."""
-    if workload not in ("wwl", "raw_tlx"):
-        raise ValueError(f"workload={workload!r}: allowed wwl (weighted NASA-TLX) or raw_tlx (raw TLX)")
-    primary_outcomes = ("completion_time_s", workload)
+def analyse(trials: pd.DataFrame, tlx: pd.DataFrame | None = None,
+            settings: AnalysisSettings | None = None, **overrides) -> Analysis:
+    """Run the analysis plan on validated tidy tables (see :mod:`analysis.schema`) with
+    ``settings`` (:class:`analysis.settings.AnalysisSettings`; default its defaults), any of
+    whose fields ``overrides`` replaces (``analyse(t, f, mixed=False)``). ``phase=None``
+    includes familiarisation trials; the primary workload outcome is the TLX form's
+    (``wwl`` weighted, ``raw_tlx`` raw). Missing data never raises: it is excluded and
+    recorded. The result carries the settings (``Analysis.settings``)."""
+    settings = replace(settings or AnalysisSettings(), **overrides)
+    phase, mixed, alpha, power = settings.phase, settings.mixed, settings.alpha, settings.power
+    primary_outcomes = settings.primary_outcomes
     trials = units.add_trial_indices(trials)
     n_fam = int((trials["phase"] != phase).sum()) if phase is not None else 0
     used = trials if phase is None else trials[trials["phase"] == phase]
@@ -116,13 +121,16 @@ def analyse(trials: pd.DataFrame, tlx: pd.DataFrame | None = None, *, phase: str
             pair_excl.append(ex)
             a, b = wide[REFERENCE].to_numpy(), wide[comp].to_numpy()
             kw = dict(outcome=measure, comparison=comp, reference=REFERENCE)
-            rows.append(stats.paired_ttest(a, b, family=family_of("paired_t", measure, comp, primary_outcomes), **kw))
+            rows.append(stats.paired_ttest(a, b, family=family_of("paired_t", measure, comp, primary_outcomes),
+                                           confidence=settings.confidence, **kw))
             rows.append(stats.wilcoxon(a, b, family=family_of("wilcoxon", measure, comp), alpha=alpha, **kw))
             rows.append(stats.shapiro(a, b, family=family_of("shapiro", measure, comp), **kw))
     if mixed and comparisons:
         ok = used[used["outcome"] == "success"].copy()
         ok["order"] = ok["participant"].map(units.condition_order(trials, phase))
-        rows.append(stats.mixed_model(ok, outcome="completion_time_s", comparisons=comparisons))
+        rows.append(stats.mixed_model(ok, outcome="completion_time_s", comparisons=comparisons,
+                                      confidence=settings.confidence,
+                                      inference=settings.mixed_inference, random=settings.mixed_random))
     excl_parts.append(_collapse(pd.concat(pair_excl, ignore_index=True)) if pair_excl else units.empty_exclusions())
 
     statistics = pd.concat(rows, ignore_index=True) if rows else empty_statistics()
@@ -152,4 +160,5 @@ def analyse(trials: pd.DataFrame, tlx: pd.DataFrame | None = None, *, phase: str
         n_primary=n_primary,
         tlx_forms=0 if tlx is None else int(len(tlx)),
     )
-    return Analysis(statistics=statistics, values=values, exclusions=exclusions, power=power_df, design=design)
+    return Analysis(statistics=statistics, values=values, exclusions=exclusions, power=power_df, design=design,
+                    settings=settings)

@@ -23,6 +23,7 @@ from contracts.tlx_form import DEFAULT_FORM, TlxFormSpec
 
 from . import units
 from .schema import PHASES, REFERENCE
+from .settings import AnalysisSettings
 
 #: The distributions whose versions the methods name, in order, with the name a paper uses.
 SOFTWARE: tuple[tuple[str, str], ...] = (
@@ -193,45 +194,93 @@ def protocol_sentences(trials: pd.DataFrame, protocol: Mapping | None = None) ->
     return text
 
 
-def tests_sentences(conditions: list[str], *, primary: str = "assisted", reference: str = REFERENCE,
-                    mixed: bool = True, mixed_inference: str = "wald_z",
-                    mixed_random: str = "participant_condition") -> str:
+def _level(settings: AnalysisSettings) -> str:
+    return ("participant x condition cells" if settings.mixed_random == "participant_condition"
+            else "trials")
+
+
+def _fits_sentences(settings: AnalysisSettings, mixed_rows: pd.DataFrame | None) -> list[str]:
+    """What the fits did, from the statistics table's columns (``mean_diff``, ``p``,
+    ``df_method``, ``df_fallback_reason``): models that could not be fitted, tests without
+    degrees of freedom left, Satterthwaite's df that could not be computed."""
+    if mixed_rows is None or not len(mixed_rows):
+        return []
+    m = len(mixed_rows)
+    of = (lambda k: "the comparison" if m == 1 else
+          f"{'every one' if k == m else k} of the {m} comparisons")
+    fitted = mixed_rows["mean_diff"].notna()
+    tested = mixed_rows["p"].notna()
+    method = mixed_rows["df_method"].astype(str)
+    out = []
+    if (~fitted).any():
+        k = int((~fitted).sum())
+        out.append(f"In this study the model could not be fitted for {of(k)} (too few participants or "
+                   "conditions, or fixed effects the trials cannot estimate; the reasons are in the "
+                   "statistics notes).")
+    for which, words in (("containment", f"the {_level(settings)} left no degrees of freedom for a t"),
+                         ("satterthwaite", "Satterthwaite's degrees of freedom were below 1")):
+        untested = fitted & ~tested & (method == which)
+        if untested.any():
+            k = int(untested.sum())
+            out.append(f"For {of(k)} {words}, so the model's estimate is given without a test or CI.")
+    if settings.mixed_inference == "satterthwaite_t":
+        fell = fitted & (method == "containment") & (mixed_rows["df_fallback_reason"].astype(str) != "")
+        if fell.any():
+            k = int(fell.sum())
+            out.append(f"Satterthwaite's degrees of freedom could not be computed for {of(k)} (a "
+                       "variance estimated at 0, or a likelihood not curved in every variance: "
+                       "df_fallback_reason in data/statistics.csv), which used the degrees of freedom "
+                       f"of the {_level(settings)} instead.")
+    return out
+
+
+def tests_sentences(conditions: list[str], settings: AnalysisSettings | None = None, *,
+                    mixed_rows: pd.DataFrame | None = None) -> str:
     """The analysis: unit of analysis, the tests, the Holm families.
 
     Parameters
     ----------
     conditions : list of str
         The conditions analysed.
-    primary, reference : str
-        The primary comparison's condition and the reference condition.
-    mixed : bool
-        Whether the mixed model was fitted.
-    mixed_inference : {"wald_z", "containment_t", "satterthwaite_t"}
-        How its fixed effects were tested: Wald z, t on the degrees of freedom of the level that
-        contains the condition effect, or t on Satterthwaite's degrees of freedom.
-    mixed_random : {"participant", "participant_condition"}
-        Its random structure.
+    settings : AnalysisSettings, optional
+        What the analysis ran with (default: its defaults): the phase, whether and how the mixed
+        model was fitted and tested, the TLX form, the confidence, the declared exclusions.
+    mixed_rows : DataFrame, optional
+        The mixed model's rows of the statistics table: what its fits did (not fitted, no
+        degrees of freedom left, Satterthwaite's df not computable) is said from their columns.
 
     Returns
     -------
     str
     """
+    settings = settings or AnalysisSettings()
+    reference, primary = settings.reference, settings.primary_comparison
+    conf = settings.confidence_pct
+    trials = "successful test trials" if settings.phase == "test" else (
+        "successful trials, familiarisation included" if settings.phase is None
+        else f"successful {settings.phase} trials")
     others = [c for c in conditions if c != reference]
-    text = ("Trials were reduced to one value per participant and condition (the mean of the "
-            "successful test trials; success rate, drops and regrasps over successful and failed "
+    text = (f"Trials were reduced to one value per participant and condition (the mean of the "
+            f"{trials}; success rate, drops and regrasps over successful and failed "
             "trials; aborted trials left out), and "
             + (f"{_and(others)} {'was' if len(others) == 1 else 'were each'} compared with "
                f"{reference}" if others else "no comparison was possible")
-            + ", as condition minus reference. Per measure: a paired t-test with the mean "
-            "difference, its 95% CI and d_z = mean / SD of the differences (Student, 1908; "
+            + f", as condition minus reference. Per measure: a paired t-test with the mean "
+            f"difference, its {conf} CI and d_z = mean / SD of the differences (Student, 1908; "
             "Cohen, 1988; Lakens, 2013); an exact Wilcoxon signed-rank test with the "
             "matched-pairs rank-biserial correlation (Wilcoxon, 1945; Kerby, 2014); and a "
             "Shapiro-Wilk test of the differences (Shapiro & Wilk, 1965).")
-    if mixed:
-        cell = mixed_random == "participant_condition"
-        level = ("participant x condition cells" if cell else "trials")
-        text += (" As a sensitivity analysis, a linear mixed model of the trial-level completion "
-                 "times of successful test trials of each condition and the reference, with "
+    if settings.exclusions:
+        k = len(settings.exclusions)
+        text += (" One declared exclusion (listed with its reason in the exclusions table) was "
+                 "removed before the analysis." if k == 1 else
+                 f" {k} declared exclusions (listed with their reasons in the exclusions table) "
+                 "were removed before the analysis.")
+    if settings.mixed:
+        cell = settings.mixed_random == "participant_condition"
+        level = _level(settings)
+        text += (f" As a sensitivity analysis, a linear mixed model of the trial-level completion "
+                 f"times of the {trials} of each condition and the reference, with "
                  "condition, practice (the trial's position in the session) and condition order "
                  "as fixed effects and "
                  + ("random intercepts per participant and per participant x condition (so that "
@@ -241,15 +290,23 @@ def tests_sentences(conditions: list[str], *, primary: str = "assisted", referen
                  "statsmodels MixedLM; Seabold & Perktold, 2010); "
                  + (f"its condition effect was tested with t on the degrees of freedom of the "
                     f"{level} (their number - participants - within-participant fixed effects), "
-                    f"with 95% CIs from that t." if mixed_inference == "containment_t" else
+                    f"with {conf} CIs from that t." if settings.mixed_inference == "containment_t" else
                     "its condition effect was tested with t on Satterthwaite's degrees of freedom "
                     "(Satterthwaite, 1946; as lmerTest computes them, Kuznetsova et al., 2017), "
-                    "with 95% CIs from that t." if mixed_inference == "satterthwaite_t" else
-                    "its condition effect was tested with Wald z, with Wald 95% CIs."))
+                    f"with {conf} CIs from that t; where those cannot be computed, on the degrees "
+                    f"of freedom of the {level} (their number - participants - within-participant "
+                    "fixed effects)." if settings.mixed_inference == "satterthwaite_t" else
+                    f"its condition effect was tested with Wald z, with Wald {conf} CIs."))
+        fits = _fits_sentences(settings, mixed_rows)
+        if fits:
+            text += " " + " ".join(fits)
+    workload = "WWL" if settings.workload == "wwl" else "raw TLX"
     text += (" All p values are two-sided; Holm's correction (Holm, 1979) was applied within "
-             f"each family of tests: primary (the t-tests on completion time and workload, "
-             f"{primary} vs {reference}), secondary (the other t-tests), nonparametric, "
-             "assumption and sensitivity.")
+             "each family of tests: primary ("
+             + (f"the t-tests on completion time and {workload}, {primary} vs {reference}"
+                if primary in conditions else
+                f"empty: the study has no {primary} condition, so these t-tests are in the secondary family")
+             + "), secondary (the other t-tests), nonparametric, assumption and sensitivity.")
     return text
 
 
@@ -293,10 +350,10 @@ def software_sentence(versions: Mapping[str, str] | None = None, code_version: s
     return text
 
 
-def methods_paragraphs(trials: pd.DataFrame, *, conditions: list[str], protocol: Mapping | None = None,
-                       tlx_form: TlxFormSpec | Mapping | None = None, has_tlx: bool = True,
-                       mixed: bool = True, mixed_inference: str = "wald_z",
-                       mixed_random: str = "participant_condition", code_version: str | None = None,
+def methods_paragraphs(trials: pd.DataFrame, *, conditions: list[str],
+                       settings: AnalysisSettings | None = None, protocol: Mapping | None = None,
+                       has_tlx: bool = True, statistics: pd.DataFrame | None = None,
+                       code_version: str | None = None,
                        versions: Mapping[str, str] | None = None) -> list[str]:
     """The report's methods section.
 
@@ -306,16 +363,16 @@ def methods_paragraphs(trials: pd.DataFrame, *, conditions: list[str], protocol:
         The tidy trials table.
     conditions : list of str
         The conditions analysed.
+    settings : AnalysisSettings, optional
+        What the analysis ran with (``Analysis.settings``; default its defaults): its TLX form
+        is the one the NASA-TLX sentence describes, its mixed-model settings the ones the tests
+        sentence states.
     protocol : mapping, optional
         The study's stored protocol (see :func:`protocol_sentences`).
-    tlx_form : TlxFormSpec or mapping, optional
-        The study's NASA-TLX form (default: the stored protocol's ``tlx``, else the manual's).
     has_tlx : bool
         Whether the study holds NASA-TLX forms.
-    mixed : bool
-        Whether the mixed model was fitted.
-    mixed_inference, mixed_random : str
-        How its fixed effects were tested and its random structure (see
+    statistics : DataFrame, optional
+        The statistics table; its mixed-model rows say what the fits did (see
         :func:`tests_sentences`).
     code_version : str, optional
         The harness's version the trials were recorded with.
@@ -327,13 +384,12 @@ def methods_paragraphs(trials: pd.DataFrame, *, conditions: list[str], protocol:
     list of str
         Paragraphs: protocol, NASA-TLX (when there are forms), tests, software.
     """
-    if tlx_form is None and protocol:
-        tlx_form = protocol.get("tlx")
+    settings = settings or AnalysisSettings()
     out = [protocol_sentences(trials, protocol)]
     if has_tlx:
-        out.append(nasa_tlx_sentence(tlx_form))
-    out.append(tests_sentences(conditions, mixed=mixed, mixed_inference=mixed_inference,
-                               mixed_random=mixed_random))
+        out.append(nasa_tlx_sentence(settings.tlx_form))
+    mixed_rows = None if statistics is None else statistics[statistics["test"] == "mixedlm"]
+    out.append(tests_sentences(conditions, settings, mixed_rows=mixed_rows))
     out.append(software_sentence(versions, code_version))
     return out
 

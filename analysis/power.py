@@ -217,7 +217,8 @@ def primary_pairs(trials: pd.DataFrame, tlx: pd.DataFrame | None, phase: str | N
         both conditions, for each primary outcome with any value.
     """
     primary = primary_measures(tlx)
-    a = analyse(trials, tlx, phase=phase, mixed=False, workload=primary[1])
+    form = tlx_form_of(tlx) if tlx is not None and len(tlx) else None
+    a = analyse(trials, tlx, phase=phase, mixed=False, **({"tlx_form": form} if form else {}))
     pairs = {}
     for m in primary:
         v = a.values[a.values["measure"] == m]

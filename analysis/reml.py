@@ -209,9 +209,14 @@ class StudyFits:
     sigma2 : numpy.ndarray
         (R,) the residual variance.
     df_satterthwaite : numpy.ndarray
-        (R, p) Satterthwaite's degrees of freedom of each fixed effect (:func:`satterthwaite_df`).
+        (R, p) Satterthwaite's degrees of freedom of each fixed effect (:func:`satterthwaite_df`);
+        where they cannot be computed, ``df`` (the containment df) stands in, and
+        ``satterthwaite_fallback`` says why.
     random : str
         The random structure fitted.
+    satterthwaite_fallback : numpy.ndarray
+        (R, p) integer codes of :data:`SATTERTHWAITE_FALLBACK`: 0 where ``df_satterthwaite`` is
+        Satterthwaite's, else why the containment df stands in.
     """
 
     beta: np.ndarray
@@ -225,6 +230,7 @@ class StudyFits:
     sigma2: np.ndarray
     df_satterthwaite: np.ndarray
     random: str = RANDOM_EFFECTS[0]
+    satterthwaite_fallback: np.ndarray | None = None
 
 
 def check_random(random: str) -> str:
@@ -264,9 +270,9 @@ def fit_studies(stats: MemberStats, studies: np.ndarray, *, random: str = RANDOM
         p = len(stats.names)
         empty = np.zeros((0,))
         return StudyFits(np.zeros((0, p)), np.zeros((0, p)), empty, empty, empty, empty, empty,
-                         empty, empty, np.zeros((0, p)), random)
+                         empty, empty, np.zeros((0, p)), random, np.zeros((0, p), np.int64))
     fields = ("beta", "se", "df", "trials", "participants", "cells", "gamma", "omega", "sigma2",
-              "df_satterthwaite")
+              "df_satterthwaite", "satterthwaite_fallback")
     return StudyFits(**{f: np.concatenate([getattr(x, f) for x in parts]) for f in fields},
                      random=random)
 
@@ -383,12 +389,15 @@ def _fit_chunk(stats: MemberStats, idx: np.ndarray, random: str, grid: int,
     se = np.where(g.absent, np.nan, se)
     df = within_df(g, stats.within, random)
     sigma2 = q / g.dof
-    sat = satterthwaite_df(g, gamma, omega, sigma2, random)
-    sat = np.where(np.isfinite(sat) & (sat > 0), np.minimum(sat, g.dof[:, None]), df[:, None])
+    with np.errstate(all="ignore"):
+        sat, why = _satterthwaite(g, gamma, omega, sigma2, random)
+    ok = np.isfinite(sat) & (sat > 0)
+    why = np.where(ok, 0, np.where(why == 0, 4, why))
+    sat = np.where(ok, np.minimum(sat, g.dof[:, None]), df[:, None])
     return StudyFits(beta=np.where(g.absent, 0.0, beta), se=se, df=df, trials=g.N,
                      participants=g.n_groups, cells=g.n_cells, gamma=gamma, omega=omega,
                      sigma2=sigma2, df_satterthwaite=np.where(g.absent, np.nan, sat),
-                     random=random)
+                     random=random, satterthwaite_fallback=np.where(g.absent, 0, why))
 
 
 def satterthwaite_df(g: _Gathered, gamma: np.ndarray, omega: np.ndarray, sigma2: np.ndarray,
@@ -407,12 +416,25 @@ def satterthwaite_df(g: _Gathered, gamma: np.ndarray, omega: np.ndarray, sigma2:
         (R, p) degrees of freedom.
     """
     with np.errstate(all="ignore"):
-        return _satterthwaite(g, gamma, omega, sigma2, random)
+        return _satterthwaite(g, gamma, omega, sigma2, random)[0]
 
 
-def _satterthwaite(g: _Gathered, gamma, omega, sigma2, random) -> np.ndarray:
-    """:func:`satterthwaite_df`'s arithmetic (its caller silences numpy's warnings)."""
+#: Why Satterthwaite's df of a fit could not be computed (:attr:`StudyFits.satterthwaite_fallback`
+#: codes; 0: computed). The containment df (:func:`within_df`) is used instead.
+SATTERTHWAITE_FALLBACK: dict[int, str] = {
+    0: "",
+    1: "no residual variance (the model fits the trials exactly)",
+    2: "the REML likelihood's Hessian in the variances is not finite",
+    3: "the REML likelihood's Hessian in the variances is not negative definite",
+    4: "the effect's variance does not change with the variances (no finite positive df)",
+}
+
+
+def _satterthwaite(g: _Gathered, gamma, omega, sigma2, random) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`satterthwaite_df`'s arithmetic (its caller silences numpy's warnings): the (R, p)
+    df and the (R, p) :data:`SATTERTHWAITE_FALLBACK` codes (0 where they are computed)."""
     usable = np.isfinite(sigma2) & (sigma2 > 0)            # a perfect fit has no variance to vary
+    residual = usable.copy()
     sigma2 = np.where(usable, sigma2, 1.0)
     theta = np.stack([sigma2, gamma * sigma2, omega * sigma2], axis=1)
     free = [0, 1] + ([2] if random == "participant_condition" else [])
@@ -437,13 +459,15 @@ def _satterthwaite(g: _Gathered, gamma, omega, sigma2, random) -> np.ndarray:
             mm = g.restricted_ll(theta - unit[a] - unit[b])
             H[:, a, b] = H[:, b, a] = (pp - pm - mp + mm) / (4 * steps[a] * steps[b])
     info = -H
-    usable &= np.isfinite(info).all(axis=(1, 2)) & np.isfinite(grad).all(axis=(1, 2))
+    finite = np.isfinite(info).all(axis=(1, 2)) & np.isfinite(grad).all(axis=(1, 2))
+    usable &= finite
     info = np.where(usable[:, None, None], info, np.eye(P)[None])
     definite = usable & np.all(np.linalg.eigvalsh(info) > 0, axis=1)
     cov = np.linalg.inv(np.where(definite[:, None, None], info, np.eye(P)[None]))
     phi = g.fixed_variances(theta)
     df = 2 * phi ** 2 / np.einsum("rap,rab,rbp->rp", grad, cov, grad)
-    return np.where(definite[:, None], df, np.nan)
+    why = np.where(~residual, 1, np.where(~finite, 2, np.where(~definite, 3, 0)))
+    return np.where(definite[:, None], df, np.nan), np.broadcast_to(why[:, None], df.shape).copy()
 
 
 def within_df(g: _Gathered, within: np.ndarray, random: str) -> np.ndarray:

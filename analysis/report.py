@@ -29,6 +29,7 @@ from . import figures, labels, methods, stats, tables, units
 from .brief import brief_sentences, families_sentence
 from .compare import Analysis, analyse
 from .output_folder import holds_output, new_stage, remove_stale_stages
+from .settings import AnalysisSettings, declared_exclusions
 from .render import Bullets, Heading, Image, Paragraph, Table, to_html_doc, to_markdown_doc
 from .results_table import LATEX_HEADERS, other_tests_table, results_table
 from .schema import TLX_SCALES, tlx_form_of, validate_tlx, validate_trials
@@ -143,7 +144,11 @@ class _Writer:
             files.append(rel)
         self.blocks.append(Table(text, caption, dg, files))
 
-    def figure(self, fig, name: str, caption: str) -> None:
+    def figure(self, fig, name: str, caption: str | None = None) -> None:
+        """A figure (a Figure with ``caption``, or a :class:`analysis.figures.Drawn`, which brings
+        its own) in figures/ and in the text."""
+        if isinstance(fig, figures.Drawn):
+            fig, caption = fig.figure, caption or fig.caption
         png, pdf, data = figures.save_figure(fig, self.root / "figures" / name)
         rels = [f"figures/{name}.png", f"figures/{name}.pdf"]
         self.files += rels
@@ -221,7 +226,7 @@ def _results_blocks(w: _Writer, a: Analysis, caveats: list[str]) -> None:
             w.add(Paragraph(" ".join(caveats)))
         return
     items = brief_sentences(a.statistics, a.design["comparisons"],
-                            measures=("completion_time_s", a.design.get("workload", "wwl")))
+                            measures=a.settings.primary_outcomes, settings=a.settings)
     t_ct = _stat_rows(a, test="paired_t", outcome="completion_time_s")
     n = a.design["n_primary"] or (int(t_ct["n"].max()) if len(t_ct) else 0)
     if n >= 2:
@@ -310,7 +315,9 @@ def write_report(out_dir: str | Path, trials: pd.DataFrame, tlx: pd.DataFrame | 
                  exclusions: pd.DataFrame | Iterable[Mapping] | None = None, *, overwrite: bool = False,
                  phase: str | None = "test", mixed: bool = True, power_section: list | None = None,
                  protocol: Mapping | None = None, tlx_form: TlxFormSpec | Mapping | None = None,
-                 software: Mapping[str, str] | None = None) -> Path:
+                 software: Mapping[str, str] | None = None,
+                 mixed_inference: str = stats.DEFAULT_MIXED_INFERENCE,
+                 mixed_random: str = stats.DEFAULT_MIXED_RANDOM) -> Path:
     """Write the report of a study into ``out_dir`` and return the path of ``report.md``.
 
     Parameters
@@ -349,6 +356,13 @@ def write_report(out_dir: str | Path, trials: pd.DataFrame, tlx: pd.DataFrame | 
         The study's NASA-TLX form (default: the protocol's ``tlx``, else the manual's form).
     software : mapping, optional
         Software name -> version for the methods (default: the versions installed here).
+    mixed_inference, mixed_random : str
+        How the mixed model's condition effect is tested and its random structure
+        (:data:`analysis.stats.MIXED_INFERENCE`, :data:`analysis.stats.MIXED_RANDOM`).
+
+    The analysis's settings (:class:`analysis.settings.AnalysisSettings`: phase, mixed model,
+    TLX form, declared exclusions) are made here once and passed, as ``Analysis.settings``, to
+    every sentence, table and caption.
 
     Returns
     -------
@@ -370,12 +384,14 @@ def write_report(out_dir: str | Path, trials: pd.DataFrame, tlx: pd.DataFrame | 
         tlx_form = protocol.get("tlx")
     if tlx_form is None and tlx is not None:   # an imported study: the form its rows name
         tlx_form = tlx_form_of(tlx)
-    workload = methods.as_tlx_form(tlx_form).workload_measure
-    a = analyse(trials, tlx, phase=phase, mixed=mixed, workload=workload)
-    a.design["workload"] = workload
+    settings = AnalysisSettings(phase=phase, mixed=mixed, mixed_inference=mixed_inference,
+                                mixed_random=mixed_random, tlx_form=methods.as_tlx_form(tlx_form),
+                                exclusions=declared_exclusions(declared.itertuples(index=False)))
+    a = analyse(trials, tlx, settings)
+    a.design["workload"] = settings.workload
     if len(declared_rows):
         a.exclusions = pd.concat([declared_rows, a.exclusions], ignore_index=True)
-    context = dict(protocol=protocol, tlx_form=tlx_form, software=software, mixed=mixed)
+    context = dict(protocol=protocol, software=software)
 
     remove_stale_stages(out_dir.parent, out_dir.name)
     stage = new_stage(out_dir)
@@ -434,15 +450,14 @@ def _build(w: _Writer, a: Analysis, trials, tlx, provenance: Mapping, segmentati
     w.table(prov_df, "provenance", "Provenance", latex=False)
     _exclusion_blocks(w, a, declared_rows)
 
-    caveats = methods.synthetic_caveats(trials, tlx, context.get("tlx_form"))
+    settings = a.settings
+    caveats = methods.synthetic_caveats(trials, tlx, settings.tlx_form)
     tlx_caveat = [c for c in caveats if "NASA-TLX" in c]
     w.add(Heading("Methods"))
     code_version = provenance.get("code_version")
-    for text in methods.methods_paragraphs(trials, conditions=d["conditions"], protocol=context.get("protocol"),
-                                           tlx_form=context.get("tlx_form"), has_tlx=tlx is not None,
-                                           mixed=context.get("mixed", True),
-                                           mixed_inference=_mixed_inference(a.statistics),
-                                           mixed_random=_mixed_random(a.statistics),
+    for text in methods.methods_paragraphs(trials, conditions=d["conditions"], settings=settings,
+                                           protocol=context.get("protocol"), has_tlx=tlx is not None,
+                                           statistics=a.statistics,
                                            code_version=str(code_version) if code_version else None,
                                            versions=context.get("software")):
         w.add(Paragraph(text))
@@ -465,12 +480,10 @@ def _build(w: _Writer, a: Analysis, trials, tlx, provenance: Mapping, segmentati
                        "No successful trial in the analysed phase, so no completion times: no table or "
                        "figure (the success rates below say what happened).")
     if (a.values["measure"] == "completion_time_s").any():
-        w.figure(figures.paired_figure(a.values, "completion_time_s"), "completion_time",
-                 "Completion time by condition; lines join each participant's means (seed Fig. 6)")
+        w.figure(figures.paired_figure(a.values, "completion_time_s", reference=settings.reference,
+                                       confidence=settings.confidence), "completion_time")
     if ((trials["outcome"] == "success") & trials["completion_time_s"].notna()).any():
-        w.figure(figures.learning_curve_figure(trials), "learning_curves",
-                 "Learning curves: completion time by trial in each condition (test trials from 1; "
-                 "the condition's familiarisation trials, shaded, at 0 and below)")
+        w.figure(figures.learning_curve_figure(trials, confidence=settings.confidence), "learning_curves")
 
     w.add(Heading("Success rate"))
     w.table(tables.success_table(trials, d["phase"]), "success_rate",
@@ -483,7 +496,7 @@ def _build(w: _Writer, a: Analysis, trials, tlx, provenance: Mapping, segmentati
     else:
         if tlx_caveat:
             w.add(Paragraph("**Synthetic forms.** " + " ".join(tlx_caveat)))
-        form = methods.as_tlx_form(context.get("tlx_form"))
+        form = settings.tlx_form
         w.add(Paragraph(f"The workload figures are the {form.description().workload_name} of each "
                         f"block's form (NASA-TLX form `{form.id}`; Methods describes it)."))
         main = a.design.get("workload", "wwl")
@@ -500,12 +513,11 @@ def _build(w: _Writer, a: Analysis, trials, tlx, provenance: Mapping, segmentati
                                f"{units.measure_label(m)} per participant",
                                f"No NASA-TLX form has a value of {units.measure_label(m)}: no table.")
         if (a.values["measure"] == main).any():
-            w.figure(figures.paired_figure(a.values, main), main,
-                     f"{'WWL' if main == 'wwl' else 'Raw TLX'} by condition; lines join each participant")
+            w.figure(figures.paired_figure(a.values, main, reference=settings.reference,
+                                           confidence=settings.confidence), main)
         if form.per_scale:
-            w.figure(figures.tlx_figure(a.values[a.values["measure"].isin(list(units.TLX_MEASURES))]), "tlx",
-                     "WWL, raw TLX and subscales by condition" if form.weighted
-                     else "Raw TLX and subscales by condition")
+            w.figure(figures.tlx_figure(a.values[a.values["measure"].isin(list(units.TLX_MEASURES))],
+                                        confidence=settings.confidence), "tlx")
 
     sec = tables.secondary_table(trials, d["phase"])
     w.add(Heading("Secondary outcomes"))
@@ -531,34 +543,23 @@ def _build(w: _Writer, a: Analysis, trials, tlx, provenance: Mapping, segmentati
                                       + ") are in `tables/`, figures (PNG, PDF) in `figures/`."))
 
 
-def _mixed_inference(statistics: pd.DataFrame) -> str:
-    """How the mixed model's rows were tested (from their df and notes): t on Satterthwaite's
-    or on the containing level's degrees of freedom where they carry a df, else Wald z."""
-    rows = statistics[statistics["test"] == "mixedlm"]
-    if not rows["df"].notna().any():
-        return "wald_z"
-    return ("satterthwaite_t" if rows["note"].astype(str).str.contains("Satterthwaite").any()
-            else "containment_t")
-
-
-def _mixed_random(statistics: pd.DataFrame) -> str:
-    """The mixed model's random structure, from its rows' notes."""
-    rows = statistics[statistics["test"] == "mixedlm"]
-    cell = rows["note"].astype(str).str.contains("participant:condition", regex=False).any()
-    return "participant_condition" if cell else "participant"
-
-
 def _statistics_blocks(w: _Writer, a: Analysis, caveats: list[str]) -> None:
     """The results table (paired t-tests, as journals print them), the other tests, the notes."""
     w.add(Heading("Statistics"))
     if not len(a.statistics):
         w.add(Paragraph("No tests could be run."))
         return
+    st = a.settings
+    conf = st.confidence_pct
     res = results_table(a.statistics, a.values)
+    workload = "WWL" if st.workload == "wwl" else "raw TLX"
+    primary = (f"primary: completion time and {workload}, {st.primary_comparison} vs {st.reference}"
+               if st.primary_comparison in a.design["conditions"] else
+               f"primary: empty, as the study has no {st.primary_comparison} condition")
     w.add(Paragraph("Paired t-tests, one row per outcome" + (" and comparison" if "Comparison" in res.columns else "")
                     + ". M (SD) are over the participants with both conditions (n = df + 1); differences are "
-                    "condition minus unassisted, with their 95% CI; Holm p is adjusted within the test's family "
-                    "(primary: completion time and WWL, assisted vs unassisted; secondary: the other t-tests). "
+                    f"condition minus {st.reference}, with their {conf} CI; Holm p is adjusted within the test's "
+                    f"family ({primary}; secondary: the other t-tests). "
                     "Every column of every test, with notes, is in `data/statistics.csv`."))
     if caveats:
         w.add(Paragraph("**Synthetic participants.** " + " ".join(caveats)))
@@ -567,10 +568,22 @@ def _statistics_blocks(w: _Writer, a: Analysis, caveats: list[str]) -> None:
     other = other_tests_table(a.statistics)
     if len(other):
         w.table(a.statistics, "other_tests", "Wilcoxon signed-rank tests (effect size: matched-pairs rank-biserial "
-                "r), Shapiro-Wilk tests of the differences, and the linear mixed model of completion times "
-                "(estimate: the condition's fixed effect, s, with its 95% CI)", csv=False,
-                data="data/statistics.csv", shown=other, latex_headers=LATEX_HEADERS)
+                "r), Shapiro-Wilk tests of the differences" + (", and " + mixed_caption(st) if st.mixed else ""),
+                csv=False, data="data/statistics.csv", shown=other, latex_headers=LATEX_HEADERS)
     notes = a.statistics[a.statistics["note"].astype(str) != ""]
     seen = list(dict.fromkeys(f"{r.test} on {r.outcome} ({r.comparison}): {r.note}" for r in notes.itertuples()))
     if seen:
         w.add(Paragraph("Notes on individual tests:"), Bullets(seen))
+
+
+def mixed_caption(settings: AnalysisSettings) -> str:
+    """The mixed model's part of the other tests' caption, from the analysis's settings."""
+    model = stats.RANDOM_WORDS[settings.mixed_random]
+    test = {"containment_t": ("t on the degrees of freedom of the "
+                              + ("participant x condition cells" if settings.mixed_random == "participant_condition"
+                                 else "trials")),
+            "satterthwaite_t": "t on Satterthwaite's degrees of freedom (the containment df where those "
+                               "cannot be computed: the row's df_method)",
+            "wald_z": "Wald z"}[settings.mixed_inference]
+    return (f"the linear mixed model of completion times ({model}; estimate: the condition's fixed effect, "
+            f"s, with its {settings.confidence_pct} CI; {test})")

@@ -15,6 +15,7 @@ import numpy as np
 import pandas as pd
 
 from . import units
+from .formatting import format_df, format_number, format_p  # noqa: F401 (format_p: re-exported)
 from .labels import measure_heading
 from .schema import REFERENCE
 
@@ -32,25 +33,15 @@ _FAMILY_ORDER = {"primary": 0, "secondary": 1, "nonparametric": 2, "assumption":
                  "sensitivity": 4}
 
 
-def format_p(p: float) -> str:
-    """A p value as journals print it: ``< .001``, ``.017``, ``1.000``; empty when missing."""
-    if p is None or not np.isfinite(p):
-        return ""
-    if p < 0.001:
-        return "< .001"
-    s = f"{p:.3f}"
-    return s[1:] if s.startswith("0") else s
-
-
 def _num(x: float, digits: int = 2) -> str:
-    return "" if x is None or not np.isfinite(x) else f"{x:.{digits}f}"
+    return format_number(x, digits)
 
 
 def _m_sd(x: np.ndarray, digits: int) -> str:
     if x.size == 0:
         return ""
     sd = x.std(ddof=1) if x.size > 1 else np.nan
-    return f"{x.mean():.{digits}f}" + (f" ({sd:.{digits}f})" if np.isfinite(sd) else "")
+    return format_number(x.mean(), digits) + (f" ({format_number(sd, digits)})" if np.isfinite(sd) else "")
 
 
 def _pair_values(values: pd.DataFrame, measure: str, comparison: str, reference: str):
@@ -118,7 +109,8 @@ def results_table(statistics: pd.DataFrame, values: pd.DataFrame, *,
               if np.isfinite(r.ci_low) else _num(r.mean_diff, d))
         row = {"Outcome": measure_heading(r.outcome), "Comparison": comparison_name(r.comparison),
                ref_col: _m_sd(a, d), cmp_col: _m_sd(b, d), "Difference [95% CI]": ci,
-               "t(df)": f"{r.statistic:.2f} ({int(r.df)})" if np.isfinite(r.statistic) else "",
+               "t(df)": (f"{format_number(r.statistic)} ({format_df(r.df)})" if np.isfinite(r.statistic)
+                          else ""),
                "p": format_p(r.p), "Holm p": format_p(r.p_holm), "d_z": _num(r.effect_size)}
         rows.append(row)
     out = pd.DataFrame(rows, columns=cols)
@@ -152,16 +144,17 @@ def other_tests_table(statistics: pd.DataFrame) -> pd.DataFrame:
     for r in s.itertuples(index=False):
         d = MEASURE_DIGITS.get(r.outcome, 2)
         symbol = {"wilcoxon": "W", "shapiro": "W", "mixedlm": "z"}[r.test]
-        if r.test == "mixedlm" and np.isfinite(r.df):  # a t (its df in the row), not Wald z
-            symbol = f"t({int(r.df)})"
+        if r.test == "mixedlm" and r.df_method in ("containment", "satterthwaite"):
+            symbol = f"t({format_df(r.df)})"   # the df the fit used (its df_method)
         stat_digits = {"wilcoxon": 1, "shapiro": 3, "mixedlm": 2}[r.test]
         est = ""
         if r.test == "mixedlm" and np.isfinite(r.mean_diff):
             est = f"{_num(r.mean_diff, d)} [{_num(r.ci_low, d)}, {_num(r.ci_high, d)}]"
-        effect = f"r = {r.effect_size:.2f}" if r.test == "wilcoxon" and np.isfinite(r.effect_size) else ""
+        effect = (f"r = {format_number(r.effect_size)}" if r.test == "wilcoxon" and np.isfinite(r.effect_size)
+                  else "")
         rows.append({"Outcome": measure_heading(r.outcome), "Comparison": comparison_name(r.comparison),
                      "Test": _TEST_NAMES[r.test], "n": int(r.n), "Estimate [95% CI]": est,
-                     "Statistic": (f"{symbol} = {r.statistic:.{stat_digits}f}"
+                     "Statistic": (f"{symbol} = {format_number(r.statistic, stat_digits)}"
                                    if np.isfinite(r.statistic) else ""),
                      "p": format_p(r.p), "Holm p": format_p(r.p_holm), "Effect size": effect})
     return pd.DataFrame(rows, columns=cols)

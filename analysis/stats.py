@@ -13,7 +13,7 @@ equal length, in participant order. Nothing here drops or reorders data silently
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 import pandas as pd
@@ -21,9 +21,28 @@ from scipy import stats as sps
 
 from . import reml
 from .reml import RANDOM_EFFECTS, check_random
-from .schema import PRIMARY_COMPARISON, REFERENCE, STATISTICS_COLUMNS, STATISTICS_EXTRA_COLUMNS, empty_statistics
+from .formatting import format_df, format_number, format_p
+from .schema import PRIMARY_COMPARISON, REFERENCE, STATISTICS_COLUMNS, STATISTICS_EXTRA_COLUMNS
 
-ALL_COLUMNS = STATISTICS_COLUMNS + STATISTICS_EXTRA_COLUMNS
+#: Which degrees of freedom a row's statistic used, and why Satterthwaite's could not be:
+#: ``df_method`` is ``n_minus_1`` (paired t-test), ``containment`` (the mixed model's t on the
+#: degrees of freedom of the level that contains the condition effect), ``satterthwaite``,
+#: ``wald_z`` (no df) or empty (a test without df, or a mixed model not fitted);
+#: ``df_fallback_reason`` says why the containment df stands in where Satterthwaite's were asked
+#: for (:data:`analysis.reml.SATTERTHWAITE_FALLBACK`), empty otherwise.
+DF_COLUMNS: tuple[str, ...] = ("df_method", "df_fallback_reason")
+ALL_COLUMNS = STATISTICS_COLUMNS + STATISTICS_EXTRA_COLUMNS + DF_COLUMNS
+#: The text columns of the statistics table.
+TEXT_COLUMNS: tuple[str, ...] = ("outcome", "family", "test", "effect_name", "comparison", "note",
+                                 *DF_COLUMNS)
+#: ``df_method`` values.
+DF_METHODS: tuple[str, ...] = ("n_minus_1", "containment", "satterthwaite", "wald_z", "")
+
+
+def empty_statistics() -> pd.DataFrame:
+    """A statistics table with no rows and every column (:data:`ALL_COLUMNS`)."""
+    return pd.DataFrame({c: pd.Series(dtype="str" if c in TEXT_COLUMNS else "float64")
+                         for c in ALL_COLUMNS})
 #: Wilcoxon p-values: up to EXACT_MAX_N non-zero differences, exact. Without ties, scipy's exact
 #: null distribution (zeros dropped); with tied differences, the exact null distribution of the
 #: signed-rank sum given the tied (average) ranks, the conditional test that a full permutation of
@@ -34,7 +53,7 @@ EXACT_MAX_N = 50
 
 def _row(**kw) -> dict:
     row = {c: np.nan for c in ALL_COLUMNS}
-    row.update(outcome="", family="", test="", effect_name="", comparison="", note="")
+    row.update({c: "" for c in TEXT_COLUMNS})
     row.update(kw)
     return row
 
@@ -93,7 +112,8 @@ def paired_ttest(unassisted, assisted, *, outcome: str = "", family: str = "seco
         return _frame([_row(**base, note="n < 2: no test")])
     sd = d.std(ddof=1)
     if np.ptp(_clean(d)) == 0:
-        return _frame([_row(**base, df=n - 1, note="all differences are equal: t is undefined")])
+        return _frame([_row(**base, df=n - 1, df_method="n_minus_1",
+                            note="all differences are equal: t is undefined")])
     se = sd / math.sqrt(n)
     t = d.mean() / se
     df = n - 1
@@ -101,7 +121,7 @@ def paired_ttest(unassisted, assisted, *, outcome: str = "", family: str = "seco
     q = sps.t.ppf(0.5 + confidence / 2, df)
     note = "" if confidence == 0.95 else f"{confidence:.0%} CI"
     return _frame([_row(**base, ci_low=d.mean() - q * se, ci_high=d.mean() + q * se, statistic=t, df=df,
-                        p=p, effect_size=d.mean() / sd, note=note)])
+                        df_method="n_minus_1", p=p, effect_size=d.mean() / sd, note=note)])
 
 
 def rank_biserial(diff) -> float:
@@ -293,6 +313,9 @@ class MixedFit:
     trials, participants : int
     notes : list of str
         Terms dropped and variances at their boundary 0.
+    satterthwaite_fallback : list of str
+        Per fixed effect, why Satterthwaite's df could not be computed (empty where they were;
+        :data:`analysis.reml.SATTERTHWAITE_FALLBACK`, with the variances at their boundary 0).
     """
 
     names: list
@@ -308,6 +331,7 @@ class MixedFit:
     trials: int
     participants: int
     notes: list
+    satterthwaite_fallback: list = field(default_factory=list)
 
     def effect(self, name: str) -> tuple[float, float]:
         """The estimate and standard error of a fixed effect (NaN if the data lack it)."""
@@ -318,11 +342,24 @@ class MixedFit:
 
     def effect_df(self, name: str, inference: str) -> float:
         """The degrees of freedom of a fixed effect's t by ``inference`` (NaN for wald_z)."""
-        if inference == "wald_z" or name not in self.names:
-            return np.nan
+        return self.effect_inference(name, inference)[0]
+
+    def effect_inference(self, name: str, inference: str) -> tuple[float, str, str]:
+        """How a fixed effect is tested by ``inference``: its degrees of freedom (NaN for
+        wald_z), the ``df_method`` used (``containment``, ``satterthwaite`` or ``wald_z``) and
+        the ``df_fallback_reason`` (why the containment df stands in for Satterthwaite's; empty
+        where it does not)."""
+        if name not in self.names:
+            return np.nan, "", ""
+        if inference == "wald_z":
+            return np.nan, "wald_z", ""
+        j = self.names.index(name)
         if inference == "satterthwaite_t":
-            return float(self.df_satterthwaite[self.names.index(name)])
-        return float(self.df)
+            why = self.satterthwaite_fallback[j] if self.satterthwaite_fallback else ""
+            if why:
+                return float(self.df), "containment", why
+            return float(self.df_satterthwaite[j]), "satterthwaite", ""
+        return float(self.df), "containment", ""
 
 
 def mixed_fit(trials: pd.DataFrame, *, outcome: str = "completion_time_s",
@@ -340,6 +377,9 @@ def mixed_fit(trials: pd.DataFrame, *, outcome: str = "completion_time_s",
     if reference not in set(df["condition"]) or n_groups < 2:
         return "not fitted: needs the reference condition and at least 2 participants"
     levels = [reference] + sorted(c for c in df["condition"].unique() if c != reference)
+    if random == "participant_condition" and len(levels) < 2:
+        return (f"not fitted: the participant x condition term needs at least two conditions, and "
+                f"these trials hold only {reference}")
     names = ["Intercept"] + [f"C(condition)[T.{c}]" for c in levels[1:]]
     cols = [np.ones(len(df))] + [(df["condition"] == c).to_numpy(float) for c in levels[1:]]
     terms = [f"C(condition, Treatment({reference!r}))"]
@@ -375,15 +415,20 @@ def mixed_fit(trials: pd.DataFrame, *, outcome: str = "completion_time_s",
     stats_ = reml.member_stats([X[s] for s in by], [y[s] for s in by], names, np.array(within),
                                cells=[cell[s] for s in by], n_cells=len(levels))
     fit = reml.fit_studies(stats_, np.arange(len(members))[None, :], random=random)
+    boundary = []
     if fit.gamma[0] == 0:
-        notes.append("participant variance at its boundary 0")
+        boundary.append("participant variance at its boundary 0")
     if random == "participant_condition" and fit.omega[0] == 0:
-        notes.append("participant x condition variance at its boundary 0")
+        boundary.append("participant x condition variance at its boundary 0")
+    notes += boundary
     sigma2 = float(fit.sigma2[0])
+    fallback = [reml.SATTERTHWAITE_FALLBACK[int(k)] + (f" ({'; '.join(boundary)})" if boundary and k else "")
+                for k in fit.satterthwaite_fallback[0]]
     return MixedFit(names=names, beta=fit.beta[0], se=fit.se[0], sigma2=sigma2,
                     tau2=float(fit.gamma[0]) * sigma2, omega2=float(fit.omega[0]) * sigma2,
-                    df=int(fit.df[0]), df_satterthwaite=fit.df_satterthwaite[0], formula=formula, random=random, trials=len(df),
-                    participants=n_groups, notes=notes)
+                    df=int(fit.df[0]), df_satterthwaite=fit.df_satterthwaite[0], formula=formula,
+                    random=random, trials=len(df), participants=n_groups, notes=notes,
+                    satterthwaite_fallback=fallback)
 
 
 def mixed_model(trials: pd.DataFrame, *, outcome: str = "completion_time_s", family: str = "sensitivity",
@@ -453,44 +498,56 @@ def mixed_model(trials: pd.DataFrame, *, outcome: str = "completion_time_s", fam
             rows.append(_row(**b, note=fit))
             continue
         b = dict(b, n=fit.participants)
-        reference_text = ("Wald z" if inference == "wald_z" else
-                          "t, Satterthwaite df" if inference == "satterthwaite_t" else
-                          f"t({fit.df}), between-within df" if random == "participant" else
-                          f"t({fit.df}), participant x condition cell df")
-        notes = [f"{fit.trials} trials, {fit.participants} participants; {fit.formula}; "
-                 f"{reference_text}"] + fit.notes
-        est, se = fit.effect(f"C(condition)[T.{c}]")
-        dof = fit.effect_df(f"C(condition)[T.{c}]", inference)
+        name = f"C(condition)[T.{c}]"
+        est, se = fit.effect(name)
+        dof, method, why = fit.effect_inference(name, inference)
+        head = f"{fit.trials} trials, {fit.participants} participants; {fit.formula}"
+        level = "between-within df" if random == "participant" else "participant x condition cell df"
         ratio = est / se if se > 0 else np.nan
-        if inference == "wald_z":
-            q, p, df_col = sps.norm.ppf(0.5 + confidence / 2), 2 * sps.norm.sf(abs(ratio)), np.nan
-        elif dof >= 1:
-            q, p, df_col = sps.t.ppf(0.5 + confidence / 2, dof), 2 * sps.t.sf(abs(ratio), dof), dof
-        else:
-            rows.append(_row(**b, mean_diff=est, note="; ".join(
-                notes + [f"no degrees of freedom left ({dof:g}): no t"])))
+        kw = dict(mean_diff=est, df_method=method, df_fallback_reason=why)
+        if method == "wald_z":
+            q, p = sps.norm.ppf(0.5 + confidence / 2), 2 * sps.norm.sf(abs(ratio))
+            rows.append(_row(**b, **kw, ci_low=est - q * se, ci_high=est + q * se, statistic=ratio,
+                             p=p, note="; ".join([f"{head}; Wald z"] + fit.notes)))
             continue
-        rows.append(_row(**b, mean_diff=est, ci_low=est - q * se, ci_high=est + q * se,
-                         statistic=ratio, df=df_col, p=p, note="; ".join(notes)))
+        used = (f"Satterthwaite df" if method == "satterthwaite" else
+                level + (f" (Satterthwaite's df could not be computed: {why})" if why else ""))
+        if not dof >= 1:
+            why_not = (f"Satterthwaite df = {format_df(dof)}, below 1: no t" if method == "satterthwaite" else
+                       f"{used} = {format_df(dof)}: no degrees of freedom left for a t"
+                       + (" (cells - participants - within-participant fixed effects)"
+                          if random == "participant_condition" else ""))
+            rows.append(_row(**b, **kw, df=dof, note="; ".join([f"{head}; {why_not}, so no test"] + fit.notes)))
+            continue
+        q, p = sps.t.ppf(0.5 + confidence / 2, dof), 2 * sps.t.sf(abs(ratio), dof)
+        rows.append(_row(**b, **kw, ci_low=est - q * se, ci_high=est + q * se, statistic=ratio,
+                         df=dof, p=p, note="; ".join([f"{head}; t({format_df(dof)}), {used}"] + fit.notes)))
     return _frame(rows)
 
 
 def _fmt_p(p: float, name: str = "p") -> str:
-    if not np.isfinite(p):
+    text = format_p(p)
+    if not text:
         return f"{name} not available"
-    if p < 0.001:
-        return f"{name} < .001"
-    s = f"{p:.3f}"
-    return f"{name} = {s[1:] if s.startswith('0') else s}"
+    return f"{name} {text}" if text.startswith("<") else f"{name} = {text}"
 
 
 def _num(x: float, digits: int = 2) -> str:
-    return "n/a" if not np.isfinite(x) else f"{x:.{digits}f}"
+    return format_number(x, digits) or "n/a"
 
 
-def apa(row, label: str | None = None, unit: str | None = None) -> str:
+#: The random part of the mixed model in words (for the APA sentence).
+RANDOM_WORDS = {"participant": "random intercept per participant",
+                "participant_condition": "random intercepts per participant and per participant x condition"}
+
+
+def apa(row, label: str | None = None, unit: str | None = None, *,
+        mixed_random: str | None = None) -> str:
     """An APA-style sentence with the exact numbers of one statistics row (a Series, dict or
-    namedtuple). ``label``/``unit`` default to the measure's label and unit."""
+    namedtuple). ``label``/``unit`` default to the measure's label and unit. A mixed-model row
+    needs ``mixed_random``, the random structure it was fitted with (the analysis's settings,
+    :class:`analysis.settings.AnalysisSettings`); its statistic is t or z by the row's
+    ``df_method``. Degrees of freedom print as integers, or to two decimals when fractional."""
     from .units import measure_label, measure_unit
 
     r = dict(row._asdict()) if hasattr(row, "_asdict") else dict(row)
@@ -507,7 +564,7 @@ def apa(row, label: str | None = None, unit: str | None = None) -> str:
         if not np.isfinite(r["statistic"]):
             return f"{label}: {means}; paired t-test not available, n = {n}{note}."
         return (f"{label}: {means}, mean difference {_num(r['mean_diff'])}{u}, "
-                f"95% CI [{_num(r['ci_low'])}, {_num(r['ci_high'])}], t({int(r['df'])}) = "
+                f"95% CI [{_num(r['ci_low'])}, {_num(r['ci_high'])}], t({format_df(r['df'])}) = "
                 f"{_num(r['statistic'])}, {_fmt_p(r['p'])}{holm_txt}, d_z = {_num(r['effect_size'])}, "
                 f"n = {n}.")
     if test == "wilcoxon":
@@ -520,13 +577,17 @@ def apa(row, label: str | None = None, unit: str | None = None) -> str:
             return f"{label}: Shapiro-Wilk on the differences not available, n = {n}{note}."
         return f"{label}: Shapiro-Wilk on the differences W = {_num(r['statistic'], 3)}, {_fmt_p(r['p'])}, n = {n}."
     if test == "mixedlm":
+        if mixed_random not in RANDOM_WORDS:
+            raise ValueError(f"mixed_random={mixed_random!r} is invalid for a mixed-model row: allowed: "
+                             f"{', '.join(RANDOM_WORDS)} (the random structure the analysis fitted)")
+        model = RANDOM_WORDS[mixed_random]
         if not np.isfinite(r["mean_diff"]):
-            return f"{label}: mixed model not available{note}."
-        ratio = (f"t({int(r['df'])}) = {_num(r['statistic'])}" if np.isfinite(r.get("df", np.nan))
-                 else f"z = {_num(r['statistic'])}")
-        model = ("random intercepts per participant and per participant x condition"
-                 if "participant:condition" in str(r.get("note", "")) else
-                 "random intercept per participant")
+            return f"{label} (linear mixed model, {model}): not available{note}."
+        if not np.isfinite(r["p"]):
+            return (f"{label} (linear mixed model, {model}): {comp} vs {ref} "
+                    f"b = {_num(r['mean_diff'])}{u}, no test, {n} participants{note}.")
+        ratio = (f"z = {_num(r['statistic'])}" if r.get("df_method") == "wald_z"
+                 else f"t({format_df(r['df'])}) = {_num(r['statistic'])}")
         return (f"{label} (linear mixed model, {model}): {comp} vs {ref} "
                 f"b = {_num(r['mean_diff'])}{u}, 95% CI [{_num(r['ci_low'])}, {_num(r['ci_high'])}], "
                 f"{ratio}, {_fmt_p(r['p'])}, {n} participants{note}.")

@@ -21,6 +21,7 @@ import numpy as np
 import pandas as pd
 
 from . import units
+from .formatting import format_cell
 from .schema import PRIMARY_COMPARISON, REFERENCE
 
 ALL = "All"
@@ -220,23 +221,12 @@ def is_numeric_column(series: pd.Series) -> bool:
     return len(s) > 0 and bool(s.str.match(r"[-<.\d]").all())
 
 
-def _cell(v, digits: int) -> str:
-    if v is None or (isinstance(v, float) and math.isnan(v)) or v is pd.NA:
-        return ""
-    if isinstance(v, (bool, np.bool_)):
-        return "yes" if v else "no"
-    if isinstance(v, (int, np.integer)):
-        return str(int(v))
-    if isinstance(v, (float, np.floating)):
-        if v != 0 and abs(v) < 10 ** -digits:
-            return f"{v:.2e}"
-        return f"{v:.{digits}f}"
-    return str(v)
-
-
 def _cells(df: pd.DataFrame, digits: int | dict) -> list[list[str]]:
+    """Every cell as text, by :func:`analysis.formatting.format_cell` (p columns as ``< .001``,
+    values with fixed decimals), for the Markdown, HTML and LaTeX renderings alike."""
     dg = (lambda c: digits.get(c, 2)) if isinstance(digits, dict) else (lambda c: digits)
-    return [[_cell(v, dg(c)) for c, v in zip(df.columns, row)] for row in df.itertuples(index=False)]
+    cols = [str(c) for c in df.columns]
+    return [[format_cell(v, dg(c), c) for c, v in zip(cols, row)] for row in df.itertuples(index=False)]
 
 
 def to_markdown(df: pd.DataFrame, digits: int | dict = 2) -> str:

@@ -25,7 +25,7 @@ def _band_and_points(fig):
 
 def test_learning_curves_keep_test_trials_out_of_the_familiarisation_band():
     t, _ = validity_study(4)
-    lo, hi, points = _band_and_points(figures.learning_curve_figure(validate_trials(t)))
+    lo, hi, points = _band_and_points(figures.learning_curve_figure(validate_trials(t)).figure)
     assert set(points) == {"unassisted", "placebo", "assisted_oracle", "wrong_target"}
     for cond, x in points.items():
         inside = x[(x > lo) & (x < hi)]

@@ -62,7 +62,7 @@ def test_the_results_table_is_the_journal_form(seed_report):
     stat = _section((seed_report / "report.md").read_text(), "Statistics")
     assert "| Outcome | unassisted M (SD) | assisted M (SD) | Difference [95% CI] | t(df) | p | Holm p | d_z |" in stat
     assert "| Completion time (s) | 63.55 (3.78) |" in stat
-    assert {"p_holm", "effect_size", "ci_high", "note"} <= set(s.columns) and len(s.columns) == 17
+    assert {"p_holm", "effect_size", "ci_high", "note"} <= set(s.columns) and len(s.columns) == 19
     tex = (seed_report / "tables" / "results.tex").read_text()
     assert r"\toprule" in tex and r"$d_z$" in tex and r"Holm $p$" in tex and r"\resizebox" in tex
 

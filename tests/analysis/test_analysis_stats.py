@@ -21,7 +21,7 @@ A = np.array([v[1] for v in SEED_TIME.values()])  # 49.6 48.8 57.8 58.8
 
 def test_columns_exact():
     for df in (stats.paired_ttest(U, A), stats.wilcoxon(U, A), stats.shapiro(U, A)):
-        assert tuple(df.columns) == STATISTICS_COLUMNS + STATISTICS_EXTRA_COLUMNS
+        assert tuple(df.columns) == STATISTICS_COLUMNS + STATISTICS_EXTRA_COLUMNS + stats.DF_COLUMNS
         assert len(df) == 1
 
 
@@ -206,7 +206,7 @@ def test_mixed_model_equals_ols_when_design_is_identical_across_participants():
     assert r.df == len(df) - 8 - 2  # between-within: trials - participants - within effects
     assert r.ci_low < r.mean_diff < r.ci_high
     assert "order term dropped" in r.note
-    assert tuple(stats.mixed_model(df).columns) == STATISTICS_COLUMNS + STATISTICS_EXTRA_COLUMNS
+    assert tuple(stats.mixed_model(df).columns) == STATISTICS_COLUMNS + STATISTICS_EXTRA_COLUMNS + stats.DF_COLUMNS
     # the default model's t is on the participant x condition cells: 16 cells - 8 participants -
     # 1 (with one order for all, the practice term's cell means move with the condition)
     cell = stats.mixed_model(df).iloc[0]

@@ -7,6 +7,7 @@ import pandas as pd
 import pytest
 from scipy import stats as sps
 
+from analysis import stats
 from analysis import units
 from analysis.compare import analyse, family_of
 from analysis.schema import STATISTICS_COLUMNS, STATISTICS_EXTRA_COLUMNS
@@ -60,7 +61,7 @@ def test_trial_indices():
 def test_analyse_seed_study(trials4, tlx4):
     a = analyse(trials4, tlx4)
     s = a.statistics
-    assert tuple(s.columns) == STATISTICS_COLUMNS + STATISTICS_EXTRA_COLUMNS
+    assert tuple(s.columns) == STATISTICS_COLUMNS + STATISTICS_EXTRA_COLUMNS + stats.DF_COLUMNS
     prim = s[s.family == "primary"]
     assert sorted(prim.outcome) == ["completion_time_s", "wwl"] and set(prim.test) == {"paired_t"}
     ct = prim[prim.outcome == "completion_time_s"].iloc[0]
