@@ -36,6 +36,8 @@ REFERENCES: tuple[str, ...] = (
     "Hart, S. G., & Staveland, L. E. (1988). Development of NASA-TLX (Task Load Index): Results of "
     "empirical and theoretical research. In P. A. Hancock & N. Meshkati (Eds.), *Human Mental "
     "Workload* (pp. 139-183). North-Holland.",
+    "Cousineau, D. (2005). Confidence intervals in within-subject designs: A simpler solution to "
+    "Loftus and Masson's method. *Tutorials in Quantitative Methods for Psychology*, 1(1), 42-45.",
     "Holm, S. (1979). A simple sequentially rejective multiple test procedure. *Scandinavian "
     "Journal of Statistics*, 6(2), 65-70.",
     "Kerby, D. S. (2014). The simple difference formula: An approach to teaching nonparametric "
@@ -44,6 +46,8 @@ REFERENCES: tuple[str, ...] = (
     "in linear mixed effects models. *Journal of Statistical Software*, 82(13), 1-26.",
     "Lakens, D. (2013). Calculating and reporting effect sizes to facilitate cumulative science: "
     "a practical primer for t-tests and ANOVAs. *Frontiers in Psychology*, 4, 863.",
+    "Morey, R. D. (2008). Confidence intervals from normalized data: A correction to Cousineau "
+    "(2005). *Tutorials in Quantitative Methods for Psychology*, 4(2), 61-64.",
     "NASA Ames Research Center, Human Performance Research Group (1986). *NASA Task Load Index "
     "(TLX) v1.0: Paper and pencil package*.",
     "Seabold, S., & Perktold, J. (2010). Statsmodels: Econometric and statistical modeling with "

@@ -164,7 +164,8 @@ def test_the_reports_mixed_model_offers_both_references():
     assert cell.df == 16 - 8 - 2 and "t(6), participant x condition cell df" in cell.note
     s = stats.mixed_model(ok, comparisons=["placebo"], inference="satterthwaite_t").iloc[0]
     assert "Satterthwaite" in s.note and 1 <= s.df <= 8 * 6 - 8 - 2
-    assert f"t({int(t.df)}) = " in stats.apa(t) and "z = " in stats.apa(z)
+    assert f"t({int(t.df)}) = " in stats.apa(t, mixed_random="participant")
+    assert "z = " in stats.apa(z, mixed_random="participant")
     with pytest.raises(ValueError, match="inference='kr' is invalid"):
         stats.mixed_model(ok, inference="kr")
 
