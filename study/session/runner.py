@@ -229,8 +229,9 @@ def run_participant(cfg: RunConfig, *, ask=input, out=None,
                 f"{plan['n_trials']} trials")
             for line in plan_lines(plan):
                 say("  " + line)
-        return _run_trials(store, session.id, cfg, p, segmenter, say, ask, out, ensure,
-                           make_player)
+        run = SessionRun(store, session.id, cfg, p, ask=ask, out=out, say=say,
+                         ensure_prompt_possible=ensure)
+        return _run_trials(run, segmenter, make_player)
     finally:
         if heartbeat is not None:
             heartbeat.stop()
@@ -324,8 +325,6 @@ def with_schema_defaults(stored: dict) -> dict:
 
     out = dict(stored)
     for f in dataclasses.fields(ProtocolConfig):
-        if f.name in out:
-            continue
         if f.default is not dataclasses.MISSING:
             value = f.default
         elif f.default_factory is not dataclasses.MISSING:
@@ -333,6 +332,12 @@ def with_schema_defaults(stored: dict) -> dict:
         else:
             continue
         if value == MISSING:   # a required key has no default to assume
+            continue
+        if f.name in out:
+            if dataclasses.is_dataclass(value) and isinstance(out[f.name], dict):
+                # a section the session stored before one of its keys existed (tlx.where)
+                default = json.loads(json.dumps(asdict(value), default=str))
+                out[f.name] = {**default, **out[f.name]}
             continue
         value = asdict(value) if dataclasses.is_dataclass(value) else value
         out[f.name] = json.loads(json.dumps(value, default=str))
@@ -399,17 +404,33 @@ def default_player(cfg: RunConfig, participant, out) -> TrialPlayer:
                          experimenter_view=cfg.experimenter_view)
 
 
-def _run_trials(store, session_id, cfg: RunConfig, participant, segmenter, say, ask, out,
-                ensure_prompt_possible, make_player) -> dict:
+@dataclass
+class SessionRun:
+    """What every step of one run of a session shares: the study's store, the session, the
+    config, the enrolled participant, the experimenter's prompt and output, and who plays the
+    trials (set once the player exists)."""
+
+    store: Any
+    session_id: int
+    cfg: RunConfig
+    participant: Any
+    ask: Callable[[str], str]
+    out: Any
+    say: Callable[[str], None]
+    ensure_prompt_possible: Callable[[], None]
+    player: Optional[TrialPlayer] = None
+
+
+def _run_trials(run: SessionRun, segmenter, make_player) -> dict:
     from study.closed_loop import study_tolerance
 
+    store, session_id, cfg, say = run.store, run.session_id, run.cfg, run.say
     tolerance_s = study_tolerance(store.folder)   # of the closed-loop measures
-    player = make_player(cfg, participant, out)
+    player = run.player = make_player(cfg, run.participant, run.out)
     t_session = time.perf_counter()
     done = 0
     try:
-        _take_missing_tlx(store, session_id, cfg, participant, ask, out, say,
-                          ensure_prompt_possible)
+        _take_missing_tlx(run)
         while True:
             spec = store.begin_trial(session_id)
             if spec is None:
@@ -432,28 +453,26 @@ def _run_trials(store, session_id, cfg: RunConfig, participant, segmenter, say, 
                 f"{'' if spec.attempt == 1 else f' (attempt {spec.attempt})'}; "
                 f"{_elapsed_and_left(time.perf_counter() - t_session, done, spec)}")
             if spec.is_last_of_block and spec.block_tlx and outcome.kind != "aborted":
-                _take_tlx(store, session_id, spec.block, cfg, participant, ask, out, say,
-                          ensure_prompt_possible)
+                _take_tlx(run, spec.block)
             if spec.is_last_of_block and outcome.kind != "aborted":
                 store.checkpoint()   # the block's records and form in the database file itself
                 kill_point("checkpoint_done")
             if not go_on:
                 say("  the experimenter stopped the session; continue it with resume=true")
                 raise SessionStopped("experimenter")
+        session = store.session(session_id)
+        remaining = store.next_unfinished_trial(session_id)
+        if remaining is None and session.status == "running":
+            _take_missing_tlx(run)
+            store.finish_session(session_id)
+            store.checkpoint()
+            kill_point("checkpoint_done")
+            say(f"{cfg.participant}: session {session.number} finished")
     except SessionStopped:
         return {"participant": cfg.participant, "session": store.session(session_id).number,
                 "trials_run": done, "stopped": True}
     finally:
         player.close()
-    session = store.session(session_id)
-    remaining = store.next_unfinished_trial(session_id)
-    if remaining is None and session.status == "running":
-        _take_missing_tlx(store, session_id, cfg, participant, ask, out, say,
-                          ensure_prompt_possible)
-        store.finish_session(session_id)
-        store.checkpoint()
-        kill_point("checkpoint_done")
-        say(f"{cfg.participant}: session {session.number} finished")
     return {"participant": cfg.participant, "session": session.number, "trials_run": done}
 
 
@@ -484,12 +503,13 @@ def _commit(store, spec, outcome: Outcome, record, tolerance_s: float) -> None:
     kill_point("trial_row_committed")
 
 
-def _take_tlx(store, session_id, block: int, cfg: RunConfig, participant, ask, out, say,
-              ensure_prompt_possible) -> None:
-    """The NASA-TLX form of a block just over: the response model's for a synthetic participant,
-    the prompt for a person. An interrupted form (Ctrl-C, end of input) pauses the session: it
-    stops with KeyboardInterrupt and the form is asked first on ``resume=true`` (or entered with
-    ``study tlx``)."""
+def _take_tlx(run: SessionRun, block: int) -> None:
+    """The NASA-TLX form of a block just over: the response model's for a synthetic participant;
+    for a person, on the participant's screen (``protocol.tlx.where: participant_screen``, the
+    default) or at the experimenter's prompt. An interrupted form (Ctrl-C, end of input, the
+    window closed) pauses the session: it stops with KeyboardInterrupt and the form is asked
+    first on ``resume=true`` (or entered with ``study tlx``)."""
+    store, session_id, cfg, say = run.store, run.session_id, run.cfg, run.say
     if cfg.synthetic:
         try:
             res = model_form(store, session_id, block)
@@ -501,17 +521,41 @@ def _take_tlx(store, session_id, block: int, cfg: RunConfig, participant, ask, o
         return
     from study.tlx import presentation_rng, run_form
 
-    ensure_prompt_possible()
-    form = run_form(presentation_rng(cfg.seed, participant.index, block), ask=ask, out=out,
-                    title=f"NASA-TLX for the block just finished (block {block})",
-                    spec=store.tlx_form_spec(session_id))
+    spec = store.tlx_form_spec(session_id)
+    rng = presentation_rng(cfg.seed, run.participant.index, block)
+    title = f"NASA-TLX for the block just finished (block {block})"
+    if _on_screen(run):
+        from study.station.tlx_screen import take_form_on_screen
+
+        say(f"  NASA-TLX for block {block}: on the participant's screen")
+        form = take_form_on_screen(run.player, spec, rng, title,
+                                   progress=lambda step: say(f"  NASA-TLX block {block}: "
+                                                             f"{step}"))
+        entered_by = "participant"
+    else:
+        run.ensure_prompt_possible()
+        show = getattr(run.player, "show_questionnaire", None)
+        if show is not None:   # the participant's window says a form is being taken
+            show(block)
+        form = run_form(rng, ask=run.ask, out=run.out, title=title, spec=spec)
+        entered_by = "experimenter"
     if form is None:
         say(f"  NASA-TLX for block {block} not saved: the session pauses here. Continue it with "
             f"resume=true (the form is asked first), or enter the form with 'study tlx "
             f"study={cfg.study} participant={cfg.participant} block={block}'")
         raise KeyboardInterrupt
-    store.add_tlx(session_id, block, form, source="cli", entered_by="experimenter")
+    store.add_tlx(session_id, block, form, source="cli", entered_by=entered_by)
     kill_point("tlx_form_stored")
+
+
+def _on_screen(run: SessionRun) -> bool:
+    """Whether a person's form is taken on their screen (the protocol says so and the player
+    has a window)."""
+    if run.player is None:
+        return False
+    from study.station.tlx_screen import takes_form_on_screen
+
+    return takes_form_on_screen(run.cfg.protocol.tlx.where, run.player)
 
 
 def missing_forms(store, session_id) -> list[int]:
@@ -527,11 +571,9 @@ def missing_forms(store, session_id) -> list[int]:
     return blocks
 
 
-def _take_missing_tlx(store, session_id, cfg, participant, ask, out, say,
-                      ensure_prompt_possible) -> None:
+def _take_missing_tlx(run: SessionRun) -> None:
     """Forms of blocks already over that are missing (a form interrupted before a resume)."""
-    for block in missing_forms(store, session_id):
-        if not cfg.synthetic:
-            say(f"  NASA-TLX for block {block} is missing: it is taken now")
-        _take_tlx(store, session_id, block, cfg, participant, ask, out, say,
-                  ensure_prompt_possible)
+    for block in missing_forms(run.store, run.session_id):
+        if not run.cfg.synthetic:
+            run.say(f"  NASA-TLX for block {block} is missing: it is taken now")
+        _take_tlx(run, block)

@@ -15,6 +15,8 @@ from study.config import compose, to_object
 from study.errors import UserError
 from study.session.runner import missing_forms, run_participant
 from study.storage import StudyStore
+from study.sim.measures import trial_measures
+from study.sim.result import read_result
 from study.trialfile import file_sha256, read_trial
 
 SMALL = ["protocol.blocks=[{phase:test,condition:unassisted,trials:2,tlx:true},"
@@ -100,7 +102,9 @@ def test_a_synthetic_session_records_every_trial_with_its_file_and_measures(tmp_
         manifest = read_trial(path).manifest
         assert manifest["software"] == {"test": "fake_result"}
         assert manifest["outcome"]["kind"] == row.outcome == "success"
-        assert row.orientation_corrections == 2            # stored at trial end, from the result
+        # stored at trial end, measured from the recording (not the operator's own count)
+        assert row.orientation_corrections == trial_measures(read_result(path)) \
+            .orientation_corrections
     assert len(tlx) == 2 and tlx.synthetic.all()           # the model's forms, one per block
     assert "trial 4 of 4" in out.getvalue() and "session 1 finished" in out.getvalue()
 
