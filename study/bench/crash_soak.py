@@ -172,11 +172,14 @@ def import_kill(work: Path, n: int, source: Path, delay_s: float) -> Kill:
     k.lost = _lost(before, after)
     imports = _rows(db, "SELECT * FROM imports")
     k.duplicated = max(0, len(imports) - 1)
-    src_trials = len(_rows(source / "study.sqlite", "SELECT id FROM trials"))
-    got = len(_rows(db, "SELECT id FROM imported_rows WHERE table_name = 'trials'")) \
-        if after else 0
-    if got and got != src_trials:
-        k.lost += abs(src_trials - got)
+    # the clean import of the same export (imports/000) holds what every import must hold
+    want = _rows(work / "imports" / "000" / source.name / "study.sqlite",
+                 "SELECT id, table_name, row_number, row_json FROM imported_rows")
+    got = _rows(db, "SELECT id, table_name, row_number, row_json FROM imported_rows")
+    key = lambda rows: sorted((r["table_name"], r["row_number"], r["row_json"])  # noqa: E731
+                              for r in rows.values())
+    if key(got) != key(want):
+        k.lost += len(set(key(want)) - set(key(got))) or 1
     k.verify_rc = _study(work, "verify", f"study={source.name}",
                          f"storage.root={root}").returncode
     return k
