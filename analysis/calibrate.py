@@ -63,9 +63,9 @@ FAMILY = "primary_family"
 CALIBRATE_COLUMNS: tuple[str, ...] = (
     "contrast", "role", "outcome", "test", "random", "inference", "correction", "n", "replicates",
     "rejections", "rate", "binomial_low", "binomial_high", "ci_low", "ci_high",
-    "effective_replicates", "nominal_low", "nominal_high", "within_nominal", "disjoint_studies",
-    "disjoint_rate", "disjoint_low", "disjoint_high", "coverage", "population",
-    "population_effect", "alpha", "seed")
+    "effective_replicates", "distinct_studies", "nominal_low", "nominal_high", "within_nominal",
+    "verdict", "disjoint_studies", "disjoint_rate", "disjoint_low", "disjoint_high", "coverage",
+    "population", "population_effect", "alpha", "seed")
 #: Columns of the comparison with ``study power``'s predictions.
 COMPARISON_COLUMNS: tuple[str, ...] = (
     "contrast", "outcome", "correction", "n", "observed", "observed_low", "observed_high",
@@ -77,6 +77,15 @@ DEFAULT_N: tuple[int, ...] = (4, 8, 12, 20, 30, 40)
 #: k mod g, as the design assigns them) or ``random_orders`` (from all members, whatever their
 #: order: a design that assigns orders at random).
 DRAWS: tuple[str, ...] = ("counterbalanced", "random_orders")
+
+
+#: What the population says of a type-I rate against alpha (the ``verdict`` column):
+#: ``exceeds``: its interval lies above alpha; ``holds``: it does not, and it rules out
+#: :data:`UNDECIDED_FACTOR` x alpha; ``undecided``: the population is too small to tell a rate of
+#: alpha from one of :data:`UNDECIDED_FACTOR` x alpha (its interval reaches that far).
+VERDICTS: tuple[str, ...] = ("holds", "exceeds", "undecided")
+#: A rate of this many times alpha is what a ``holds`` verdict must rule out.
+UNDECIDED_FACTOR = 2.0
 
 
 class CalibrateInputError(ValueError):
@@ -139,21 +148,65 @@ def population_variance(hits: np.ndarray, studies: np.ndarray, size: int) -> tup
     return float(variance), float(min(R, p * (1 - p) / variance))
 
 
+def clopper_pearson(hits, trials) -> tuple[float, float]:
+    """Two-sided 95% Clopper-Pearson interval of hits / trials (``hits`` may be fractional: a
+    rate times a count of studies). At 0 hits of k the upper bound is 1 - 0.025^(1/k)."""
+    x, k = float(hits), float(trials)
+    if not k > 0:
+        return 0.0, 1.0
+    lo = 0.0 if x <= 0 else float(sps.beta.ppf(0.025, x, k - x + 1))
+    hi = 1.0 if x >= k else float(sps.beta.ppf(0.975, x + 1, k - x))
+    return lo, hi
+
+
+def distinct_studies(studies: np.ndarray) -> int:
+    """How many different member sets the drawn studies are (a study drawn twice is one)."""
+    if len(studies) == 0:
+        return 0
+    return int(len(np.unique(np.sort(np.asarray(studies), axis=1), axis=0)))
+
+
+def verdict(ci_low: float, ci_high: float, alpha: float) -> str:
+    """:data:`VERDICTS`: what an interval of a type-I rate says against alpha."""
+    if ci_low > alpha:
+        return "exceeds"
+    if ci_high >= UNDECIDED_FACTOR * alpha:
+        return "undecided"
+    return "holds"
+
+
 def rate_row(hits: np.ndarray, studies: np.ndarray, size: int, disjoint_hits: np.ndarray,
              alpha: float) -> dict:
-    """A rate with its intervals (the numeric columns of a calibration row)."""
+    """A rate with its intervals (the numeric columns of a calibration row).
+
+    The population interval (``ci_low``, ``ci_high``) is the jackknife's (Wilson at the effective
+    count) joined with the Clopper-Pearson interval of the rate at the number of disjoint studies
+    the population holds: no interval is narrower than the population's independent studies
+    allow, which matters where the jackknife has no variance (every delete-one rate 0 or 1).
+    ``effective_replicates`` never exceeds the distinct studies drawn, and where the jackknife
+    has no variance it is the disjoint studies' count.
+    """
     R = hits.size
     k = int(hits.sum())
+    rate = k / R
     b_lo, b_hi = wilson(k, R)
-    _, eff = population_variance(hits, studies, size)
-    lo, hi = wilson(k / R * eff, eff)
-    n_lo, n_hi = nominal_range(alpha, R)
+    variance, eff = population_variance(hits, studies, size)
     d = disjoint_hits.size
+    distinct = distinct_studies(studies)
+    jackknife_none = rate in (0.0, 1.0) or variance <= rate * (1 - rate) / R
+    if jackknife_none:      # no spread between the delete-one rates: nothing to count on
+        eff = float(d)
+    eff = float(min(eff, distinct)) if distinct else eff
+    lo, hi = wilson(rate * eff, eff) if eff > 0 else (0.0, 1.0)
+    cp_lo, cp_hi = clopper_pearson(rate * d, d)
+    lo, hi = min(float(lo), cp_lo), max(float(hi), cp_hi)
+    n_lo, n_hi = nominal_range(alpha, R)
     d_lo, d_hi = wilson(disjoint_hits.sum(), d) if d else (np.nan, np.nan)
-    return dict(replicates=R, rejections=k, rate=k / R, binomial_low=float(b_lo),
-                binomial_high=float(b_hi), ci_low=float(lo), ci_high=float(hi),
-                effective_replicates=eff, nominal_low=n_lo, nominal_high=n_hi,
-                disjoint_studies=d, disjoint_rate=float(disjoint_hits.mean()) if d else np.nan,
+    return dict(replicates=R, rejections=k, rate=rate, binomial_low=float(b_lo),
+                binomial_high=float(b_hi), ci_low=lo, ci_high=hi,
+                effective_replicates=eff, distinct_studies=distinct, nominal_low=n_lo,
+                nominal_high=n_hi, disjoint_studies=d,
+                disjoint_rate=float(disjoint_hits.mean()) if d else np.nan,
                 disjoint_low=float(d_lo), disjoint_high=float(d_hi))
 
 
@@ -293,10 +346,11 @@ def check_ns(population: Population, ns: Sequence[int]) -> list[int]:
     too_big = [n for n in ns if n > top]
     if too_big:
         sizes = population.group_sizes()
+        drop = ", ".join(map(str, too_big))
         raise CalibrateInputError(
             f"n={ns} is invalid: the population has {population.size} complete participants in "
             f"{len(sizes)} condition orders ({min(sizes)} in the smallest), so a counterbalanced "
-            f"study holds at most {top}; run more participants or drop n={too_big[0]}")
+            f"study holds at most {top}; run more participants or drop n={drop}")
     return ns
 
 
@@ -361,6 +415,7 @@ def calibrate(population: Population, *, ns: Sequence[int] = DEFAULT_N, replicat
             nominal = row["role"] == "type_i" and (correction == "none" or m == FAMILY)
             row["within_nominal"] = (bool(row["nominal_low"] <= row["rate"] <= row["nominal_high"])
                                      if nominal else None)
+            row["verdict"] = verdict(row["ci_low"], row["ci_high"], alpha) if nominal else None
             rows.append(row)
         if progress:
             progress("replicate studies", i + 1, len(ns))

@@ -15,7 +15,8 @@ import numpy as np
 import pandas as pd
 
 from . import figures, tables, units
-from .calibrate import CALIBRATE_COLUMNS, COMPARISON_COLUMNS, FAMILY, CalibrateResult
+from .calibrate import (CALIBRATE_COLUMNS, COMPARISON_COLUMNS, FAMILY, UNDECIDED_FACTOR, VERDICTS,
+                        CalibrateResult)
 from .output_folder import staged_files
 from .render import Bullets, Heading, Image, Paragraph, Table, to_markdown_doc
 
@@ -113,21 +114,43 @@ def _num(x, d=3) -> str:
     return "n/a" if x is None or not np.isfinite(x) else f"{x:.{d}f}"
 
 
+#: A verdict of the ``verdict`` column in words.
+VERDICT_WORDS = {"holds": "does not exceed alpha",
+                 "exceeds": "exceeds alpha",
+                 "undecided": "undecided: the population is too small to tell"}
+
+
 def _type_i_items(t: pd.DataFrame) -> list[str]:
     items = []
     ti = _type_i(t)
     for key, g in ti.groupby(KEY, sort=False):
         g = g.sort_values("n")
-        inside = g.loc[g["within_nominal"].astype(bool), "n"].tolist()
-        outside = g.loc[~g["within_nominal"].astype(bool), "n"].tolist()
-        held = g.loc[(g["ci_low"] <= g["alpha"]) & (g["alpha"] <= g["ci_high"]), "n"].tolist()
-        rates = ", ".join(f"{_num(r)} (n = {n})" for r, n in zip(g["rate"], g["n"]))
+        rates = ", ".join(f"{_num(r)} [{_num(lo)}, {_num(hi)}] (n = {n})"
+                          for r, lo, hi, n in zip(g["rate"], g["ci_low"], g["ci_high"], g["n"]))
         text = f"{test_label(*key)}: {rates}. "
-        text += ("Within the binomial range at every n. " if not outside else
-                 f"Outside the binomial range at n = {', '.join(map(str, outside))}"
-                 + (f", within at n = {', '.join(map(str, inside))}. " if inside else ". "))
-        text += ("The population interval holds alpha at every n." if len(held) == len(g) else
-                 f"The population interval holds alpha at n = {', '.join(map(str, held)) or 'none'}.")
+        by = {v: g.loc[g["verdict"] == v, "n"].tolist() for v in VERDICTS}
+        if len(by["holds"]) == len(g):
+            text += "The population interval does not exceed alpha at any n."
+        else:
+            parts = [f"{VERDICT_WORDS[v]} at n = {', '.join(map(str, by[v]))}"
+                     for v in VERDICTS if by[v]]
+            text += "The population interval: " + "; ".join(parts) + "."
+        undecided = g[g["verdict"] == "undecided"]
+        if len(undecided):
+            text += (" Where it is undecided the population holds "
+                     + ", ".join(f"{int(k)} disjoint {'study' if k == 1 else 'studies'} of {n}"
+                                 for k, n in zip(undecided["disjoint_studies"], undecided["n"]))
+                     + f", too few to tell a rate of alpha from {UNDECIDED_FACTOR:g} x alpha; "
+                     "run more participants.")
+        decided = g[g["verdict"] != "undecided"]
+        if len(decided):   # the binomial range of independent studies: only where it can decide
+            outside = decided.loc[~decided["within_nominal"].astype(bool), "n"].tolist()
+            inside = decided.loc[decided["within_nominal"].astype(bool), "n"].tolist()
+            text += (" Within the binomial range of independent studies at n = "
+                     f"{', '.join(map(str, inside))}." if not outside else
+                     f" Outside the binomial range of independent studies at n = "
+                     f"{', '.join(map(str, outside))}"
+                     + (f", within at n = {', '.join(map(str, inside))}." if inside else "."))
         items.append(text)
     return items
 
@@ -143,9 +166,12 @@ def _dependence_text(t: pd.DataFrame) -> str:
     return (f"The {reps} replicate studies per n share the population's {pop} members, so they are "
             f"not independent: the rate estimates the average over the population's possible "
             f"studies, whose precision is set by the population's size. The intervals (`ci_low`, "
-            f"`ci_high`) come from a delete-one jackknife over members, conservative by construction; "
-            f"they are worth as many independent studies as `effective_replicates` (median over the "
-            f"tests: {cells}). `binomial_low`/`binomial_high` treat the replicates as independent and "
+            f"`ci_high`) come from a delete-one jackknife over members, conservative by construction, "
+            f"and are never narrower than the Clopper-Pearson interval of the population's disjoint "
+            f"studies (`disjoint_studies`); they are worth as many independent studies as "
+            f"`effective_replicates` (median over the tests: {cells}; never more than the distinct "
+            f"studies drawn, `distinct_studies`). `verdict` says whether the interval exceeds alpha, "
+            f"does not (and rules out {UNDECIDED_FACTOR:g} x alpha), or is undecided. `binomial_low`/`binomial_high` treat the replicates as independent and "
             f"are too narrow; `disjoint_*` analyse one split of the population into studies that "
             f"share no member (independent, few).")
 
@@ -214,7 +240,8 @@ def section_blocks(folder: Path, prefix: str = "") -> list:
             f"rejection rate is the type-I error; the goal is a rate within the binomial 95% range "
             f"around alpha for {meta['replicates']} studies, [{_num(lo)}, {_num(hi)}]."),
         Table(_type_i(t)[KEY + ["n", "rate", "ci_low", "ci_high", "effective_replicates",
-                                "within_nominal", "disjoint_studies", "disjoint_rate"]].assign(
+                                "verdict", "within_nominal", "disjoint_studies",
+                                "disjoint_rate"]].assign(
                   test=lambda d: [test_label(*k) for k in zip(*(d[c] for c in KEY))])
               .drop(columns=["outcome", "random", "inference", "correction"]),
               "Type-I error (placebo - unassisted): rate with the population interval",

@@ -254,7 +254,7 @@ def _summary(result, left_out) -> None:
     rows = t[(t["role"] == "type_i") & t["within_nominal"].notna()]
     keys = ["outcome", "test", "random", "inference"]
     for (outcome, test, random, inference), g in rows.groupby(keys, sort=False):
-        cells = ", ".join(f"n={r.n} {r.rate:.3f} [{r.ci_low:.3f}, {r.ci_high:.3f}]"
+        cells = ", ".join(f"n={r.n} {r.rate:.3f} [{r.ci_low:.3f}, {r.ci_high:.3f}] {r.verdict}"
                           for r in g.itertuples(index=False))
         model = test if random == "none" else f"{test} [{random}]"
         print(f"  type-I, {outcome}, {model} ({inference}): {cells}", file=sys.stdout)

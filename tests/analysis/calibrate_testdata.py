@@ -9,8 +9,8 @@ import pandas as pd
 from analysis.schema import validate_tlx, validate_trials
 from analysis_testdata import tlx_row, trial_row
 
-#: Balanced Latin square rows for three and four conditions.
-ROWS = {3: [[0, 1, 2], [1, 2, 0], [2, 0, 1], [2, 1, 0], [0, 2, 1], [1, 0, 2]],
+#: Balanced Latin square rows for two (AB/BA), three and four conditions.
+ROWS = {2: [[0, 1], [1, 0]], 3: [[0, 1, 2], [1, 2, 0], [2, 0, 1], [2, 1, 0], [0, 2, 1], [1, 0, 2]],
         4: [[0, 1, 3, 2], [1, 2, 0, 3], [2, 3, 1, 0], [3, 0, 2, 1]]}
 
 

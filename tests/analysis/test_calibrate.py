@@ -206,6 +206,7 @@ def test_calibrate_study_finds_alpha_for_placebo_and_power_for_a_planted_effect(
     (dict(ns=[1]), "n=[1] is invalid: every value must be an integer >= 2"),
     (dict(ns=[4, 30]), "a counterbalanced study holds at most 24; run more participants or drop "
                        "n=30"),
+    (dict(ns=[4, 30, 40]), "at most 24; run more participants or drop n=30, 40"),
     (dict(replicates=0), "replicates=0 is invalid"),
     (dict(pilot_n=50), "pilot_n=50 is invalid: must be 2..24"),
 ])
@@ -233,3 +234,64 @@ def test_random_orders_draws_ignore_the_condition_order(unbalanced):
     with pytest.raises(cal.CalibrateInputError, match="draw='any' is invalid: allowed: "
                                                       "counterbalanced, random_orders"):
         cal.calibrate(pop, ns=[4], replicates=5, draw="any")
+
+
+def test_a_small_population_claims_no_more_than_its_disjoint_studies(tmp_path):
+    """8 members in AB/BA (as seed_placebo with participant=range(1,9)): studies of 8 are all
+    the same study, studies of 4 come from two disjoint ones. A rate of 0 gets at least the
+    Clopper-Pearson interval of its disjoint studies (1 - 0.025^(1/k)), never more effective
+    replicates than the distinct studies drawn, and no verdict where the population cannot
+    give one; the section says so."""
+    from analysis.calibrate_report import write_calibration
+
+    trials, tlx = planted_population(8, effects={"unassisted": 0.0, "placebo": 0.0}, seed=2)
+    res = cal.calibrate_study(trials, tlx, ns=[4, 8], replicates=300, pilots=0)
+    t = res.table
+    ti = t[t.within_nominal.notna()]
+    assert set(ti.verdict) <= set(cal.VERDICTS) and t[t.within_nominal.isna()].verdict.isna().all()
+    assert (t.effective_replicates <= t.distinct_studies).all()
+    eight = t[t.n == 8]
+    assert (eight.distinct_studies == 1).all() and (eight.effective_replicates <= 1).all()
+    assert (ti[ti.n == 8].verdict == "undecided").all()
+    for r in t.itertuples(index=False):
+        k = r.disjoint_studies
+        assert k == {4: 2, 8: 1}[r.n]
+        lo, hi = cal.clopper_pearson(r.rate * k, k)
+        assert r.ci_low <= lo + 1e-12 and r.ci_high >= hi - 1e-12
+        if r.rate == 0:
+            assert r.ci_high >= 1 - 0.025 ** (1 / k) - 1e-12
+    assert (ti.verdict == "undecided").all()   # 2 disjoint studies cannot rule out .10 either
+    md = write_calibration(tmp_path / "cal", res).read_text()
+    assert "holds alpha at n = none" not in md
+    assert "undecided: the population is too small to tell at n = 4, 8" in md
+    assert "2 disjoint studies of 4, 1 disjoint study of 8" in md
+
+
+def test_the_interval_of_a_small_planted_population_covers_its_rate():
+    """Populations of 8 members (AB/BA) with normal differences of mean 0: over the
+    superpopulation the t-test's rate is alpha. The jackknife alone gives [0, 0.004] to a
+    population whose every study rejects none; the interval joined with the disjoint studies'
+    Clopper-Pearson interval holds alpha in nearly every population."""
+    held, runs = 0, 80
+    for k in range(runs):
+        rng = np.random.default_rng([k, 23])
+        d = rng.standard_normal(8)
+        pop = Population(np.arange(8), np.arange(8) % 2, list("ab"), ["placebo"], ["x"],
+                         {("placebo", "x"): d}, None)
+        studies = draw_studies(pop, 4, 300, rng)
+        disjoint = disjoint_studies(pop, 4, rng)
+        hits = np.nan_to_num(cal.paired_t(d, studies).p, nan=1.0) < 0.05
+        d_hits = np.nan_to_num(cal.paired_t(d, disjoint).p, nan=1.0) < 0.05
+        row = cal.rate_row(hits, studies, 8, d_hits, 0.05)
+        held += row["ci_low"] <= 0.05 <= row["ci_high"]
+        assert row["effective_replicates"] <= min(row["distinct_studies"], 300)
+        assert cal.verdict(row["ci_low"], row["ci_high"], 0.05) == "undecided"
+    assert held / runs >= 0.95
+
+
+def test_a_verdict_needs_an_interval_that_decides():
+    assert cal.verdict(0.06, 0.09, 0.05) == "exceeds"
+    assert cal.verdict(0.002, 0.037, 0.05) == "holds"
+    assert cal.verdict(0.03, 0.07, 0.05) == "holds"
+    assert cal.verdict(0.0, 0.84, 0.05) == "undecided"
+    assert cal.clopper_pearson(0, 2) == pytest.approx((0.0, 1 - 0.025 ** 0.5))

@@ -4,6 +4,7 @@ one line with nothing written."""
 from __future__ import annotations
 
 import json
+import re
 import sys
 from pathlib import Path
 
@@ -86,6 +87,10 @@ def test_calibrate_writes_the_tables_figure_and_section(population_root, tmp_pat
     assert "calibrate: replicate studies 2/2" in r.stdout          # progress
     assert "population: 12 complete participants (1 not complete, left out)" in r.stdout
     assert "type-I, completion_time_s, mixedlm [participant] (containment_t): n=4 " in r.stdout
+    # 12 members in 6 orders hold one disjoint study of 6: no verdict at n = 6
+    assert re.search(r"n=6 \d\.\d+ \[\d\.\d+, \d\.\d+\] undecided", r.stdout), r.stdout
+    assert set(t.loc[t.within_nominal.notna() & (t.n == 6), "verdict"]) == {"undecided"}
+    assert "too small to tell" in md
 
     again = _calibrate(population_root, tmp_path, "n=[4]", "replicates=50", "pilots=0")
     assert again.returncode == 2 and "overwrite=true" in again.stderr
@@ -101,6 +106,7 @@ def test_calibrate_writes_the_tables_figure_and_section(population_root, tmp_pat
 @pytest.mark.parametrize("args, says", [
     (["n=[1]"], "n=[1] is invalid"),
     (["n=[4,20]"], "a counterbalanced study holds at most 12; run more participants or drop n=20"),
+    (["n=[4,20,30,40]"], "holds at most 12; run more participants or drop n=20, 30, 40"),
     (["replicates=0"], "replicates=0 is invalid"),
     (["pilot_n=1"], "pilot_n=1 is invalid"),
     (["operator=keyboard"], "operator='keyboard' is invalid: allowed: synthetic"),
