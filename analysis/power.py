@@ -628,6 +628,182 @@ def _rows(outcome, model, ns_or_n, tpc, effect, source, correction, hits, replic
 
 # -- the whole analysis ---------------------------------------------------------------------------
 
+# -- what the figures rest on -------------------------------------------------------------------
+
+#: A pilot of fewer participants than this is called small beside its figures.
+SMALL_PILOT = 10
+
+
+@dataclass(frozen=True)
+class OutcomeBasis:
+    """What one outcome's headline figure (the smallest n for 80% at the pilot's estimate,
+    paired t with Holm) rests on.
+
+    Attributes
+    ----------
+    outcome : str
+    pilot_n : int
+        Participants with both conditions in the pilot.
+    d_z, d_z_ci_low, d_z_ci_high : float
+        The pilot's d_z and its 95% CI (noncentral t: the SD's uncertainty counted).
+    d_z_bound : float
+        The CI's bound nearer zero (0 where it crosses zero).
+    n_for_80 : int or None
+        Smallest n of the grid with 80% simulated power at the pilot's estimate (None: not
+        reached).
+    power_n : int
+        The n at which ``power_at_bound`` is given (``n_for_80``, else the grid's largest).
+    power_at_bound : float
+        The paired t-test's exact power at ``d_z_bound`` and ``power_n`` (uncorrected; under
+        Holm at most this; alpha where the CI crosses zero).
+    model_output : bool
+        The outcome's values are the synthetic NASA-TLX response model's output, not
+        measurements.
+    """
+
+    outcome: str
+    pilot_n: int
+    d_z: float
+    d_z_ci_low: float
+    d_z_ci_high: float
+    d_z_bound: float
+    n_for_80: Optional[int]
+    power_n: int
+    power_at_bound: float
+    model_output: bool
+
+
+@dataclass(frozen=True)
+class PilotBasis:
+    """What the power figures rest on: the pilot's size, who its participants are, and per
+    outcome :class:`OutcomeBasis`.
+
+    Attributes
+    ----------
+    participants : int
+        Participants in the pilot.
+    synthetic_participants : int
+        How many of them are synthetic (runs of the simulated operator).
+    small : bool
+        Fewer than :data:`SMALL_PILOT` participants.
+    outcomes : tuple of OutcomeBasis
+    """
+
+    participants: int
+    synthetic_participants: int
+    small: bool
+    outcomes: tuple
+
+    @property
+    def warn(self) -> bool:
+        """The figures need a warning beside them: a small or synthetic pilot, an outcome that is
+        model output, or a d_z whose CI reaches zero."""
+        return (self.small or self.synthetic_participants > 0
+                or any(o.model_output or o.d_z_bound == 0 for o in self.outcomes))
+
+    def as_dict(self) -> dict:
+        return dict(participants=self.participants,
+                    synthetic_participants=self.synthetic_participants, small=self.small,
+                    warn=self.warn, small_pilot=SMALL_PILOT,
+                    outcomes={o.outcome: dict(o.__dict__) for o in self.outcomes})
+
+
+def d_z_ci(d_z: float, n: int, confidence: float = 0.95) -> tuple[float, float]:
+    """CI of a paired d_z from n pairs by inverting the noncentral t (Cumming & Finch 2001);
+    an infinite bound where the inversion does not close (tiny pilots)."""
+    from scipy.optimize import brentq
+
+    if n < 2 or not np.isfinite(d_z):
+        return (np.nan, np.nan)
+    df, t_obs, q = n - 1, d_z * math.sqrt(n), (1 - confidence) / 2
+
+    def solve(f, start, step):
+        a, b = start, start + step
+        for _ in range(60):
+            if f(a) * f(b) <= 0:
+                return brentq(f, min(a, b), max(a, b), xtol=1e-8)
+            a, b = b, b + step
+            step *= 2
+        return math.copysign(math.inf, step)
+
+    lo = solve(lambda nc: sps.nct.sf(t_obs, df, nc) - q, t_obs, -1.0)
+    hi = solve(lambda nc: sps.nct.cdf(t_obs, df, nc) - q, t_obs, 1.0)
+    return lo / math.sqrt(n), hi / math.sqrt(n)
+
+
+def exact_paired_power(d_z: float, n: int, alpha: float = 0.05) -> float:
+    """Power of the two-sided paired t-test at a true d_z with n pairs (noncentral t)."""
+    df, nc = n - 1, d_z * math.sqrt(n)
+    crit = sps.t.ppf(1 - alpha / 2, df)
+    return float(sps.nct.sf(crit, df, nc) + sps.nct.cdf(-crit, df, nc))
+
+
+def pilot_basis(pilots: dict[str, "PairedPilot"], wanted: Sequence[str], smallest: pd.DataFrame,
+                trials: pd.DataFrame, tlx: pd.DataFrame | None, ns: Sequence[int],
+                alpha: float) -> PilotBasis:
+    """:class:`PilotBasis` of a power analysis (the pilot's tables and its smallest-n table)."""
+    from .schema import parse_flags
+
+    people = sorted(set().union(*(set(p.diffs.index) for p in pilots.values())))
+    syn = (parse_flags(trials["synthetic"]).eq(True).groupby(trials["participant"]).all()
+           if "synthetic" in trials.columns and len(trials) else pd.Series(dtype=bool))
+    n_syn = int(syn.reindex(people).fillna(False).astype(bool).sum())
+    model_tlx = False
+    if tlx is not None and len(tlx):
+        col = "model_output" if "model_output" in tlx.columns else "synthetic"
+        model_tlx = bool(parse_flags(tlx[col]).eq(True).any()) if col in tlx.columns else False
+    out = []
+    for m in wanted:
+        p = pilots[m]
+        lo, hi = d_z_ci(p.d_z, p.n)
+        bound = ci_bound_nearer_zero(lo, hi)
+        row = smallest[(smallest["outcome"] == m) & (smallest["model"] == "paired_t")
+                       & (smallest["correction"] == "holm") & (smallest["effect_source"] == "pilot")]
+        n80 = row["n_for_80"].iloc[0] if len(row) else np.nan
+        n80 = None if not np.isfinite(n80) else int(n80)
+        at = n80 if n80 is not None else int(max(ns))
+        out.append(OutcomeBasis(outcome=m, pilot_n=p.n, d_z=float(p.d_z), d_z_ci_low=float(lo),
+                                d_z_ci_high=float(hi), d_z_bound=float(bound), n_for_80=n80,
+                                power_n=at, power_at_bound=exact_paired_power(bound, at, alpha),
+                                model_output=bool(model_tlx and m in tlx.columns)))
+    return PilotBasis(participants=len(people), synthetic_participants=n_syn,
+                      small=len(people) < SMALL_PILOT, outcomes=tuple(out))
+
+
+def _fmt(x: float, d: int = 2) -> str:
+    return "unbounded" if not np.isfinite(x) else f"{x:.{d}f}"
+
+
+def basis_notes(basis: PilotBasis, alpha: float) -> list[str]:
+    """:class:`PilotBasis` as sentences (the first of the section's notes)."""
+    lead = (f"What the figures rest on: a pilot of {basis.participants} participant"
+            f"{'' if basis.participants == 1 else 's'}"
+            + (f" (fewer than {SMALL_PILOT}: its estimates, the SD's included, are very uncertain, "
+               "and a sample size from them is a rough guide, not a plan)" if basis.small else "")
+            + ".")
+    if basis.synthetic_participants:
+        lead += (" Every participant of the pilot is" if basis.synthetic_participants == basis.participants
+                 else f" {basis.synthetic_participants} of its participants are") + (
+            " synthetic: their trials are runs of the simulated operator, so the effect is the "
+            "simulation's.")
+    notes = [lead]
+    for o in basis.outcomes:
+        label = units.measure_label(o.outcome)
+        head = (f"80% power at n = {o.n_for_80}" if o.n_for_80 is not None
+                else f"80% power not reached up to n = {o.power_n}")
+        text = (f"{label}: {head} (paired t, Holm) at the pilot's d_z = {_fmt(o.d_z)} from "
+                f"{o.pilot_n} pairs, whose 95% CI is [{_fmt(o.d_z_ci_low)}, {_fmt(o.d_z_ci_high)}]; "
+                f"at its bound nearer zero ({_fmt(o.d_z_bound)}) the power at n = {o.power_n} is "
+                f"{o.power_at_bound:.2f}"
+                + (f" (the CI reaches zero: power there is alpha, {alpha:g})" if o.d_z_bound == 0 else "")
+                + ".")
+        if o.model_output:
+            text += (" Its values are the output of the synthetic NASA-TLX response model, not "
+                     "measurements: the power is that of the model's difference.")
+        notes.append(text)
+    return notes
+
+
 @dataclass
 class PowerResult:
     """What :func:`power_study` found.
@@ -643,7 +819,11 @@ class PowerResult:
     pilot : dict
         What was fitted (per outcome, the correlation, the mixed model) and the settings.
     notes : list of str
-        What the simulation assumes and what cannot work.
+        What the figures rest on (from ``basis``), what the simulation assumes and what cannot
+        work.
+    basis : PilotBasis
+        What the figures rest on, as data (the pilot's size, its d_z's CIs and the power at their
+        bounds, synthetic participants and model-output outcomes).
     """
 
     table: pd.DataFrame
@@ -651,6 +831,7 @@ class PowerResult:
     wilcoxon: pd.DataFrame
     pilot: dict
     notes: list
+    basis: Optional[PilotBasis] = None
 
 
 def effects_for(pilot_est: float, ci_low: float, ci_high: float, given: Optional[float]) -> dict:
@@ -808,8 +989,11 @@ def power_study(trials: pd.DataFrame, tlx: pd.DataFrame | None, *, phase: str | 
     table = pd.DataFrame(rows, columns=list(POWER_COLUMNS))
     pilot = _pilot_summary(pilots, wanted, corr, corr_note, mp, check, given, effect, alpha, seed,
                            phase)
-    return PowerResult(table, smallest_n(table), wilcoxon_floor(ns, alpha), pilot,
-                       assumption_notes(pilots, mp, alpha))
+    smallest = smallest_n(table)
+    basis = pilot_basis(pilots, wanted, smallest, trials, tlx, ns, alpha)
+    pilot["basis"] = basis.as_dict()
+    return PowerResult(table, smallest, wilcoxon_floor(ns, alpha), pilot,
+                       basis_notes(basis, alpha) + assumption_notes(pilots, mp, alpha), basis)
 
 
 def check_grid(ns, replicates, mixed_ns, trials_per_condition, mixed_replicates, alpha) -> None:

@@ -137,6 +137,7 @@ def run(cfg: PowerConfig) -> Path:
             raise UserError(str(exc)) from None
     path = write_power(out, result, overwrite=cfg.overwrite, provenance={"study": cfg.study})
     _summary(result)
+    _basis(result.basis, cfg.alpha)
     print(f"power analysis written: {path} (and power.csv, the figure, smallest_n.csv)")
     return path
 
@@ -153,3 +154,27 @@ def _summary(result) -> None:
         crosses = " (the CI crosses 0: power is alpha)" if r.effect == 0 else ""
         print(f"  {r.outcome}, {what}, {r.effect_source} effect {r.effect:.3g}{crosses}: 80% "
               f"{n80}, 90% {n90} (grid up to n = {r.max_n})")
+
+
+def _basis(basis, alpha: float) -> None:
+    """What the figures rest on, from the result's :class:`analysis.power.PilotBasis`: one line
+    for the pilot and one per outcome, marked ``warning:`` where the figures need it."""
+    if basis is None:
+        return
+    from analysis.power import SMALL_PILOT
+
+    mark = "warning: " if basis.warn else ""
+    who = (" (all synthetic: runs of the simulated operator)"
+           if basis.synthetic_participants == basis.participants and basis.participants else
+           f" ({basis.synthetic_participants} synthetic)" if basis.synthetic_participants else "")
+    small = f", fewer than {SMALL_PILOT}: a rough guide, not a plan" if basis.small else ""
+    print(f"  {mark}these figures rest on a pilot of {basis.participants} participants{who}{small}")
+    for o in basis.outcomes:
+        ci = ", ".join("unbounded" if v != v or abs(v) == float("inf") else f"{v:.2f}"
+                       for v in (o.d_z_ci_low, o.d_z_ci_high))
+        line = (f"  {mark}{o.outcome}: pilot d_z {o.d_z:.2f}, 95% CI [{ci}] from {o.pilot_n} pairs; "
+                f"at its bound nearer zero ({o.d_z_bound:.2f}) the power at n = {o.power_n} is "
+                f"{o.power_at_bound:.2f}" + (" (alpha: the CI reaches zero)" if o.d_z_bound == 0 else ""))
+        if o.model_output:
+            line += "; its values are synthetic NASA-TLX response-model output, not measurements"
+        print(line)

@@ -5,6 +5,7 @@ own test functions replicate by replicate, and on planted data whose effect and 
 components are known."""
 from __future__ import annotations
 
+import json
 import math
 import sys
 from pathlib import Path
@@ -199,6 +200,54 @@ def test_a_raw_tlx_pilot_plans_for_its_raw_tlx():
         pw.power_study(trials, tlx, ns=[4], replicates=10, mixed=False, outcomes=["wwl"])
 
 
+def _tiny_synthetic_pilot():
+    """2 synthetic participants, their NASA-TLX forms the response model's output."""
+    trials = seed_trials({"A": (57.9, 49.6), "B": (65.5, 48.8)})
+    trials["synthetic"] = True
+    tlx = seed_tlx(("A", "B"))
+    tlx["synthetic"], tlx["source"], tlx["model_output"] = True, "model", True
+    return validate_trials(trials), validate_tlx(tlx)
+
+
+def test_a_tiny_synthetic_pilot_says_what_its_figure_rests_on(tmp_path):
+    """A 2-participant synthetic pilot reaches "80% at n = 4": the result carries, as data, the
+    pilot's size, each d_z's CI and the power at its bound nearer zero, and that WWL is model
+    output; power.md says so where the figures are."""
+    from analysis.power_report import write_power
+
+    trials, tlx = _tiny_synthetic_pilot()
+    res = pw.power_study(trials, tlx, ns=[4, 6, 8], replicates=400, mixed=False)
+    b = res.basis
+    assert isinstance(b, pw.PilotBasis)
+    assert (b.participants, b.synthetic_participants, b.small, b.warn) == (2, 2, True, True)
+    by = {o.outcome: o for o in b.outcomes}
+    assert set(by) == {"completion_time_s", "wwl"}
+    ct, wwl = by["completion_time_s"], by["wwl"]
+    assert not ct.model_output and wwl.model_output
+    for o in b.outcomes:
+        assert o.pilot_n == 2 and o.d_z_ci_low < o.d_z < o.d_z_ci_high
+        row = res.smallest[(res.smallest.outcome == o.outcome) & (res.smallest.model == "paired_t")
+                           & (res.smallest.correction == "holm")
+                           & (res.smallest.effect_source == "pilot")].iloc[0]
+        assert o.n_for_80 == row.n_for_80 and o.power_n == o.n_for_80
+    assert ct.d_z_bound == 0 and ct.power_at_bound == pytest.approx(0.05)   # the CI crosses 0
+    assert wwl.d_z_bound == pytest.approx(wwl.d_z_ci_high) and wwl.power_at_bound < 0.8
+    assert res.pilot["basis"]["outcomes"]["wwl"]["model_output"] is True
+    md = write_power(tmp_path / "power", res).read_text()
+    assert "What the figures rest on: a pilot of 2 participants (fewer than 10" in md
+    assert "Every participant of the pilot is synthetic" in md
+    assert f"at the pilot's d_z = {ct.d_z:.2f} from 2 pairs, whose 95% CI is" in md
+    assert "output of the synthetic NASA-TLX response model, not measurements" in md
+
+
+def test_the_d_z_interval_and_exact_power():
+    lo, hi = pw.d_z_ci(0.5, 200)
+    se = math.sqrt(1 / 200 + 0.5 ** 2 / (2 * 200))
+    assert lo == pytest.approx(0.5 - 1.96 * se, abs=0.01) and hi == pytest.approx(0.5 + 1.96 * se, abs=0.01)
+    assert pw.exact_paired_power(1.0, 6) == pytest.approx(TTestPower().power(1.0, 6, 0.05), rel=1e-6)
+    assert pw.exact_paired_power(0.0, 6) == pytest.approx(0.05)
+
+
 # -- the CLI --------------------------------------------------------------------------------------
 
 @pytest.fixture(scope="module")
@@ -240,6 +289,14 @@ def test_study_power_end_to_end(pilot_root, tmp_path):
     for f in ("power.md", "power_curve.png", "power_curve.pdf", "wilcoxon.csv", "smallest_n.csv"):
         assert (out / f).is_file(), f
     assert "power: paired t (pilot)" in r.stdout
+    # the console says what the figures rest on: a small pilot, model NASA-TLX forms
+    assert "warning: these figures rest on a pilot of 4 participants" in r.stdout
+    assert "fewer than 10: a rough guide, not a plan" in r.stdout
+    assert "wwl: pilot d_z " in r.stdout and "response-model output, not measurements" in r.stdout
+    md = (out / "power.md").read_text()
+    assert "What the figures rest on: a pilot of 4 participants" in md
+    meta = json.loads((out / "power.json").read_text())
+    assert meta["basis"]["participants"] == 4 and meta["basis"]["warn"] is True
     again = study_cli("power", f"storage.root={pilot_root}", "study=pilot", cwd=tmp_path)
     assert again.returncode == 2 and "overwrite=true" in again.stderr
 
