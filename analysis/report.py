@@ -317,7 +317,7 @@ def write_report(out_dir: str | Path, trials: pd.DataFrame, tlx: pd.DataFrame | 
                  protocol: Mapping | None = None, tlx_form: TlxFormSpec | Mapping | None = None,
                  software: Mapping[str, str] | None = None,
                  mixed_inference: str = stats.DEFAULT_MIXED_INFERENCE,
-                 mixed_random: str = stats.DEFAULT_MIXED_RANDOM) -> Path:
+                 mixed_random: str = stats.DEFAULT_MIXED_RANDOM, pdf: bool = False) -> Path:
     """Write the report of a study into ``out_dir`` and return the path of ``report.md``.
 
     Parameters
@@ -359,6 +359,11 @@ def write_report(out_dir: str | Path, trials: pd.DataFrame, tlx: pd.DataFrame | 
     mixed_inference, mixed_random : str
         How the mixed model's condition effect is tested and its random structure
         (:data:`analysis.stats.MIXED_INFERENCE`, :data:`analysis.stats.MIXED_RANDOM`).
+    pdf : bool
+        Also write ``report.pdf``, the HTML printed by headless Chromium
+        (:func:`analysis.print_pdf.write_pdf`: no browser header or footer, page numbers, rows
+        kept whole, fonts embedded); ``analysis.print_pdf.PdfError`` when it cannot be, and then
+        nothing is written.
 
     The analysis's settings (:class:`analysis.settings.AnalysisSettings`: phase, mixed model,
     TLX form, declared exclusions) are made here once and passed, as ``Analysis.settings``, to
@@ -402,6 +407,11 @@ def write_report(out_dir: str | Path, trials: pd.DataFrame, tlx: pd.DataFrame | 
         (stage / "report.md").write_text(to_markdown_doc(w.blocks))
         (stage / "report.html").write_text(to_html_doc(w.blocks, f"Study report: {study}"))
         w.files += ["report.md", "report.html"]
+        if pdf:
+            from .print_pdf import write_pdf
+
+            write_pdf(stage / "report.html", stage / "report.pdf")
+            w.files.append("report.pdf")
         manifest = dict(schema=MANIFEST_SCHEMA, version=MANIFEST_VERSION, files=sorted(w.files + [MANIFEST]),
                         provenance={k: str(v) for k, v in provenance.items()})
         (stage / MANIFEST).write_text(json.dumps(manifest, indent=1))

@@ -1,6 +1,7 @@
 """Write a study's report: ``study report study=NAME`` -> ``reports/NAME/`` (report.md, a
-self-contained report.html, figures as PNG and PDF, LaTeX tables, and the tidy CSV tables every
-number came from).
+self-contained report.html, report.pdf printed from it by headless Chromium where it is
+installed (``pdf=false``: none), figures as PNG and PDF, LaTeX tables, and the tidy CSV tables
+every number came from).
 
 Reads the study's records (trials, NASA-TLX forms), the segmenter's latest ``study evaluate``
 results (``<study>/evaluation/``) and the closed-loop segmentation of the study's own assisted
@@ -43,6 +44,8 @@ class ReportConfig:
     overwrite: bool = False
     #: Include familiarisation trials in the statistics (default: test trials only).
     include_familiarisation: bool = False
+    #: Also write report.pdf (headless Chromium; without it the report says so and has none).
+    pdf: bool = True
 
     def __post_init__(self) -> None:
         require_study(self.study)
@@ -134,14 +137,31 @@ def run(cfg: ReportConfig) -> Path:
                                      f"{v['path']} (sha256 {v['sha256'][:12]})"
                                      for k, v in imported["sources"].items() if "sha256" in v))
     seg = segmentation_inputs(folder, trials, stored)
-    try:
-        path = write_report(out, trials, tlx, provenance, segmentation=seg,
+    from analysis.print_pdf import PdfError, chromium_program
+
+    pdf = bool(cfg.pdf)
+    if pdf and chromium_program() is None:
+        print("study report: report.pdf not written: Chromium is not installed (make setup "
+              "installs Debian's chromium); pdf=false skips it", file=sys.stderr)
+        pdf = False
+
+    def write(pdf: bool) -> Path:
+        return write_report(out, trials, tlx, provenance, segmentation=seg,
                             overwrite=cfg.overwrite,
                             phase=None if cfg.include_familiarisation else "test",
-                            power_section=_power_section(out), protocol=protocol)
+                            power_section=_power_section(out), protocol=protocol, pdf=pdf)
+
+    try:
+        try:
+            path = write(pdf)
+        except PdfError as exc:
+            print(f"study report: {exc}", file=sys.stderr)
+            pdf = False
+            path = write(pdf)
     except FileExistsError as exc:
         raise UserError(f"{exc} (study report ... overwrite=true)") from None
-    print(f"report written: {path} (and {path.with_suffix('.html').name}, figures, tables)")
+    also = ", report.pdf" if pdf else ""
+    print(f"report written: {path} (and {path.with_suffix('.html').name}{also}, figures, tables)")
     return path
 
 

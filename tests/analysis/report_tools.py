@@ -14,7 +14,8 @@ from pathlib import Path
 
 import pytest
 
-PACKAGES = {"chromium": "chromium", "pdftotext": "poppler-utils", "pdflatex": "texlive-latex-base",
+PACKAGES = {"chromium": "chromium", "pdftotext": "poppler-utils", "pdffonts": "poppler-utils",
+            "pdfinfo": "poppler-utils", "pdflatex": "texlive-latex-base",
             "kpsewhich": "texlive-latex-base"}
 #: Chromium without a network: these flags keep it from waiting on connection attempts.
 CHROMIUM_FLAGS = ("--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",

@@ -3,6 +3,8 @@ protocol and whose segmenter was never evaluated: the methods give the stored pr
 latency is captioned as the study's own assisted trials, the exported counts are integers."""
 from __future__ import annotations
 
+import json
+import shutil
 import sys
 from dataclasses import asdict
 from pathlib import Path
@@ -50,6 +52,11 @@ def test_study_report_of_a_study_with_a_stored_protocol_and_no_evaluation(tmp_pa
     r = study_cli("report", f"storage.root={tmp_path / 'studies'}", "study=rv", f"out={tmp_path / 'rep'}",
                   cwd=tmp_path, timeout=300)
     assert r.returncode == 0, r.stderr
+    if shutil.which("chromium"):       # the report prints itself (analysis.print_pdf)
+        assert (tmp_path / "rep" / "report.pdf").stat().st_size > 10_000
+        assert "report.pdf" in json.loads((tmp_path / "rep" / "manifest.json").read_text())["files"]
+    else:
+        assert "report.pdf not written: Chromium is not installed" in r.stderr
     md = (tmp_path / "rep" / "report.md").read_text()
     methods = md[md.index("## Methods"): md.index("## Results in brief")]
     assert "the protocol `seed` (4 blocks" in methods and "(AB/BA)" in methods
