@@ -11,7 +11,7 @@ export PYOPENGL_PLATFORM ?= egl
 # Chromium and poppler-utils (the HTML report printed to PDF, its text read back); pdflatex with
 # booktabs (the report's LaTeX tables compiled: texlive-latex-recommended is the smallest set that
 # has booktabs).
-SYSTEM_PACKAGES := xvfb xdotool chromium poppler-utils texlive-latex-base texlive-latex-recommended
+SYSTEM_PACKAGES := xvfb xdotool chromium poppler-utils texlive-latex-base texlive-latex-recommended fonts-wqy-microhei
 # The programs they provide, which `system-packages` checks for (and booktabs.sty).
 SYSTEM_PROGRAMS := Xvfb xdotool chromium pdftotext pdflatex
 
@@ -22,6 +22,7 @@ setup: system-packages $(VENV)/.installed
 system-packages:
 	@missing=""; for p in $(SYSTEM_PROGRAMS); do command -v $$p >/dev/null || missing="$$missing $$p"; done; \
 	if ! kpsewhich booktabs.sty >/dev/null 2>&1; then missing="$$missing booktabs.sty"; fi; \
+	if [ ! -f /usr/share/fonts/truetype/wqy/wqy-microhei.ttc ]; then missing="$$missing wqy-microhei.ttc"; fi; \
 	if [ -n "$$missing" ]; then \
 	  if [ "$$(id -u)" = 0 ] && command -v apt-get >/dev/null; then \
 	    echo "installing Debian packages: $(SYSTEM_PACKAGES)"; \

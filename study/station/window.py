@@ -27,7 +27,7 @@ import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
 
 from study.errors import UserError  # noqa: E402
-from study.protocol.schema import InstructionsConfig  # noqa: E402
+from contracts.instructions import InstructionsConfig  # noqa: E402
 from study.sim.scene import MARK_GROUP, mark_site  # noqa: E402
 from study.sim.operators.config import DeviceOperatorConfig  # noqa: E402
 from study.station import _pygame  # noqa: E402

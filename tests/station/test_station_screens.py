@@ -158,6 +158,9 @@ def test_non_latin_text_renders_with_glyphs(screens):
     """Two different CJK strings draw different pixels (boxes would look alike), and no note
     about missing glyphs was made."""
     imgs, texts, info = screens
+    if info["font_notes"] and not os.environ.get("CI"):
+        pytest.skip(f"no CJK font installed (make setup installs fonts-wqy-microhei): "
+                    f"{info['font_notes'][0]}")
     a, b = imgs["cjk_0"].astype(int), imgs["cjk_1"].astype(int)
     assert np.abs(a - b)[:120].mean() > 3
     assert _text_pixels(imgs["cjk_0"][:120]) > 300
