@@ -236,36 +236,94 @@ def dispatch(argv: list[str]) -> None:
         print(_verb_help(name, module, args.overrides, flags.config_dir))
         return
     if not (flags.hydra_help or flags.experimental_rerun):
-        _check(name, args.overrides, flags.config_dir,
-               values=not (flags.cfg or flags.info), multirun=flags.multirun)
+        cfg = _check(name, args.overrides, flags.config_dir,
+                     values=not (flags.cfg or flags.info), multirun=flags.multirun)
+        if cfg is not None and not (flags.cfg or flags.info or flags.multirun):
+            _preflight(name, cfg)
     _run_hydra(name, module, args)
 
 
-def _check(verb: str, overrides: list[str], config_dir, *, values: bool, multirun: bool) -> None:
+def _check(verb: str, overrides: list[str], config_dir, *, values: bool, multirun: bool):
     """Compose the verb's config (each job's, for ``--multirun``) before anything runs, so a bad
-    key or value is one line naming it; ``values`` runs the schemas' value checks too."""
+    key or value is one line naming it; ``values`` runs the schemas' value checks too. Returns
+    the checked config object of a plain run (None otherwise)."""
     from study import cli_overrides as co
     from study.config import ConfigError, to_object
 
+    checked = None
     with co.composer(config_dir) as compose:
         try:
             jobs = co.job_override_lists(overrides) if multirun else [overrides]
         except Exception as exc:  # an override Hydra cannot parse
             if co.is_composition_error(exc):
-                _fail(verb, co.composition_message(verb, exc))
+                _fail(verb, co.composition_message(verb, exc, overrides=overrides))
             raise
         for job in jobs:
             try:
                 cfg = compose(verb, job)
                 if values:
-                    to_object(cfg, verb)
+                    checked = to_object(cfg, verb)
             except ConfigError as exc:
                 _fail(verb, str(exc))
             except Exception as exc:
                 if co.is_composition_error(exc):
                     _fail(verb, co.composition_message(
-                        verb, exc, co.allowed_keys_finder(verb, job, compose)))
+                        verb, exc, co.allowed_keys_finder(verb, job, compose), job))
                 raise
+    return checked if values and not multirun else None
+
+
+def _preflight(verb: str, cfg) -> None:
+    """What a plain run of the verb can be refused for, checked from its config before the
+    verb's heavy imports (torch, the simulator, pandas: seconds on a loaded machine), so the
+    one-line error comes at once; the verb checks the same again where it runs. ``study fit``
+    also says what it does first, before torch is imported."""
+    from study.errors import UserError
+
+    try:
+        if verb == "run":
+            _preflight_run(cfg)
+        elif verb in ("fit", "evaluate"):
+            from study.demodata import trial_files
+
+            files = trial_files(cfg.demos)
+            if verb == "fit":
+                from study.verbs.fit import model_file
+
+                path = model_file(cfg)
+                if path.exists() and not cfg.overwrite:
+                    raise UserError(f"{path} exists; pass overwrite=true to replace the "
+                                    "study's model")
+                print(f"fit: loading {len(files)} demonstration file(s) from {cfg.demos} "
+                      "(then torch and the segmenter start) ...", flush=True)
+    except UserError as exc:
+        _fail(verb, str(exc))
+
+
+#: Where pygame finds a screen (:mod:`study.station._pygame`, whose package imports the
+#: simulator): a video driver asked for by name, or an X or Wayland display.
+_SCREEN_VARS = ("SDL_VIDEODRIVER", "DISPLAY", "WAYLAND_DISPLAY")
+
+
+def _preflight_run(cfg) -> None:
+    """A person's session needs a screen, and assisted conditions the study's segmenter model:
+    both are known before the station (pygame, mujoco) or torch is imported. The runner checks
+    both again (:func:`study.station.require_display` also tries to open the display)."""
+    from study.errors import UserError
+    from study.session.conditions import needs_segmenter
+    from study.session.runner import model_path
+
+    if not cfg.synthetic and not any(os.environ.get(v) for v in _SCREEN_VARS):
+        raise UserError(f"operator={cfg.operator.kind} needs a screen for the participant's "
+                        "window, and none could be opened (neither DISPLAY nor "
+                        "WAYLAND_DISPLAY is set): run it in the station's desktop session, or "
+                        "under a virtual X server (xvfb-run)")
+    conditions = sorted({b.condition for b in cfg.protocol.blocks})
+    if needs_segmenter(conditions) and not model_path(cfg).exists():
+        raise UserError(f"no segmenter model at {model_path(cfg)}: assisted trials need one; "
+                        "train it with 'study fit study=NAME demos=DIR' (demonstrations from "
+                        "'study demos'), or deploy an evaluated one with 'study evaluate ... "
+                        "deploy=true'")
 
 
 def _verb_help(name: str, module, overrides: list[str], config_dir) -> str:
@@ -278,7 +336,7 @@ def _verb_help(name: str, module, overrides: list[str], config_dir) -> str:
         except Exception as exc:
             if co.is_composition_error(exc):
                 _fail(name, co.composition_message(
-                    name, exc, co.allowed_keys_finder(name, overrides, compose)))
+                    name, exc, co.allowed_keys_finder(name, overrides, compose), overrides))
             raise
     return cli_help.render(name, VERBS[name].summary, module.__doc__ or "", cfg,
                            config_dir=config_dir)

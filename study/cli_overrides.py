@@ -12,7 +12,7 @@ import re
 from contextlib import contextmanager
 from pathlib import Path
 from dataclasses import dataclass, field
-from typing import Any, Callable, Iterator, Optional
+from typing import Any, Callable, Iterator, Optional, Sequence
 
 #: Flags of Hydra's own command line that take no value, and those that take one (Hydra 1.3's
 #: ``hydra._internal.utils.get_args_parser``). ``--info`` takes an optional value.
@@ -210,19 +210,25 @@ def is_composition_error(exc: BaseException) -> bool:
 
 
 def composition_message(verb: str, exc: BaseException,
-                        allowed_at: Optional[Callable[[str], Optional[list[str]]]] = None) -> str:
+                        allowed_at: Optional[Callable[[str], Optional[list[str]]]] = None,
+                        overrides: Sequence[str] = ()) -> str:
     """One line for a Hydra composition error: the key or value, and what is allowed.
-    ``allowed_at(path)`` lists the keys of the config node at ``path`` ('' for the top)."""
+    ``allowed_at(path)`` lists the keys of the config node at ``path`` ('' for the top);
+    ``overrides`` are the command line's, for naming the one Hydra's grammar cannot read."""
     text = str(exc)
+    if type(exc).__name__ == "OverrideParseException":
+        return grammar_message(overrides, exc)
     m = re.search(r"Could not override '([^']+)'", text)
     if m:
         key = m.group(1)
-        parent = key.rsplit(".", 1)[0] if "." in key else ""
+        parent, _, last = key.rpartition(".")
         keys = allowed_at(parent) if allowed_at else None
         where = f" under {parent!r}" if parent else ""
+        near = did_you_mean(last, keys or [])
+        hint = f" (did you mean {(parent + '.' if parent else '') + near!r}?)" if near else ""
         allowed = f"; allowed{where}: {', '.join(keys)}" if keys else ""
-        return (f"unknown config key {key!r}{allowed} ('study {verb} --help' describes the "
-                f"keys)")
+        return (f"unknown config key {key!r}{hint}{allowed} ('study {verb} --help' describes "
+                f"the keys)")
     m = re.search(r"Could not append to config\. An item is already at '([^']+)'", text)
     if m:
         return f"{m.group(1)!r} is already set; drop the '+' to change it"
@@ -241,6 +247,73 @@ def composition_message(verb: str, exc: BaseException,
     if m:
         return f"no config {m.group(2)!r} (in {m.group(1)!r})"
     return f"{first}{': ' + cause if cause and cause not in first else ''}"
+
+
+def did_you_mean(key: str, allowed: Sequence[str]) -> Optional[str]:
+    """The allowed key nearest to a mistyped one (:func:`difflib.get_close_matches`), or None.
+
+    Examples
+    --------
+    >>> did_you_mean("particpant_index", ["participant", "participant_index", "seed"])
+    'participant_index'
+    """
+    import difflib
+
+    near = difflib.get_close_matches(key, list(allowed), n=1, cutoff=0.6)
+    return near[0] if near else None
+
+
+#: How a value Hydra's grammar cannot read unquoted gets through the shell to Hydra.
+QUOTING = ("quote a value with spaces or punctuation (; ' \" [ ] = ...) for Hydra inside the "
+           "shell's quotes, which the shell strips")
+
+
+def grammar_message(overrides: Sequence[str], exc: Optional[BaseException] = None) -> str:
+    """One line for an override Hydra's grammar cannot read (``reason=typo; checked`` as the
+    shell hands it over): which override, and how to quote it from a shell, e.g.
+    ``'reason="typo; checked"'``. Each override is parsed alone to find the one at fault."""
+    from hydra.core.override_parser.overrides_parser import OverridesParser
+
+    parser = OverridesParser.create()
+    for o in overrides:
+        try:
+            parser.parse_overrides([o])
+        except Exception as one:  # noqa: BLE001 - the grammar's own error, any type
+            return (f"Hydra's override grammar cannot read {o!r} ({_grammar_detail(one, o)})"
+                    f"; {QUOTING}: {quoted_for_shell(o)}")
+    detail = _grammar_detail(exc, "") if exc is not None else "unreadable"
+    return (f"Hydra's override grammar cannot read the command line ({detail}); {QUOTING}: "
+            """'key="a value; with spaces"'""")
+
+
+def _grammar_detail(exc: BaseException, override: str) -> str:
+    first = (str(exc).splitlines() or [""])[0].replace(f": {override}", "").strip()
+    return ("a character it does not allow unquoted" if "LexerNoViableAlt" in first or not first
+            else first)
+
+
+def quoted_for_shell(override: str) -> str:
+    """``KEY=VALUE`` written for a shell so that Hydra gets ``KEY="VALUE"``, a quoted string
+    (``KEY='VALUE'`` when the value holds a double quote).
+
+    Examples
+    --------
+    >>> print(quoted_for_shell("reason=typo; checked against the paper sheet"))
+    'reason="typo; checked against the paper sheet"'
+    """
+    import shlex
+
+    key, eq, value = override.partition("=")
+    if not eq:
+        return shlex.quote(override)
+    value = value.strip()
+    if '"' not in value:
+        inner = f'{key}="{value}"'
+    elif "'" not in value:
+        inner = f"{key}='{value}'"
+    else:
+        inner = f'{key}="' + value.replace('"', '\\"') + '"'
+    return shlex.quote(inner)
 
 
 def node_keys(cfg, path: str) -> Optional[list[str]]:

@@ -3,7 +3,9 @@
 Times whole calls as a user makes them (a fresh process each, wall time from the parent) and
 prints the median of ``--runs`` runs per command (and the median CPU time of a call): ``study --help`` (the dispatcher alone),
 ``study status study=NAME`` on a small study (two synthetic participants enrolled, one session
-started, in a temporary folder), and a few more record verbs. The verbs that touch no model or
+started, in a temporary folder), a few more record verbs, and the error paths
+(:func:`error_cases`: refused commands, each to be one line well under a second, before any
+model, simulator or window is imported). The verbs that touch no model or
 simulator should start in well under a second; ``python -X importtime -m study.cli status
 --help 2>imp.txt`` shows what a call imports. The machine may be shared: compare rows of one
 run, not runs of different days.
@@ -51,19 +53,43 @@ def _children_cpu_s() -> float:
     return u.ru_utime + u.ru_stime
 
 
-def time_call(argv: list[str], runs: int, cwd: Path) -> dict:
+#: The environment variables through which pygame would find a screen.
+SCREEN_VARS = ("DISPLAY", "WAYLAND_DISPLAY", "SDL_VIDEODRIVER")
+
+
+def error_cases(root: Path) -> dict[str, tuple[list[str], bool]]:
+    """Refused commands, each a one-line error with exit status 2, that should come at once:
+    label -> (arguments, whether to run it without a screen). None may import torch, mujoco,
+    pandas or pygame before refusing (``tests/cli/test_cli_commands.py`` checks that)."""
+    store = [f"storage.root={root}", "study=bench"]
+    return {
+        "study run participant=John": (["run", *store, "participant=John"], False),
+        "study run operator=keyboard (no display)": (
+            ["run", *store, "participant=P09", "operator=keyboard"], True),
+        "study run (no segmenter model)": (["run", *store, "participant=P09"], False),
+        "study demos n=-1": (["demos", "n=-1"], False),
+        "study trial seed=x": (["trial", "seed=x"], False),
+        "study fit demos=MISSING": (["fit", *store, "demos=no-such-folder"], False),
+        "study correct reason=a;b": (["correct", *store, "reason=a;b"], False),
+        "study plan participant=John": (["plan", "participant=John"], False),
+    }
+
+
+def time_call(argv: list[str], runs: int, cwd: Path, *, expect_rc: int = 0,
+              env: dict | None = None) -> dict:
     """Wall time of each call (and the CPU time it used: steadier than wall time on a shared
-    machine)."""
+    machine); a call that exits with another status than ``expect_rc`` is reported failed."""
     times, cpu, rc = [], [], None
     for _ in range(runs):
         c0, t0 = _children_cpu_s(), time.perf_counter()
         r = subprocess.run(argv, cwd=cwd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
-                           text=True)
+                           text=True, env=env)
         times.append(time.perf_counter() - t0)
         cpu.append(_children_cpu_s() - c0)
         rc = r.returncode
-        if rc != 0:
-            return {"failed": f"exit status {rc}: {r.stderr.strip().splitlines()[-1][:80]}"}
+        if rc != expect_rc:
+            last = (r.stderr.strip().splitlines() or [""])[-1]
+            return {"failed": f"exit status {rc}: {last[:80]}"}
     return {"median_s": statistics.median(times), "min_s": min(times), "max_s": max(times),
             "cpu_median_s": statistics.median(cpu), "runs": runs}
 
@@ -90,6 +116,10 @@ def main(argv: list[str] | None = None) -> dict:
         }
         subprocess.run([*study, "--help"], stdout=subprocess.DEVNULL)  # warm the file cache
         rows = {label: time_call([*study, *a], args.runs, tmp) for label, a in cases.items()}
+        no_screen = {k: v for k, v in os.environ.items() if k not in SCREEN_VARS}
+        for label, (a, headless) in error_cases(root).items():
+            rows[f"error: {label}"] = time_call([*study, *a], args.runs, tmp, expect_rc=2,
+                                                env=no_screen if headless else None)
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
 

@@ -36,7 +36,7 @@ trials across the session.
 """
 from __future__ import annotations
 
-from typing import Any, Optional
+from typing import Any, Optional, Sequence
 
 import numpy as np
 
@@ -206,16 +206,37 @@ def validate_plan(plan: Any) -> None:
         fail(f"n_trials {plan.get('n_trials')!r} but the blocks hold {seq} trials")
 
 
-def plan_lines(plan: dict) -> list[str]:
+#: What ``study plan`` says the pegs and seeds mean (:func:`plan_lines`).
+PLAN_KEY = ("pegs L->R: left peg L to right peg R (numbered 0-2 per side, as peg_from and "
+            "peg_to in docs/data-dictionary.md); seed: the trial's operator seed (an aborted "
+            "trial runs again with it)")
+
+
+def plan_lines(plan: dict, *, overridden: Sequence[str] = ()) -> list[str]:
     """The plan as text, for the experimenter (conditions are shown: it is not for the
-    participant's eyes, since the placebo condition must stay blind)."""
+    participant's eyes, since the placebo condition must stay blind): a header, what the pegs
+    and seeds mean, then per block a line and per trial its pegs and operator seed.
+
+    Parameters
+    ----------
+    plan : dict
+        A plan of :func:`make_plan`.
+    overridden : sequence of str
+        The protocol's fields set on the command line (they differ from the protocol file's
+        own), named in the header: ``protocol seed, blocks overridden on the command line``.
+    """
     who = plan.get("participant") or f"index {plan['participant_index']}"
-    lines = [f"plan for {who} (protocol {plan['protocol']}, order "
-             f"{' -> '.join(plan['condition_order'])}, {plan['n_trials']} trials)"]
+    changed = (f", {' and '.join(overridden)} overridden on the command line"
+               if overridden else "")
+    lines = [f"plan for {who} (protocol {plan['protocol']}{changed}, order "
+             f"{' -> '.join(plan['condition_order'])}, {plan['n_trials']} trials)",
+             f"  {PLAN_KEY}"]
     for b in plan["blocks"]:
-        pegs = ", ".join(f"{t['peg_from']}->{t['peg_to']}" for t in b["trials"])
         extra = (", then NASA-TLX" if b["tlx"] else "") + (
             f", rest {b['rest_after_s']:g} s" if b["rest_after_s"] else "")
         lines.append(f"  block {b['block']}: {b['phase']:<15} {b['condition']:<15} "
-                     f"{len(b['trials'])} trials (pegs {pegs}){extra}")
+                     f"{len(b['trials'])} trials{extra}")
+        for t in b["trials"]:
+            lines.append(f"    trial {t['trial']} (#{t['seq']}): pegs {t['peg_from']}->"
+                         f"{t['peg_to']}, seed {t['seed']}")
     return lines

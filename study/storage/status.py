@@ -8,10 +8,34 @@ from dataclasses import dataclass, field
 from typing import Optional
 
 from study.storage import imports as _imports
+from study.storage import ownership as _ownership
 from study.storage import records as R
 from study.storage.database import StudyDb
 from study.storage.records import TRIALS_DIR
 from study.storage.tlx_entry import tlx_mismatches
+
+
+#: What a running session that no process runs now waits for (:class:`NextStep`).
+NEXT_KINDS = ("tlx_form", "finish", "continue")
+
+
+@dataclass(frozen=True)
+class NextStep:
+    """What ``resume=true`` does next for a session left running (its process stopped: Ctrl-C,
+    a crash, the experimenter, an interrupted form).
+
+    ``kind`` is ``tlx_form`` (paused in the NASA-TLX form of ``block``: the block's trials are
+    done, its form is missing; resume takes it first, as ``study tlx`` can), ``finish`` (every
+    trial done and every form entered, e.g. from paper: resume only ends the session) or
+    ``continue`` (trials remain: resume continues at ``block`` trial ``trial``, running an
+    attempt a crash left unrecorded again with the same seed).
+    """
+
+    kind: str
+    block: Optional[int] = None
+    trial: Optional[int] = None
+    #: Trials still to run (0 for ``finish``; for ``tlx_form``, those after the form).
+    trials_remaining: int = 0
 
 
 @dataclass
@@ -28,6 +52,11 @@ class SessionStatus:
     in_progress: list[str] = field(default_factory=list)
     tlx_missing: list[int] = field(default_factory=list)
     tlx_unresolved: list[str] = field(default_factory=list)
+    #: For a running session: the process that runs it now (``pid N on host H ...``), when its
+    #: owner may be alive with a fresh heartbeat, else None.
+    running_now: Optional[str] = None
+    #: For a running session no process runs now: what ``resume=true`` does next.
+    next_step: Optional[NextStep] = None
 
     @property
     def trials_remaining(self) -> int:
@@ -105,6 +134,8 @@ def study_status(db: StudyDb) -> StudyStatus:
                     n = len(tlx_mismatches(db, s.id, b["block"]))
                     ss.tlx_unresolved.append(
                         f"block {b['block']}: entries 1 and 2 differ in {n} value(s)")
+            if s.status == "running":
+                _running(db, s, ss, final)
             ps.sessions.append(ss)
         st.participants.append(ps)
     tdir = db.folder / TRIALS_DIR
@@ -114,3 +145,21 @@ def study_status(db: StudyDb) -> StudyStatus:
             if rel not in referenced:
                 st.unreferenced_files.append(rel)
     return st
+
+
+def _running(db: StudyDb, s, ss: SessionStatus, final) -> None:
+    """Who runs a running session now, or what resuming it does next."""
+    owner = _ownership.live_owner(db, s.id)
+    if owner is not None and owner.heartbeat_age_s() < _ownership.STALE_AFTER_S:
+        ss.running_now = owner.describe()
+        return
+    nxt = next(((b["block"], t["trial"]) for b in s.plan["blocks"] for t in b["trials"]
+                if (b["block"], t["trial"]) not in final), None)
+    if ss.tlx_missing:
+        ss.next_step = NextStep("tlx_form", ss.tlx_missing[0],
+                                trials_remaining=ss.trials_remaining)
+    elif nxt is None:
+        ss.next_step = NextStep("finish")
+    else:
+        ss.next_step = NextStep("continue", nxt[0], nxt[1],
+                                trials_remaining=ss.trials_remaining)

@@ -1,5 +1,7 @@
 """Show the session plan a protocol gives a participant: the counterbalanced block order, each
-trial's pegs and seed, NASA-TLX forms and rest breaks. Nothing is recorded.
+trial's pegs (left peg -> right peg, numbered 0-2 per side) and operator seed, NASA-TLX forms and
+rest breaks; protocol keys set on the command line (``protocol.blocks=...``) are named in the
+header. Nothing is recorded.
 
     study plan protocol=seed participant_index=1 seed=0
 """
@@ -45,5 +47,27 @@ def run(cfg: PlanConfig) -> dict:
     if cfg.json:
         print(json.dumps(plan, indent=1))
     else:
-        print("\n".join(plan_lines(plan)))
+        print("\n".join(plan_lines(plan, overridden=overridden_fields(cfg.protocol))))
     return plan
+
+
+def overridden_fields(protocol: ProtocolConfig) -> list[str]:
+    """The protocol's fields that differ from those of the protocol file the job chose
+    (``protocol=NAME``, Hydra's recorded group choice): what the command line changed, such as
+    ``protocol.blocks=[...]``. Compared as data, the composed protocol against the file's own
+    composed alone; empty outside a Hydra job (a library call)."""
+    from dataclasses import fields
+
+    from hydra.core.hydra_config import HydraConfig
+
+    if not HydraConfig.initialized():
+        return []
+    choice = HydraConfig.get().runtime.choices.get("protocol")
+    if not choice:
+        return []
+    from hydra import compose
+
+    from study.config import to_object
+
+    named = to_object(compose(config_name="plan", overrides=[f"protocol={choice}"])).protocol
+    return [f.name for f in fields(protocol) if getattr(protocol, f.name) != getattr(named, f.name)]

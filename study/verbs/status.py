@@ -13,7 +13,7 @@ from omegaconf import MISSING
 
 from contracts.text import printable
 from study.storage.config import StorageConfig
-from study.storage.status import StudyStatus
+from study.storage.status import NextStep, StudyStatus
 from study.verbs._records import open_store, require_study
 
 
@@ -79,6 +79,10 @@ def status_lines(st: StudyStatus) -> list[str]:
                            + ", ".join(map(str, s.tlx_missing)))
             for u in s.tlx_unresolved:
                 out.append(f"      NASA-TLX unresolved: {u}")
+            if s.running_now:
+                out.append(f"      running now: {s.running_now}")
+            elif s.next_step is not None:
+                out.append("      " + next_step_line(s.next_step, st.study, p.code))
     missing = sum(len(s.tlx_missing) for p in st.participants for s in p.sessions)
     unresolved = sum(len(s.tlx_unresolved) for p in st.participants for s in p.sessions)
     out.append(f"NASA-TLX: {missing} form(s) missing, {unresolved} double entr(ies) "
@@ -89,3 +93,23 @@ def status_lines(st: StudyStatus) -> list[str]:
                    + ", ".join(st.unreferenced_files[:5])
                    + (" ..." if len(st.unreferenced_files) > 5 else ""))
     return out
+
+
+def next_step_line(step: NextStep, study: str, participant: str) -> str:
+    """What resuming a session left running does next, as ``study status`` says it.
+
+    Examples
+    --------
+    >>> next_step_line(NextStep("finish"), "pilot", "P01")
+    'all trials done and all forms entered: resume=true to finish the session'
+    """
+    if step.kind == "tlx_form":
+        then = (f"and continue ({step.trials_remaining} trial(s) left)"
+                if step.trials_remaining else "and finish the session")
+        return (f"paused in the NASA-TLX form of block {step.block}: resume=true to take it "
+                f"{then}, or enter it with 'study tlx study={study} participant={participant} "
+                f"block={step.block}'")
+    if step.kind == "finish":
+        return "all trials done and all forms entered: resume=true to finish the session"
+    return (f"stopped before block {step.block} trial {step.trial}: resume=true to continue "
+            f"({step.trials_remaining} trial(s) left)")

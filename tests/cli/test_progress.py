@@ -161,7 +161,9 @@ def test_demos_and_fit_show_progress_in_a_pipe_and_quiet_removes_it(tmp_path):
 
     out = _run(["fit", "study=p", "demos=d", *TINY], tmp_path)
     lines = out.splitlines()
-    assert lines[0].startswith("fitting hierarchical") and lines[-1].startswith("saved ")
+    assert lines[0] == ("fit: loading 2 demonstration file(s) from d (then torch and the "
+                        "segmenter start) ...")   # before torch is imported
+    assert lines[1].startswith("fitting hierarchical") and lines[-1].startswith("saved ")
     for stage, n in (("backbone epoch", 2), ("autoencoder epoch", 3)):
         assert f"fit: {stage} 1/{n}, " in out and re.search(
             rf"^fit: {stage} 1/{n}, {LINE}$", out, re.M), out
@@ -171,4 +173,4 @@ def test_demos_and_fit_show_progress_in_a_pipe_and_quiet_removes_it(tmp_path):
     assert not [s for s in lines if "\x1b" in s or "━" in s]  # no terminal codes in a pipe
 
     quiet = _run(["fit", "study=p", "demos=d", "overwrite=true", "quiet=true", *TINY], tmp_path)
-    assert [s.split(" ")[0] for s in quiet.splitlines()] == ["fitting", "saved"], quiet
+    assert [s.split(" ")[0] for s in quiet.splitlines()] == ["fit:", "fitting", "saved"], quiet
