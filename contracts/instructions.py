@@ -66,7 +66,7 @@ class InstructionsConfig:
     task: str = ("The tool starts at the centre of the view.\n"
                  "1. Grasp the tube on the left peg marked in yellow.\n"
                  "2. Place it on the right peg marked in green.\n"
-                 "3. Move the tool back to the centre (the small white dot).\n"
+                 "3. Move the tool back to the centre (the small blue dot).\n"
                  "4. Grasp the tube again and put it back on its left peg.")
     #: One line on the ready screen and in the help overlay: the task in short.
     task_short: str = ("Tube from the yellow peg to the green peg, tool back to the centre, then "

@@ -43,10 +43,10 @@ AMBER = (250, 190, 60)
 RED = (250, 90, 80)
 GREY = (170, 170, 170)
 PAGE = (18, 24, 34)
-#: The marks' colours (RGBA): the peg the tube is on, the peg it goes to, the view centre.
+#: The marks' colours (RGBA): the peg the tube is on, the peg it goes to, the view centre (blue).
 MARK_CURRENT = (1.0, 0.78, 0.1, 0.65)
 MARK_GOAL = (0.2, 0.9, 0.3, 0.65)
-MARK_CENTRE = (1.0, 1.0, 1.0, 0.55)
+MARK_CENTRE = (0.3, 0.75, 1.0, 0.6)
 
 #: Font files with wide coverage (CJK and more), tried in order when a text has characters the
 #: station's font lacks: Debian's fonts-wqy-microhei, fonts-droid-fallback, fonts-noto-cjk.

@@ -185,7 +185,7 @@ def test_recorded_frames_are_identical_with_marking_on_and_off():
         if mark:   # coloured as the station colours them: still not in the recorded frames
             ap.model.site_rgba[[ap.model.site(f"mark_left_{k}").id for k in range(3)]] = \
                 (1, 0.78, 0.1, 0.65)
-            ap.model.site_rgba[ap.model.site("mark_centre").id] = (1, 1, 1, 0.55)
+            ap.model.site_rgba[ap.model.site("mark_centre").id] = (0.3, 0.75, 1.0, 0.6)
         op = make_operator(SyntheticOperatorConfig(), ap, 1, 2)
         rec = run_episode(ap, TrialSpec("mark", 1, 2, 5), op, AssistanceConfig())
         runs.append(rec.arrays)
