@@ -300,24 +300,20 @@ def _preflight(verb: str, cfg) -> None:
         _fail(verb, str(exc))
 
 
-#: Where pygame finds a screen (:mod:`study.station._pygame`, whose package imports the
-#: simulator): a video driver asked for by name, or an X or Wayland display.
-_SCREEN_VARS = ("SDL_VIDEODRIVER", "DISPLAY", "WAYLAND_DISPLAY")
-
-
 def _preflight_run(cfg) -> None:
     """A person's session needs a screen, and assisted conditions the study's segmenter model:
     both are known before the station (pygame, mujoco) or torch is imported. The runner checks
     both again (:func:`study.station.require_display` also tries to open the display)."""
+    from study.display_probe import no_screen_reason
     from study.errors import UserError
     from study.session.conditions import needs_segmenter
     from study.session.runner import model_path
 
-    if not cfg.synthetic and not any(os.environ.get(v) for v in _SCREEN_VARS):
+    reason = None if cfg.synthetic else no_screen_reason()
+    if reason is not None:
         raise UserError(f"operator={cfg.operator.kind} needs a screen for the participant's "
-                        "window, and none could be opened (neither DISPLAY nor "
-                        "WAYLAND_DISPLAY is set): run it in the station's desktop session, or "
-                        "under a virtual X server (xvfb-run)")
+                        f"window, and none could be opened ({reason}): run it in the station's "
+                        "desktop session, or under a virtual X server (xvfb-run)")
     conditions = sorted({b.condition for b in cfg.protocol.blocks})
     if needs_segmenter(conditions) and not model_path(cfg).exists():
         raise UserError(f"no segmenter model at {model_path(cfg)}: assisted trials need one; "

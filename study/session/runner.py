@@ -401,7 +401,7 @@ def default_player(cfg: RunConfig, participant, out) -> TrialPlayer:
         skill = cfg.operator.skill * synthetic_skill(cfg.seed, participant.index, cfg.skill_sd)
         return SimulatedTrials(cfg.apparatus, replace(cfg.operator, skill=skill))
     return StationTrials(cfg.apparatus, cfg.operator, out=out,
-                         experimenter_view=cfg.experimenter_view)
+                         experimenter_view=cfg.experimenter_view, protocol=cfg.protocol)
 
 
 @dataclass
@@ -429,9 +429,17 @@ def _run_trials(run: SessionRun, segmenter, make_player) -> dict:
     player = run.player = make_player(cfg, run.participant, run.out)
     t_session = time.perf_counter()
     done = 0
+    phase = None   # of the trial before: a new phase gets its instructions first
     try:
         _take_missing_tlx(run)
         while True:
+            nxt = store.next_unfinished_trial(session_id)
+            if nxt is not None and nxt.phase != phase:
+                if not _screen(player, "show_instructions", nxt.phase, default=True):
+                    say("  the participant's window was closed at the instructions; continue "
+                        "the session with resume=true")
+                    raise SessionStopped("window_closed")
+                phase = nxt.phase
             spec = store.begin_trial(session_id)
             if spec is None:
                 break
@@ -460,6 +468,13 @@ def _run_trials(run: SessionRun, segmenter, make_player) -> dict:
             if not go_on:
                 say("  the experimenter stopped the session; continue it with resume=true")
                 raise SessionStopped("experimenter")
+            if (spec.is_last_of_block and outcome.kind != "aborted" and spec.rest_after_s > 0
+                    and spec.seq < spec.n_trials):
+                say(f"  rest of {spec.rest_after_s:.0f} s before the next block")
+                if not _screen(player, "show_rest", spec.rest_after_s, default=True):
+                    say("  the participant's window was closed during the rest; continue the "
+                        "session with resume=true")
+                    raise SessionStopped("window_closed")
         session = store.session(session_id)
         remaining = store.next_unfinished_trial(session_id)
         if remaining is None and session.status == "running":
@@ -468,12 +483,20 @@ def _run_trials(run: SessionRun, segmenter, make_player) -> dict:
             store.checkpoint()
             kill_point("checkpoint_done")
             say(f"{cfg.participant}: session {session.number} finished")
+            _screen(player, "show_end")
     except SessionStopped:
         return {"participant": cfg.participant, "session": store.session(session_id).number,
                 "trials_run": done, "stopped": True}
     finally:
         player.close()
     return {"participant": cfg.participant, "session": session.number, "trials_run": done}
+
+
+def _screen(player, name: str, *args, default=None):
+    """Show one of the participant's screens (``show_instructions``, ``show_rest``,
+    ``show_end``, ...) where the player has them (a scripted player in a test may not)."""
+    show = getattr(player, name, None)
+    return default if show is None else show(*args)
 
 
 def _elapsed_and_left(elapsed: float, done: int, spec) -> str:
@@ -534,9 +557,7 @@ def _take_tlx(run: SessionRun, block: int) -> None:
         entered_by = "participant"
     else:
         run.ensure_prompt_possible()
-        show = getattr(run.player, "show_questionnaire", None)
-        if show is not None:   # the participant's window says a form is being taken
-            show(block)
+        _screen(run.player, "show_questionnaire", block)   # the window says a form is taken
         form = run_form(rng, ask=run.ask, out=run.out, title=title, spec=spec)
         entered_by = "experimenter"
     if form is None:

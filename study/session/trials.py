@@ -209,6 +209,10 @@ class StationTrials:
 
     def show_instructions(self, phase: str) -> bool:
         st = self.station()
+        if not self.operator_cfg.window.instruction_screens:   # shown, not waited on
+            st.show_phase_screen("instructions", phase=phase)
+            self._welcomed = True
+            return True
         go_on = st.instructions_screens(phase, welcome=not self._welcomed)
         self._welcomed = True
         return go_on

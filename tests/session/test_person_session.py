@@ -3,7 +3,8 @@ scripted: consent comes before every other question, an interrupted NASA-TLX for
 session (KeyboardInterrupt; asked first on resume), and nothing is recorded before consent.
 
 The participant's window runs under SDL's dummy driver (tests/conftest.py); each trial times out
-after half a second of simulated time, so no key input is needed."""
+after half a second of simulated time, so no key input is needed; the forms are taken at the
+experimenter's prompt (the on-screen form is tested in tests/station/test_tlx_screen.py)."""
 import io
 
 import pytest
@@ -16,7 +17,9 @@ from study.storage import StudyStore
 
 ONE_BLOCK = ["protocol.blocks=[{phase:test,condition:unassisted,trials:1,tlx:true}]"]
 PERSON = ["operator=keyboard", "operator.window.ready_screen=false",
-          "operator.window.complete_screen=false", "operator.window.width=160",
+          "operator.window.complete_screen=false",
+          "operator.window.instruction_screens=false", "protocol.tlx.where=experimenter_prompt",
+          "operator.window.width=160",
           "operator.window.height=120", "operator.window.render_width=160",
           "operator.window.render_height=120", "apparatus.frames.enabled=false",
           "apparatus.realtime=false", "apparatus.task.timeout_s=0.5"]

@@ -154,6 +154,9 @@ class StationWindowConfig:
     #: Wait on a "ready" screen before each trial, and a "trial complete" screen after it.
     ready_screen: bool = True
     complete_screen: bool = True
+    #: Wait on the welcome and per-phase instruction screens (and for ready after a rest); off
+    #: for an unattended window, where they are shown without waiting.
+    instruction_screens: bool = True
     title: str = "Teleoperation station"
 
     def __post_init__(self) -> None:
