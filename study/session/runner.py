@@ -15,6 +15,7 @@ import re
 import sys
 import time
 from dataclasses import asdict, dataclass, field, replace
+from functools import partial
 from pathlib import Path
 from typing import Any, Callable, Optional
 
@@ -77,6 +78,14 @@ class RunConfig:
     #: Read the experimenter's answers (consent, participant fields, NASA-TLX at the prompt)
     #: from a pipe or file instead of a terminal, as ``study tlx`` does (a rehearsal, a script).
     allow_piped_input: bool = False
+    #: Rehearse a person's session: a scripted participant presses the keys in the real window
+    #: (screens, trials, the on-screen NASA-TLX), with ``operator=keyboard``. Its records go to
+    #: the study ``<study>-rehearsal``, never to the study itself; assisted trials use the
+    #: study's own segmenter model.
+    rehearse: bool = False
+    #: In a rehearsal: how long each waiting screen stays up before the scripted participant
+    #: goes on, s, [0, 60] (its form keys come at a tenth of it).
+    rehearse_pace_s: float = 1.0
 
     def __post_init__(self) -> None:
         check_study_name(self.study)
@@ -97,10 +106,30 @@ class RunConfig:
         require(self.consent in ("", "confirmed"), "consent", self.consent,
                  "allowed: confirmed (the experimenter confirmed informed consent)")
         require(0 <= self.skill_sd <= 1, "skill_sd", self.skill_sd, "must be in [0, 1]")
+        require_finite_range("rehearse_pace_s", self.rehearse_pace_s, 0, 60, unit="s")
+        if self.rehearse:
+            kind = getattr(self.operator, "kind", "")
+            require(kind == "keyboard", "rehearse", self.rehearse,
+                    f"a rehearsal's scripted participant presses keys: use it with "
+                    f"operator=keyboard (not operator={kind})")
+            require(len(rehearsal_study(self.study)) <= 64, "study", self.study,
+                    f"too long for its rehearsal study {rehearsal_study(self.study)!r} "
+                    f"(at most 64 characters)")
 
     @property
     def synthetic(self) -> bool:
         return getattr(self.operator, "kind", "") == "synthetic"
+
+
+def rehearsal_study(study: str) -> str:
+    """The study a rehearsal of ``study`` records into: ``<study>-rehearsal``."""
+    return f"{study}-rehearsal"
+
+
+def rehearsal_config(cfg: RunConfig) -> RunConfig:
+    """A rehearsal's config: its records in :func:`rehearsal_study`, the study's own model."""
+    return replace(cfg, study=rehearsal_study(cfg.study), model=cfg.model or str(model_path(cfg)),
+                   rehearse=False)   # the rehearsal's player is made with its pace
 
 
 def default_index(participant: str) -> int:
@@ -169,13 +198,19 @@ def run_participant(cfg: RunConfig, *, ask=input, out=None,
     check_participant_id(cfg.participant, cfg.protocol.participant_id_pattern)
     out = out or sys.stdout
     say = (lambda s: print(s, file=out, flush=True)) if cfg.verbose else (lambda s: None)
+    make_player = player or default_player
+    if cfg.rehearse:
+        if player is None:
+            make_player = partial(default_player, rehearse_pace_s=cfg.rehearse_pace_s)
+        cfg = rehearsal_config(cfg)
+        say(f"rehearsal: a scripted participant presses the keys in the window; its records go "
+            f"to study {cfg.study}")
     index = cfg.participant_index if cfg.participant_index is not None else \
         default_index(cfg.participant)
     if cfg.resume and not (Path(cfg.storage.root) / cfg.study / DB_NAME).is_file():
         raise UserError(f"participant {cfg.participant} has no session to resume in study "
                         f"{cfg.study} (never enrolled); the study has no records under "
                         f"{cfg.storage.root} yet: run without resume=true to enrol them")
-    make_player = player or default_player
     if not cfg.synthetic and player is None:
         # a person's session: fail before anything is asked or recorded when no screen opens
         from study.station import require_display
@@ -381,7 +416,8 @@ def _snapshot(cfg: RunConfig) -> dict:
     return d
 
 
-def default_player(cfg: RunConfig, participant, out) -> TrialPlayer:
+def default_player(cfg: RunConfig, participant, out, *,
+                   rehearse_pace_s: Optional[float] = None) -> TrialPlayer:
     """The player of a participant's trials: the simulator for a synthetic participant (with the
     participant's skill), the station for a person.
 
@@ -392,6 +428,9 @@ def default_player(cfg: RunConfig, participant, out) -> TrialPlayer:
         The enrolled participant (its index sets a synthetic participant's skill).
     out : file
         Where a person's experimenter view goes.
+    rehearse_pace_s : float, optional
+        A rehearsal: a scripted participant presses the person's keys, each waiting screen up
+        for this long (:class:`study.station.rehearsal.RehearsalParticipant`).
 
     Returns
     -------
@@ -400,8 +439,14 @@ def default_player(cfg: RunConfig, participant, out) -> TrialPlayer:
     if cfg.synthetic:
         skill = cfg.operator.skill * synthetic_skill(cfg.seed, participant.index, cfg.skill_sd)
         return SimulatedTrials(cfg.apparatus, replace(cfg.operator, skill=skill))
+    rehearsal = None
+    if rehearse_pace_s is not None:
+        from study.station.rehearsal import RehearsalParticipant
+
+        rehearsal = RehearsalParticipant([cfg.seed, participant.index], pace_s=rehearse_pace_s)
     return StationTrials(cfg.apparatus, cfg.operator, out=out,
-                         experimenter_view=cfg.experimenter_view, protocol=cfg.protocol)
+                         experimenter_view=cfg.experimenter_view, protocol=cfg.protocol,
+                         rehearsal=rehearsal)
 
 
 @dataclass

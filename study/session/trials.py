@@ -148,6 +148,14 @@ class SimulatedTrials:
         self.apparatus.close()
 
 
+def _both(first, second):
+    """One step callback calling two."""
+    def on_step(t, info):
+        first(t, info)
+        second(t, info)
+    return on_step
+
+
 class StationTrials:
     """Trials of a person at the station: the ready screen, "trial k of n", the trial in the
     participant's window paced to real time, the trial-complete screen. The segmenter runs in its
@@ -165,6 +173,9 @@ class StationTrials:
     protocol : ProtocolConfig, optional
         The study's protocol: the participant's texts (``instructions``) and whether the
         assistance's state is shown (``show_assistance_state``); the defaults without it.
+    rehearsal : RehearsalParticipant, optional
+        A scripted participant who presses the keys (``study run ... rehearse=true``): every
+        screen, trial and on-screen form as at a real session, its keys posted into the window.
 
     Raises
     ------
@@ -174,7 +185,7 @@ class StationTrials:
     """
 
     def __init__(self, apparatus_cfg, operator_cfg, *, out, experimenter_view: bool = True,
-                 protocol=None) -> None:
+                 protocol=None, rehearsal=None) -> None:
         from study.sim.apparatus import Apparatus
         from study.station import require_display
 
@@ -185,6 +196,7 @@ class StationTrials:
         self.experimenter_view = experimenter_view
         self.instructions = getattr(protocol, "instructions", None)
         self.show_assistance_state = bool(getattr(protocol, "show_assistance_state", False))
+        self.rehearsal = rehearsal
         self._welcomed = False
 
     def station(self):
@@ -197,6 +209,7 @@ class StationTrials:
             st._instructions_of = self
         st.show_assistance_state = self.show_assistance_state
         st.experimenter = self._note
+        st.autopilot = self.rehearsal
         return st
 
     def _note(self, line: str) -> None:
@@ -246,13 +259,20 @@ class StationTrials:
                          f"twice: abort the trial")
             view.begin(f"{ep.extra['participant']} trial {trial.seq} of {trial.n_trials} "
                        f"({trial.phase}, {ep.condition})")
+        on_step = None if view is None else view.on_step
+        release = None
+        if self.rehearsal is not None:   # the scripted participant's keys, step by step
+            drive, release = self.rehearsal.trial_driver(self.apparatus, st, self.operator_cfg,
+                                                         ep.origin, ep.target)
+            on_step = drive if view is None else _both(view.on_step, drive)
         record: Optional[TrialResult] = None
         try:
             record, go_on = run_station_trial(
                 self.apparatus, ep, operator, assist, trial.segmenter, k=trial.seq,
-                n=trial.n_trials, on_step=None if view is None else view.on_step,
-                phase=trial.phase)
+                n=trial.n_trials, on_step=on_step, phase=trial.phase)
         finally:
+            if release is not None:
+                release()
             self._view = None
             if view is not None:
                 o = None if record is None else record.outcome

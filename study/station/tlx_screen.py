@@ -377,6 +377,8 @@ class ScreenForm:
         try:
             while True:
                 self._announce()
+                if st.autopilot is not None:   # a rehearsal's scripted participant
+                    st.autopilot.on_form(self)
                 if dirty:
                     self.draw()
                     pygame.display.flip()

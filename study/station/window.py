@@ -111,6 +111,10 @@ class Station:
         self.cfg = cfg
         self.wcfg = cfg.window
         self.max_wait_s = max_wait_s
+        #: A rehearsal's scripted participant (:class:`study.station.rehearsal.
+        #: RehearsalParticipant`): its keys go into this window's queue; None at a real session.
+        self.autopilot = None
+        self.waits = 0   # waits begun, so the autopilot knows a new screen from the last one
         require_display(cfg.kind)
         flags = 0
         if self.wcfg.resizable:
@@ -447,9 +451,13 @@ class Station:
 
     def wait(self, draw: Callable[[], None], handle: Callable[[list[str]], Optional[str]],
              hz: float = 30.0) -> str:
-        """Show ``draw`` and pump events until ``handle(actions)`` returns a result."""
+        """Show ``draw`` and pump events until ``handle(actions)`` returns a result (a
+        rehearsal's scripted participant, :attr:`autopilot`, presses its keys here)."""
         t0 = time.perf_counter()
+        self.waits += 1
         while True:
+            if self.autopilot is not None:
+                self.autopilot.on_wait(self, time.perf_counter() - t0)
             draw()
             res = handle(self.pump())
             if res is not None:

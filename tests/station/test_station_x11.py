@@ -142,3 +142,44 @@ def test_a_session_without_a_screen_stops_before_anything_is_asked(tmp_path, dis
     assert ("neither DISPLAY nor WAYLAND_DISPLAY is set" if display is None
             else f"DISPLAY='{display}' could not be opened") in last
     assert r.stdout == "" and not (tmp_path / "studies").exists()
+
+
+@pytest.mark.slow
+def test_a_rehearsal_from_the_command_line_with_piped_answers(xserver, tmp_path):
+    """`study run ... operator=keyboard rehearse=true allow_piped_input=true` as a lab rehearses:
+    the experimenter's answers (consent, the participant fields) come from a pipe, the scripted
+    participant presses every key in the real window (screens, the trial, the on-screen
+    NASA-TLX), and the records land in the rehearsal's study, completed."""
+    env = xserver.env(MUJOCO_GL="egl", PYOPENGL_PLATFORM="egl")
+    answers = tmp_path / "answers.txt"
+    answers.write_text("yes\n1\n1\n1\n1\n")   # consent, then each field's first choice
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "study.cli", "run", "study=pilot", "participant=P01",
+         "operator=keyboard", "rehearse=true", "rehearse_pace_s=0.2", "allow_piped_input=true",
+         "apparatus.frames.enabled=false", "apparatus.realtime=false",
+         "protocol.blocks=[{phase:test,condition:unassisted,trials:1,tlx:true}]"],
+        cwd=tmp_path, env=env, stdin=answers.open(), stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE, text=True)
+    try:
+        win = xserver.window_of(proc, timeout=120)
+        time.sleep(0.5)
+        shot = xserver.screenshot(win)
+        assert shot.shape[:2] == (480, 640) and shot.std() > 5   # a page, not a blank window
+        out, err = proc.communicate(timeout=240)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.communicate()
+    assert proc.returncode == 0, err
+    assert "records go to study pilot-rehearsal" in out
+    assert "P01: session 1 finished" in out
+    from study.storage import StudyStore
+
+    assert not (tmp_path / "studies" / "pilot").exists()
+    with StudyStore.open(tmp_path / "studies", "pilot-rehearsal", create=False) as store:
+        trials = store.trials_table()
+        (form,) = store.tlx_table().itertuples()
+        participant = store.get_participant("P01")
+    assert list(trials.outcome) == ["success"]
+    assert form.entered_by == "participant" and 0 <= form.wwl <= 100
+    assert participant.consent_method == "prompt" and participant.metadata["handedness"]

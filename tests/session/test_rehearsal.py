@@ -1,0 +1,64 @@
+"""A rehearsal of a person's session (`study run ... operator=keyboard rehearse=true`): a
+scripted participant presses every key in the real window (SDL's dummy driver here; the window
+under a real X server is tested in tests/station/test_station_x11.py), through every screen, both
+trials and the on-screen NASA-TLX; the records go to the rehearsal's own study."""
+import io
+
+import pytest
+from harness_helpers import scripted_answers
+
+from contracts.errors import ConfigError
+from study.config import compose, to_object
+from study.session.runner import default_player, run_participant
+from study.storage import StudyStore
+
+BLOCKS = ("protocol.blocks=[{phase:familiarisation,condition:unassisted,trials:1,tlx:false},"
+          "{phase:test,condition:unassisted,trials:1,tlx:true}]")
+REHEARSAL = ["operator=keyboard", "rehearse=true", "rehearse_pace_s=0", "consent=confirmed",
+             "+metadata.age_band=18-24", "+metadata.handedness=right",
+             "+metadata.surgical_experience=none", "+metadata.teleoperation_experience=none",
+             "operator.window.width=320", "operator.window.height=240",
+             "operator.window.render_width=160", "operator.window.render_height=120",
+             "apparatus.frames.enabled=false", "apparatus.realtime=false",
+             "protocol.rest_between_blocks_s=1", BLOCKS]
+
+
+def _cfg(tmp_path, *extra):
+    return to_object(compose("run", ["study=pilot", "participant=P01",
+                                     f"storage.root={tmp_path}", *REHEARSAL, *extra]), "run")
+
+
+def test_a_rehearsal_runs_the_whole_session_through_the_window(tmp_path):
+    made = {}
+
+    def make(cfg, participant, out):
+        made["player"] = default_player(cfg, participant, out, rehearse_pace_s=0.0)
+        return made["player"]
+
+    out = io.StringIO()
+    res = run_participant(_cfg(tmp_path), player=make, ask=scripted_answers([]), out=out)
+    text = out.getvalue()
+    assert "records go to study pilot-rehearsal" in text
+    assert res["trials_run"] == 2
+    assert not (tmp_path / "pilot").exists()          # nothing in the study itself
+    rehearsal = made["player"].rehearsal
+    assert rehearsal.ready_presses >= 6   # welcome, 2 instructions, 2 ready, 2 complete screens
+    with StudyStore.open(tmp_path, "pilot-rehearsal", create=False) as store:
+        trials = store.trials_table()
+        session = store.latest_session("P01")
+        (form,) = store.tlx_forms(session.id, 2)
+    assert session.status == "completed"
+    assert list(trials.outcome) == ["success", "success"]
+    assert (trials.orientation_corrections > 0).all()       # measured from the recording
+    (answered,) = rehearsal.answers
+    assert form["entered_by"] == "participant"
+    assert {k: form[k] for k in answered["ratings"]} == answered["ratings"]
+    assert "NASA-TLX block 2: review" in text              # the terminal follows the form
+
+
+def test_a_rehearsal_needs_the_keyboard():
+    with pytest.raises(ConfigError, match=r"^rehearse=True is invalid: a rehearsal's scripted "
+                                        r"participant presses keys: use it with "
+                                        r"operator=keyboard \(not operator=gamepad\)"):
+        to_object(compose("run", ["study=pilot", "participant=P01", "operator=gamepad",
+                                  "rehearse=true"]), "run")
