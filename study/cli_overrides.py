@@ -9,7 +9,7 @@ from __future__ import annotations
 import argparse
 import itertools
 import re
-from contextlib import contextmanager
+from contextlib import closing, contextmanager
 from pathlib import Path
 from dataclasses import dataclass, field
 from typing import Any, Callable, Iterator, Optional, Sequence
@@ -150,7 +150,7 @@ def remember_protocol(verb: str, overrides: list[str]) -> list[str]:
     if not db.is_file():
         return overrides
     try:
-        with sqlite3.connect(f"file:{db}?mode=ro", uri=True, timeout=5) as c:
+        with closing(sqlite3.connect(f"file:{db}?mode=ro", uri=True, timeout=5)) as c:
             row = c.execute("SELECT protocol FROM sessions ORDER BY id LIMIT 1").fetchone()
     except sqlite3.Error:
         return overrides  # the runner reports a damaged database

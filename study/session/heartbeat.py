@@ -8,6 +8,7 @@ import sqlite3
 import threading
 from pathlib import Path
 
+from study.storage.database import connect
 from study.storage.ownership import HEARTBEAT_S, beat
 
 
@@ -39,12 +40,11 @@ class Heartbeat:
         return self
 
     def _run(self) -> None:
-        try:
-            conn = sqlite3.connect(str(self.db_path), timeout=30.0, isolation_level=None)
-        except sqlite3.Error:
+        try:   # registered as this process's connection (study.storage.database)
+            conn = connect(self.db_path, 30.0)
+        except Exception:   # sqlite3.Error, a read-only folder: the owner check still holds
             return
         try:
-            conn.execute("PRAGMA busy_timeout = 30000")
             while not self._stop.wait(self.interval_s):
                 try:
                     if not beat(conn, self.session_id, self.token):

@@ -12,12 +12,21 @@ tables are missing is refused as it is, byte for byte, before anything connects 
 (which would rewrite its header). What decides is the file's 100-byte header (the SQLite magic,
 ``application_id``, schema cookie), or, while a ``-wal`` file holds frames the header may not yet
 reflect, a read-only query.
+
+Those bytes are read only while this process holds no connection to the file. Closing a file
+descriptor drops every POSIX lock the process holds on that file, SQLite's included ("How To
+Corrupt An SQLite Database File", section 2.2): another process could then take the database
+as unused, checkpoint and remove its ``-wal`` while this one still reads through its wal-index,
+and the database reads as malformed. :func:`connect` registers each connection it opens until it
+is closed, and every connection the harness opens is closed explicitly (a ``sqlite3``
+connection used as a context manager is only committed, and left to the garbage collector).
 """
 from __future__ import annotations
 
 import json
 import os
 import sqlite3
+import threading
 import uuid
 from contextlib import contextmanager
 from functools import lru_cache
@@ -56,6 +65,31 @@ class StudyDb:
 # ------------------------------------------------------------------------------------------------
 # Connecting and migrating
 # ------------------------------------------------------------------------------------------------
+#: This process's connections to each study database (its real path), until they are closed.
+_OPEN: dict[str, list[sqlite3.Connection]] = {}
+_OPEN_LOCK = threading.Lock()
+
+
+def _is_open(conn: sqlite3.Connection) -> bool:
+    try:
+        conn.total_changes
+    except sqlite3.ProgrammingError:   # closed
+        return False
+    return True
+
+
+def has_open_connection(path: Path) -> bool:
+    """Whether this process has a connection (from :func:`connect`) to ``path`` still open."""
+    key = os.path.realpath(path)
+    with _OPEN_LOCK:
+        live = [c for c in _OPEN.get(key, []) if _is_open(c)]
+        if live:
+            _OPEN[key] = live
+        else:
+            _OPEN.pop(key, None)
+        return bool(live)
+
+
 def connect(path: Path, busy_timeout_s: float) -> sqlite3.Connection:
     """Open ``path`` in autocommit mode (transactions are explicit) with rows as
     :class:`sqlite3.Row`, WAL journal, ``synchronous=FULL``, foreign keys and the busy timeout.
@@ -81,6 +115,8 @@ def connect(path: Path, busy_timeout_s: float) -> sqlite3.Connection:
         conn.close()
         raise StorageError(f"{path}: cannot switch the database to WAL mode (got {mode!r})")
     conn.execute("PRAGMA synchronous = FULL")
+    with _OPEN_LOCK:
+        _OPEN.setdefault(os.path.realpath(path), []).append(conn)
     return conn
 
 
@@ -131,6 +167,8 @@ def inspect_file(path: Path) -> str:
     StorageError
         The file is not SQLite, or is SQLite of another application.
     """
+    if has_open_connection(path):
+        return STUDY   # checked when this process first opened it; reading it would unlock it
     try:
         with open(path, "rb") as fh:
             header = fh.read(100)
