@@ -304,6 +304,9 @@ def _preflight_run(cfg) -> None:
     """A person's session needs a screen, and assisted conditions the study's segmenter model:
     both are known before the station (pygame, mujoco) or torch is imported. The runner checks
     both again (:func:`study.station.require_display` also tries to open the display)."""
+    from pathlib import Path
+
+    from contracts.files import DB_NAME
     from study.display_probe import no_screen_reason
     from study.errors import UserError
     from study.session.conditions import needs_segmenter
@@ -314,6 +317,8 @@ def _preflight_run(cfg) -> None:
         raise UserError(f"operator={cfg.operator.kind} needs a screen for the participant's "
                         f"window, and none could be opened ({reason}): run it in the station's "
                         "desktop session, or under a virtual X server (xvfb-run)")
+    if (Path(cfg.storage.root) / cfg.study / DB_NAME).exists():
+        return   # a study under way: its stored protocol is checked first, then the model
     conditions = sorted({b.condition for b in cfg.protocol.blocks})
     if needs_segmenter(conditions) and not model_path(cfg).exists():
         raise UserError(f"no segmenter model at {model_path(cfg)}: assisted trials need one; "

@@ -4,9 +4,9 @@ committed it, with the recovery in the audit log. ``study run ... resume=true`` 
 it records the attempt in progress as aborted; ``study verify repair=true`` recovers too.
 
 The file is the trial: its outcome and completion time are the manifest's, its measures are
-computed from its arrays (``study.sim.measures``), its SHA-256 is taken before and after it is checked, and
-the attempt's times are the file's (its written time, less the trial's wall time for a start that
-was lost)."""
+computed from its arrays (``study.sim.measures``), its SHA-256 is taken before and after it is
+checked, and the attempt's times are the file's (its written time, less the trial's wall time for
+a start that was lost)."""
 from __future__ import annotations
 
 from dataclasses import dataclass, field

@@ -21,7 +21,7 @@ from study.station.session import run_station_trial
 from study.station.window import Station, StationTimeout, require_display, shared_station
 
 __all__ = [
-    "AsyncSegmenter", "DeviceOperator", "device_operator", "GamepadInput", "Intent", "KeyboardInput",
-    "NetworkInput", "NetworkSender", "PausableClock", "Station", "StationTimeout",
+    "AsyncSegmenter", "DeviceOperator", "device_operator", "GamepadInput", "Intent",
+    "KeyboardInput", "NetworkInput", "NetworkSender", "PausableClock", "Station", "StationTimeout",
     "require_display", "resolve_key_map", "run_station_trial", "shared_station", "view_axes",
 ]

@@ -1,8 +1,8 @@
 """The network command message: what an external device (a haptic master, a ROS bridge) sends to
 the station over UDP, one message per datagram. Version 1.
 
-A message carries the same command an operator returns (:class:`contracts.interfaces.Command`), in the
-world frame and SI units, plus a sequence number and, optionally, the sender's clock:
+A message carries the same command an operator returns (:class:`contracts.interfaces.Command`), in
+the world frame and SI units, plus a sequence number and, optionally, the sender's clock:
 
 JSON (UTF-8, one object, at most ``MAX_DATAGRAM`` bytes; unknown keys are malformed)::
 

@@ -3,8 +3,8 @@
 Per control step :meth:`DeviceOperator.act` (1) shows a view frame when one is due (every
 ``round(control_hz / display_hz)`` steps, so the frame rate is steady; on the wall clock, a due
 frame is dropped while the loop is more than two steps behind, at most two in a row, so a busy
-machine slows the view rather than the tool: counted in ``view_frames_skipped``), (2) reads the window's
-events and the network, as late as possible before the step, (3) handles the experimenter's
+machine slows the view rather than the tool: counted in ``view_frames_skipped``), (2) reads the
+window's events and the network, as late as possible before the step, (3) handles the experimenter's
 controls (pause, abort) and an unplugged gamepad (pause, with a message), and (4) returns the
 command. A key released before step k gives a zero command at step k.
 

@@ -484,7 +484,7 @@ class ScreenForm:
         pygame.draw.line(self.st.screen, RULE, (m, 60 * u), (W - m, 60 * u), max(1, int(u)))
 
     def _footer(self, lay, hint: str) -> None:
-        u, m, W, H = lay["u"], lay["m"], lay["W"], lay["H"]
+        u, m, W = lay["u"], lay["m"], lay["W"]
         y = self._paragraph(hint, 18 * u, FAINT, m, 356 * u, W - 2 * m, center=True)
         if self.abort_asked:
             text = "Press Escape again to stop the form (nothing is saved); any other key goes on"
@@ -576,7 +576,7 @@ class ScreenForm:
         self._button(lay["next"], "Next", enabled=chosen is not None, primary=True)
 
     def _draw_review(self, lay) -> None:
-        u, m, W = lay["u"], lay["m"], lay["W"]
+        u, m = lay["u"], lay["m"]
         self._blit("Your answers", 30 * u, INK, (m, 72 * u), bold=True)
         done = (f"; the {N_PAIRS} comparisons are done" if self.pairs else "")
         self._blit(f"Check them{done}.", 19 * u, FAINT, (m + 190 * u, 80 * u))

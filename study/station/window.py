@@ -3,9 +3,10 @@ overlay, the ready / paused / trial-complete screens, the help overlay (the devi
 drawn, :mod:`study.station.legend`) and the session's phase screens (welcome and instructions,
 rest, questionnaire, end: :meth:`Station.show_phase_screen`), their texts from the protocol
 (``protocol.instructions``). Only participant text is drawn here: outcomes, reasons and the
-experimenter's keys go to :attr:`Station.experimenter` (the terminal). Events are read here and routed to the
-input sources; the control actions they produce (ready, pause, abort, quit, disconnected) go back
-to the caller, which owns the trial's state (:class:`study.station.operator.DeviceOperator`).
+experimenter's keys go to :attr:`Station.experimenter` (the terminal). Events are read here and
+routed to the input sources; the control actions they produce (ready, pause, abort, quit,
+disconnected) go back to the caller, which owns the trial's state
+(:class:`study.station.operator.DeviceOperator`).
 
 The view is rendered from the apparatus's model and data with the endoscope camera, by a renderer
 of the window's own size: ``Apparatus.render`` recreates its renderer whenever the size changes, so
@@ -647,7 +648,7 @@ class Station:
         rgba[mk["centre"]] = MARK_CENTRE
         mk["shown"] = state
 
-    # --- pages and the session's phase screens -----------------------------------------------------
+    # --- pages and the session's phase screens ------------------------------------------------
     def draw_page(self, title: str, body: str = "", footer: Iterable[tuple[str, tuple]] = (),
                   legend: bool = False, note: str = "", big_note: bool = False) -> None:
         """A full page (no view behind it): a title, wrapped text, optionally the controls

@@ -10,6 +10,8 @@ from harness_helpers import scripted_answers
 from contracts.errors import ConfigError
 from study.config import compose, to_object
 from study.session.runner import default_player, run_participant
+from study.sim.measures import orientation_corrections
+from study.sim.result import read_result
 from study.storage import StudyStore
 
 BLOCKS = ("protocol.blocks=[{phase:familiarisation,condition:unassisted,trials:1,tlx:false},"
@@ -50,6 +52,9 @@ def test_a_rehearsal_runs_the_whole_session_through_the_window(tmp_path):
     assert session.status == "completed"
     assert list(trials.outcome) == ["success", "success"]
     assert (trials.orientation_corrections > 0).all()       # measured from the recording
+    for row in trials.itertuples():     # the same count recomputed from the trial's file
+        result = read_result(tmp_path / "pilot-rehearsal" / row.trial_file, skip=("frames",))
+        assert orientation_corrections(result) == row.orientation_corrections
     (answered,) = rehearsal.answers
     assert form["entered_by"] == "participant"
     assert {k: form[k] for k in answered["ratings"]} == answered["ratings"]

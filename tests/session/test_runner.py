@@ -219,7 +219,8 @@ def test_a_persons_forms_are_asked_after_each_block_and_stored_as_entered(tmp_pa
         asked.append("checked")
 
     answers = form_answers(0, 1) + form_answers(0, 2)
-    res = run_participant(_cfg(tmp_path, "P01", *PERSON), player=make, ask=scripted_answers(answers),
+    res = run_participant(_cfg(tmp_path, "P01", *PERSON), player=make,
+                          ask=scripted_answers(answers),
                           out=io.StringIO(), ensure_prompt_possible=ensure)
     assert res["trials_run"] == 4 and asked                 # prompts were checked possible
     trials, tlx, session = _trials(tmp_path)

@@ -11,6 +11,7 @@ import pytest
 from study.config import compose, to_object
 from study.session.runner import default_player, run_participant
 from study.session.trials import trial_to_play
+from study.sim.measures import orientation_corrections
 from study.storage import StudyStore
 
 ONE_EACH = ("protocol.blocks=[{phase:test,condition:unassisted,trials:1,tlx:false},"
@@ -52,7 +53,7 @@ def test_placebo_is_the_unassisted_trial_exactly(trials):
         player.close()
     assert again.condition == "unassisted" and again.assistance["mode"] == "none"
     assert again.completion_time_s == p.completion_time_s
-    assert again.operator_stats["orientation_corrections"] == p.orientation_corrections
+    assert orientation_corrections(again) == p.orientation_corrections   # from the recording
 
 
 class _Start:
@@ -62,6 +63,7 @@ class _Start:
         self.session_number, self.block, self.trial, self.attempt = 1, row.block, row.trial, 9
         self.peg_from, self.peg_to, self.seed = row.peg_from, row.peg_to, row.seed
         self.condition, self.seq, self.n_trials, self.phase = "unassisted", row.seq, 3, row.phase
+        self.trial_id = f"P01-s1-b{row.block}-t{row.trial}-a9"
 
 
 def test_the_oracle_assistance_turns_the_tool_and_shortens_the_same_trials(trials):

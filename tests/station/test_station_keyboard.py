@@ -81,7 +81,6 @@ def test_holding_moves_continuously_and_release_stops_within_one_step(apparatus,
 
 def test_modes_rotation_and_jaws(apparatus, operator):
     op = operator()
-    st = op.station
     start()
     seen = {}
     n = [0]

@@ -15,7 +15,6 @@ import sys
 import time
 from pathlib import Path
 
-import mujoco
 import numpy as np
 
 from study.protocol.schema import InstructionsConfig
@@ -126,14 +125,14 @@ def main(display: str, out_dir: str) -> None:
 
     # marks: where the pegs' halos are in the view
     rw, rh = cfg.window.render_width, cfg.window.render_height
-    b = acfg.board
     marks = {}
     for name, peg, dx in (("origin", ap.pegs["left"][1], 0.0075),
                           ("target", ap.pegs["right"][2], 0.0075)):
         x, y = project(ap, peg.position + np.array([dx, 0.0, 0.0009]), rw, rh)
         marks[name] = [x * W / rw, y * H / rh]
-    marks["current_rgba"] = [float(v) for v in (ap.model.site_rgba[ap.model.site("mark_left_1").id])]
-    marks["goal_rgba"] = [float(v) for v in (ap.model.site_rgba[ap.model.site("mark_right_2").id])]
+    rgba = ap.model.site_rgba
+    marks["current_rgba"] = [float(v) for v in rgba[ap.model.site("mark_left_1").id]]
+    marks["goal_rgba"] = [float(v) for v in rgba[ap.model.site("mark_right_2").id]]
 
     # the same view with apparatus.view.mark_target off
     st.close()
