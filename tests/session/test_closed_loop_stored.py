@@ -1,21 +1,16 @@
 """The closed-loop measures stored when a trial ends are what the report shows: the same rows as
 computing them from the trial files; trials stored without them, or with another tolerance, are
 computed from their files."""
-import sys
-from pathlib import Path
-
 import numpy as np
 import pandas as pd
 import pytest
+from harness_helpers import enroll_and_start, make_record
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "helpers"))
-from harness_helpers import enroll_and_start, make_record  # noqa: E402
-
-from contracts.outcomes import SUCCESS  # noqa: E402
-from study.closed_loop import stored_measures, study_closed_loop  # noqa: E402
-from study.sim.activations import ClosedLoopMeasures  # noqa: E402
-from study.storage import StudyStore  # noqa: E402
-from study.trialfile import write_and_verify  # noqa: E402
+from contracts.outcomes import SUCCESS
+from study.closed_loop import stored_measures, study_closed_loop
+from study.sim.activations import ClosedLoopMeasures
+from study.storage import StudyStore
+from study.trialfile import write_and_verify
 
 
 def _streams(rec, rng, n_frames):

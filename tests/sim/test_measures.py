@@ -110,10 +110,6 @@ def test_trials_recorded_before_the_measures_are_recomputed_on_read(apparatus, t
                                                                     monkeypatch):
     """A stored row without measures_version has its measures recomputed from its trial file
     (study.measures_read, what report and export read); a row with it is read as stored."""
-    import sys
-    from pathlib import Path
-
-    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "helpers"))
     from harness_helpers import enroll_and_start
 
     from contracts.outcomes import SUCCESS
