@@ -4,7 +4,8 @@
 ``study`` or ``segmenter``, so it can be used and tested alone (and on data gathered elsewhere).
 One module, one job:
 
-- :mod:`analysis.schema`: the tidy table columns and their validators (the basis of ``study import``)
+- :mod:`analysis.schema`: the tidy table columns and their validators (the basis of
+  ``study import``)
 - :mod:`analysis.units`: one value per participant per condition, and what was excluded and why
 - :mod:`analysis.stats`: each test one function, one tidy row out; Holm; power; APA sentences
 - :mod:`analysis.compare`: the analysis plan (which tests, which Holm families)

@@ -34,13 +34,15 @@ def _segmentation(rng: np.random.Generator) -> dict:
                         "prediction_s": rng.normal(5e-4, 5e-5, 2000).clip(1e-5),
                         "delivery_s": rng.normal(2e-4, 2e-5, 2000).clip(1e-5)})
     acc = pd.DataFrame({"split": ["training"] * 9 + ["testing"] * 5,
-                        "accuracy": np.r_[rng.normal(0.885, 0.025, 9), rng.normal(0.853, 0.016, 5)]})
+                        "accuracy": np.r_[rng.normal(0.885, 0.025, 9),
+                                          rng.normal(0.853, 0.016, 5)]})
     return dict(model="bench", accuracy=acc, latency=lat,
                 timeline=dict(truth=truth, predicted=pred, times=np.arange(truth.size) / 10.0,
                               segments=[f"segment_{i}" for i in range(9)]))
 
 
-def run(participants: int = 200, out: Path | None = None, repeat: int = 1, seed: int = 0) -> list[float]:
+def run(participants: int = 200, out: Path | None = None, repeat: int = 1,
+        seed: int = 0) -> list[float]:
     rng = np.random.default_rng(seed)
     trials, tlx = synthetic_study(participants, rng=rng)
     seg = _segmentation(rng)
@@ -52,21 +54,24 @@ def run(participants: int = 200, out: Path | None = None, repeat: int = 1, seed:
             t0 = time.perf_counter()
             write_report(target, trials, tlx, prov, seg, overwrite=True)
             times.append(time.perf_counter() - t0)
-        print(f"run {k + 1}: write_report for {participants} participants x {len(trials) // participants} trials "
-              f"({len(trials)} trials, {len(tlx)} TLX forms): {times[-1]:.2f} s", flush=True)
+        print(f"run {k + 1}: write_report for {participants} participants x "
+              f"{len(trials) // participants} trials ({len(trials)} trials, "
+              f"{len(tlx)} TLX forms): {times[-1]:.2f} s", flush=True)
     return times
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m analysis.bench_report", description=__doc__.splitlines()[0])
+    ap = argparse.ArgumentParser(prog="python -m analysis.bench_report",
+                                 description=__doc__.splitlines()[0])
     ap.add_argument("--participants", type=int, default=200)
     ap.add_argument("--repeat", type=int, default=3)
-    ap.add_argument("--out", type=Path, default=None, help="keep the reports here (default: temporary)")
+    ap.add_argument("--out", type=Path, default=None,
+                    help="keep the reports here (default: temporary)")
     args = ap.parse_args(argv)
     times = run(args.participants, args.out, args.repeat)
     best, med = min(times), statistics.median(times)
-    print(f"best {best:.2f} s, median {med:.2f} s over {len(times)} run(s); target < {TARGET_S:.0f} s: "
-          f"{'met' if med < TARGET_S else 'NOT met'}")
+    print(f"best {best:.2f} s, median {med:.2f} s over {len(times)} run(s); target < "
+          f"{TARGET_S:.0f} s: {'met' if med < TARGET_S else 'NOT met'}")
     return 0
 
 

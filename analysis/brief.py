@@ -72,12 +72,13 @@ def families_sentence(comparisons: list[str], *, reference: str = REFERENCE,
     sign = "differences are condition minus unassisted, so a negative difference means lower " \
            "with that condition."
     if PRIMARY_COMPARISON in comparisons:
-        text = (f"Primary family (Holm-corrected): the paired t-tests on completion time and {workload}, "
-                f"{PRIMARY_COMPARISON} vs {reference}")
+        text = ("Primary family (Holm-corrected): the paired t-tests on completion time and "
+                f"{workload}, {PRIMARY_COMPARISON} vs {reference}")
         others = [c for c in comparisons if c != PRIMARY_COMPARISON]
         if others:
-            text += f"; the same tests of {', '.join(others)} vs {reference} are in the secondary family"
+            text += (f"; the same tests of {', '.join(others)} vs {reference} are in the "
+                     "secondary family")
         return text + "; " + sign
     return ("This study has no assisted condition, so its primary family is empty: the paired "
-            f"t-tests on completion time and {workload} of every comparison are Holm-corrected within the "
-            "secondary family (every paired t-test); " + sign)
+            f"t-tests on completion time and {workload} of every comparison are Holm-corrected "
+            "within the secondary family (every paired t-test); " + sign)

@@ -323,7 +323,8 @@ def population_effects(population: Population) -> dict:
     random structure)."""
     out = {}
     for (c, m), d in population.differences.items():
-        out[(c, m, "paired_t", NO_RANDOM)] = float(np.nanmean(d)) if np.any(~np.isnan(d)) else np.nan
+        out[(c, m, "paired_t", NO_RANDOM)] = (float(np.nanmean(d)) if np.any(~np.isnan(d))
+                                              else np.nan)
     everyone = np.arange(population.size)[None, :]
     for random in reml.RANDOM_EFFECTS:
         for c in population.conditions:
@@ -409,7 +410,8 @@ def calibrate(population: Population, *, ns: Sequence[int] = DEFAULT_N, replicat
             row = dict(contrast=f"{c} - {REFERENCE}", role=role_of(c), outcome=m, test=test,
                        random=random, inference=inference, correction=correction, n=n,
                        **rate_row(hits, studies, population.size, d_hits, alpha),
-                       coverage=float(covered[ok].mean()) if correction == "none" and ok.any() else np.nan,
+                       coverage=(float(covered[ok].mean()) if correction == "none" and ok.any()
+                                 else np.nan),
                        population=population.size, population_effect=target, alpha=alpha,
                        seed=int(seed))
             nominal = row["role"] == "type_i" and (correction == "none" or m == FAMILY)
@@ -500,7 +502,8 @@ def predictions(trials: pd.DataFrame, tlx: pd.DataFrame | None, population: Popu
                     preds.setdefault((c, r.outcome, r.correction, int(r.n)), []).append(
                         (r.power, r.power_ci_low, r.power_ci_high, g))
                 if g == 0:
-                    pilot_info[c] = {m: (p["estimate"], p["d_z"]) for m, p in res.pilot["paired"].items()}
+                    pilot_info[c] = {m: (p["estimate"], p["d_z"])
+                                     for m, p in res.pilot["paired"].items()}
             done += 1
             if progress:
                 progress("study power on pilots", done, steps)
@@ -548,8 +551,8 @@ class CalibrateResult:
 
 def calibrate_study(trials: pd.DataFrame, tlx: pd.DataFrame | None, *,
                     ns: Sequence[int] = DEFAULT_N, replicates: int = 1000, alpha: float = 0.05,
-                    seed: int = 0, draw: str = "counterbalanced", pilot_n: int = 4, pilots: int = 10,
-                    power_replicates: int = 2000,
+                    seed: int = 0, draw: str = "counterbalanced", pilot_n: int = 4,
+                    pilots: int = 10, power_replicates: int = 2000,
                     progress: Optional[Callable[[str, int, int], None]] = None) -> CalibrateResult:
     """Calibrate the primary analysis on the population of a study's validated tidy tables.
 

@@ -166,14 +166,15 @@ def _dependence_text(t: pd.DataFrame) -> str:
     return (f"The {reps} replicate studies per n share the population's {pop} members, so they are "
             f"not independent: the rate estimates the average over the population's possible "
             f"studies, whose precision is set by the population's size. The intervals (`ci_low`, "
-            f"`ci_high`) come from a delete-one jackknife over members, conservative by construction, "
-            f"and are never narrower than the Clopper-Pearson interval of the population's disjoint "
-            f"studies (`disjoint_studies`); they are worth as many independent studies as "
-            f"`effective_replicates` (median over the tests: {cells}; never more than the distinct "
-            f"studies drawn, `distinct_studies`). `verdict` says whether the interval exceeds alpha, "
-            f"does not (and rules out {UNDECIDED_FACTOR:g} x alpha), or is undecided. `binomial_low`/`binomial_high` treat the replicates as independent and "
-            f"are too narrow; `disjoint_*` analyse one split of the population into studies that "
-            f"share no member (independent, few).")
+            "`ci_high`) come from a delete-one jackknife over members, conservative by "
+            "construction, and are never narrower than the Clopper-Pearson interval of the "
+            "population's disjoint studies (`disjoint_studies`); they are worth as many "
+            f"independent studies as `effective_replicates` (median over the tests: {cells}; never "
+            "more than the distinct studies drawn, `distinct_studies`). `verdict` says whether the "
+            f"interval exceeds alpha, does not (and rules out {UNDECIDED_FACTOR:g} x alpha), or is "
+            "undecided. `binomial_low`/`binomial_high` treat the replicates as independent and are "
+            "too narrow; `disjoint_*` analyse one split of the population into studies that share "
+            "no member (independent, few).")
 
 
 def _comparison_items(c: pd.DataFrame) -> list[str]:
@@ -188,12 +189,12 @@ def _comparison_items(c: pd.DataFrame) -> list[str]:
         sign = "over" if worst["difference"] < 0 else "under"
         items.append(
             f"{contrast}, {label} (Holm): the first pilot's prediction is furthest from the "
-            f"population at n = {int(worst['n'])}: predicted {_num(worst['predicted'], 2)}, observed "
-            f"{_num(worst['observed'], 2)} ({abs(worst['difference']) * 100:.0f} points {sign}-predicted). "
-            f"The pilot's d_z was {_num(worst['pilot_d_z'], 2)} against the population's "
-            f"{_num(worst['population_d_z'], 2)}: study power takes a pilot's estimate and SD as the "
-            f"truth, so its prediction follows the pilot's sampling error; over "
-            f"{int(worst['pilots'])} disjoint pilots the prediction there ranged "
+            f"population at n = {int(worst['n'])}: predicted {_num(worst['predicted'], 2)}, "
+            f"observed {_num(worst['observed'], 2)} ({abs(worst['difference']) * 100:.0f} points "
+            f"{sign}-predicted). The pilot's d_z was {_num(worst['pilot_d_z'], 2)} against the "
+            f"population's {_num(worst['population_d_z'], 2)}: study power takes a pilot's "
+            "estimate and SD as the truth, so its prediction follows the pilot's sampling error; "
+            f"over {int(worst['pilots'])} disjoint pilots the prediction there ranged "
             f"{_num(worst['predicted_p10'], 2)}-{_num(worst['predicted_p90'], 2)} (10-90%), median "
             f"{_num(worst['predicted_median'], 2)}.")
     return items
@@ -251,13 +252,15 @@ def section_blocks(folder: Path, prefix: str = "") -> list:
         Paragraph(_dependence_text(t)),
     ]
     if len(c):
-        shown = c[c["correction"] == "holm"][["contrast", "outcome", "n", "observed", "observed_low",
-                                              "observed_high", "predicted", "predicted_median",
-                                              "predicted_p10", "predicted_p90", "difference"]]
+        shown = c[c["correction"] == "holm"][["contrast", "outcome", "n", "observed",
+                                              "observed_low", "observed_high", "predicted",
+                                              "predicted_median", "predicted_p10", "predicted_p90",
+                                              "difference"]]
         blocks += [Table(shown, f"Power (paired t, Holm over the primary family): the population "
-                                f"against study power's prediction from {meta['pilot_n']}-participant "
-                                f"pilots (predicted: the first pilot; median and 10-90%: all "
-                                f"{int(c['pilots'].max())} disjoint pilots)",
+                                "against study power's prediction from "
+                                f"{meta['pilot_n']}-participant pilots (predicted: the first "
+                                f"pilot; median and 10-90%: all {int(c['pilots'].max())} disjoint "
+                                "pilots)",
                          {"n": 0}, [f"{prefix}power_comparison.csv"]),
                    Bullets(_comparison_items(c))]
     blocks.append(Bullets(_coverage_items(t)))
@@ -275,7 +278,8 @@ def section_blocks(folder: Path, prefix: str = "") -> list:
                      f"{check['max_abs_diff_p']:.2g} in p.")
     if meta.get("left_out"):
         notes.append(f"{len(meta['left_out'])} participant(s) without a complete session were left "
-                     f"out: {', '.join(meta['left_out'][:10])}{' ...' if len(meta['left_out']) > 10 else ''}.")
+                     f"out: {', '.join(meta['left_out'][:10])}"
+                     f"{' ...' if len(meta['left_out']) > 10 else ''}.")
     if notes:
         blocks.append(Bullets(notes))
     blocks.append(Paragraph("Files: " + ", ".join(f"`{prefix}{f}`" for f in FILES)))

@@ -24,21 +24,20 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
 
-import numpy as np
 import pandas as pd
 
 from . import stats, units
 from .schema import PRIMARY_COMPARISON, REFERENCE, TRIAL_OPTIONAL_COLUMNS
 from .settings import AnalysisSettings
 from .stats import empty_statistics
-from .units import TLX_MEASURES
 
 PRIMARY_MEASURES: tuple[str, ...] = ("completion_time_s", "wwl")
 
 
 @dataclass
 class Analysis:
-    """What :func:`analyse` found. ``statistics`` has the columns of docs/design.md ("Contracts") (+ comparison, note);
+    """What :func:`analyse` found. ``statistics`` has the columns of docs/design.md ("Contracts")
+    (+ comparison, note);
     ``values`` is the long table of participant values (units.VALUE_COLUMNS); ``exclusions`` uses
     units.EXCLUSION_COLUMNS; ``power`` has n, alpha, power, min_d_z; ``design`` summarises counts;
     ``settings`` is what the analysis ran with (every sentence, table and caption takes it)."""
@@ -55,8 +54,10 @@ def family_of(test: str, measure: str, comparison: str,
               primary: tuple[str, ...] = PRIMARY_MEASURES) -> str:
     """The Holm family of a test (see the module table); ``primary`` are the primary outcomes."""
     if test == "paired_t":
-        return "primary" if (measure in primary and comparison == PRIMARY_COMPARISON) else "secondary"
-    return {"wilcoxon": "nonparametric", "shapiro": "assumption", "mixedlm": "sensitivity"}.get(test, "secondary")
+        return ("primary" if (measure in primary and comparison == PRIMARY_COMPARISON)
+                else "secondary")
+    return {"wilcoxon": "nonparametric", "shapiro": "assumption",
+            "mixedlm": "sensitivity"}.get(test, "secondary")
 
 
 def trial_measures_present(trials: pd.DataFrame) -> list[str]:
@@ -73,7 +74,8 @@ def _collapse(excl: pd.DataFrame) -> pd.DataFrame:
         return excl
     keys = [c for c in units.EXCLUSION_COLUMNS if c != "measure"]
     e = excl.astype(str)
-    out = e.groupby(keys, sort=False)["measure"].agg(lambda s: ", ".join(dict.fromkeys(s))).reset_index()
+    out = (e.groupby(keys, sort=False)["measure"].agg(lambda s: ", ".join(dict.fromkeys(s)))
+           .reset_index())
     return out[list(units.EXCLUSION_COLUMNS)]
 
 
@@ -98,7 +100,8 @@ def analyse(trials: pd.DataFrame, tlx: pd.DataFrame | None = None,
 
     participants = sorted(set(trials["participant"]))
     # (measure, values, participants expected to have a value)
-    measures: list[tuple[str, pd.DataFrame, list]] = [(m, units.trial_values(trials, m, phase), participants)
+    measures: list[tuple[str, pd.DataFrame, list]] = [(m, units.trial_values(trials, m, phase),
+                                                       participants)
                                                       for m in trial_measures_present(trials)]
     if tlx is not None and len(tlx):
         forms, form_excl = units.tlx_forms(tlx)
@@ -121,17 +124,21 @@ def analyse(trials: pd.DataFrame, tlx: pd.DataFrame | None = None,
             pair_excl.append(ex)
             a, b = wide[REFERENCE].to_numpy(), wide[comp].to_numpy()
             kw = dict(outcome=measure, comparison=comp, reference=REFERENCE)
-            rows.append(stats.paired_ttest(a, b, family=family_of("paired_t", measure, comp, primary_outcomes),
+            rows.append(stats.paired_ttest(a, b, family=family_of("paired_t", measure, comp,
+                                                                  primary_outcomes),
                                            confidence=settings.confidence, **kw))
-            rows.append(stats.wilcoxon(a, b, family=family_of("wilcoxon", measure, comp), alpha=alpha, **kw))
+            rows.append(stats.wilcoxon(a, b, family=family_of("wilcoxon", measure, comp),
+                                       alpha=alpha, **kw))
             rows.append(stats.shapiro(a, b, family=family_of("shapiro", measure, comp), **kw))
     if mixed and comparisons:
         ok = used[used["outcome"] == "success"].copy()
         ok["order"] = ok["participant"].map(units.condition_order(trials, phase))
         rows.append(stats.mixed_model(ok, outcome="completion_time_s", comparisons=comparisons,
                                       confidence=settings.confidence,
-                                      inference=settings.mixed_inference, random=settings.mixed_random))
-    excl_parts.append(_collapse(pd.concat(pair_excl, ignore_index=True)) if pair_excl else units.empty_exclusions())
+                                      inference=settings.mixed_inference,
+                                      random=settings.mixed_random))
+    excl_parts.append(_collapse(pd.concat(pair_excl, ignore_index=True)) if pair_excl
+                      else units.empty_exclusions())
 
     statistics = pd.concat(rows, ignore_index=True) if rows else empty_statistics()
     statistics = stats.holm(statistics) if len(statistics) else statistics
@@ -140,8 +147,10 @@ def analyse(trials: pd.DataFrame, tlx: pd.DataFrame | None = None,
     exclusions = pd.concat([e for e in excl_parts if len(e)], ignore_index=True) if any(
         len(e) for e in excl_parts) else units.empty_exclusions()
 
-    primary = statistics[(statistics["test"] == "paired_t") & (statistics["outcome"] == "completion_time_s")]
-    primary = primary[primary["comparison"] == f"{PRIMARY_COMPARISON} - {REFERENCE}"] if len(primary) else primary
+    primary = statistics[(statistics["test"] == "paired_t")
+                         & (statistics["outcome"] == "completion_time_s")]
+    primary = (primary[primary["comparison"] == f"{PRIMARY_COMPARISON} - {REFERENCE}"]
+               if len(primary) else primary)
     n_primary = int(primary["n"].iloc[0]) if len(primary) else 0
     ns = sorted({n_primary, 4, 8, 12, 20} - {0, 1})
     power_df = stats.power_table(ns, power=power, alpha=alpha)
@@ -160,5 +169,5 @@ def analyse(trials: pd.DataFrame, tlx: pd.DataFrame | None = None,
         n_primary=n_primary,
         tlx_forms=0 if tlx is None else int(len(tlx)),
     )
-    return Analysis(statistics=statistics, values=values, exclusions=exclusions, power=power_df, design=design,
-                    settings=settings)
+    return Analysis(statistics=statistics, values=values, exclusions=exclusions, power=power_df,
+                    design=design, settings=settings)

@@ -139,9 +139,9 @@ def _pct(confidence: float) -> str:
     return f"{confidence * 100:g}%"
 
 
-def paired_figure(values: pd.DataFrame, measure: str | None = None, *, conditions: list[str] | None = None,
-                  reference: str = "unassisted", confidence: float = 0.95,
-                  ylabel: str | None = None) -> Drawn:
+def paired_figure(values: pd.DataFrame, measure: str | None = None, *,
+                  conditions: list[str] | None = None, reference: str = "unassisted",
+                  confidence: float = 0.95, ylabel: str | None = None) -> Drawn:
     """The within-participant comparison of one measure, in two panels.
 
     (a) The headline: each participant's difference (condition - reference; one point per
@@ -164,23 +164,26 @@ def paired_figure(values: pd.DataFrame, measure: str | None = None, *, condition
     comparisons = [c for c in conditions if c != reference] if reference in conditions else []
     clipped: list[Clip] = []
     fig = _figure(2.2 + 1.1 * max(len(comparisons), 1) + 1.3 * max(len(conditions), 1), 3.8)
-    ax_d, ax_v = fig.subplots(1, 2, width_ratios=[max(len(comparisons), 1) + 0.6, max(len(conditions), 1)])
+    ax_d, ax_v = fig.subplots(1, 2, width_ratios=[max(len(comparisons), 1) + 0.6,
+                                                  max(len(conditions), 1)])
     pct = _pct(confidence)
     # (a) differences
     span = hi - lo
     rng = np.random.default_rng(0)  # jitter only; fixed so the figure is reproducible
     for i, c in enumerate(comparisons):
         d = (wide[c] - wide[reference]).dropna().to_numpy(float)
-        ax_d.scatter(i + rng.uniform(-0.12, 0.12, d.size), d, s=16, color=_colour(c, i + 1), alpha=0.8,
-                     zorder=3, edgecolors="none", clip_on=False)
+        ax_d.scatter(i + rng.uniform(-0.12, 0.12, d.size), d, s=16, color=_colour(c, i + 1),
+                     alpha=0.8, zorder=3, edgecolors="none", clip_on=False)
         if d.size:
             _interval(ax_d, i + 0.3, float(d.mean()), _ci(d, confidence), -span, span,
                       f"the mean difference of {c}", clipped, color="k", ms=5, zorder=4)
     ax_d.axhline(0, color="0.4", lw=0.8, ls="--", zorder=1)
-    ax_d.set_xticks(np.arange(len(comparisons)), [f"{c}\n- {reference}" for c in comparisons], fontsize=8)
+    ax_d.set_xticks(np.arange(len(comparisons)), [f"{c}\n- {reference}" for c in comparisons],
+                    fontsize=8)
     ax_d.set_xlim(-0.5, max(len(comparisons), 1) - 0.4)
     ax_d.set_ylabel(f"difference ({unit})" if unit else
-                    "difference (points of 0-100)" if measure in units.TLX_MEASURES else "difference")
+                    "difference (points of 0-100)" if measure in units.TLX_MEASURES
+                    else "difference")
     ax_d.set_title(f"(a) participants' differences;\nmean, {pct} CI (paired t)", fontsize=9)
     if np.isfinite(span):
         bottom, top = ax_d.get_ylim()
@@ -195,11 +198,12 @@ def paired_figure(values: pd.DataFrame, measure: str | None = None, *, condition
     alpha = float(np.clip(8.0 / max(len(wide), 1), 0.08, 0.7))
     ax_v.add_collection(LineCollection(segs, colors="0.5", linewidths=0.8, alpha=alpha))
     complete = wide.dropna()
-    half = within_ci(complete.to_numpy(float), confidence) if len(conditions) > 1 else np.full(1, np.nan)
+    half = (within_ci(complete.to_numpy(float), confidence) if len(conditions) > 1
+            else np.full(1, np.nan))
     for i, c in enumerate(conditions):
         y = wide[c].dropna().to_numpy(float)
-        ax_v.scatter(np.full(y.size, x[i]), y, s=14, color=_colour(c, i), alpha=max(alpha, 0.3), zorder=3,
-                     edgecolors="none", clip_on=False)
+        ax_v.scatter(np.full(y.size, x[i]), y, s=14, color=_colour(c, i), alpha=max(alpha, 0.3),
+                     zorder=3, edgecolors="none", clip_on=False)
         if len(complete):
             _interval(ax_v, x[i] + 0.12, float(complete[c].mean()), float(half[i]), lo, hi,
                       f"the within-participant interval of {c}", clipped, color="k", ms=5, zorder=4)
@@ -211,12 +215,13 @@ def paired_figure(values: pd.DataFrame, measure: str | None = None, *, condition
     _limit(ax_v, lo, hi)
     name = units.measure_label(measure)
     n = len(complete)
-    caption = (f"{name}: (a) each participant's difference, condition minus {reference} (one point per "
-               f"participant), with the mean difference and its {pct} CI, the paired t-test's; (b) each "
-               f"participant's value per condition (lines join a participant's values, seed Fig. 6) with "
-               f"the condition means and within-participant {pct} CIs over the {n} participants with every "
-               "condition (Cousineau, 2005, normalisation with Morey's, 2008, correction), which show the "
-               "precision of the comparison, not of each condition's mean.")
+    caption = (f"{name}: (a) each participant's difference, condition minus {reference} (one point "
+               f"per participant), with the mean difference and its {pct} CI, the paired t-test's; "
+               "(b) each participant's value per condition (lines join a participant's values, "
+               f"seed Fig. 6) with the condition means and within-participant {pct} CIs over the "
+               f"{n} participants with every condition (Cousineau, 2005, normalisation with "
+               "Morey's, 2008, correction), which show the precision of the comparison, not of "
+               "each condition's mean.")
     if not comparisons:
         caption = (f"{name}: each participant's value per condition; no {reference} condition to "
                    "compare with, so no differences.")
@@ -248,10 +253,11 @@ def tlx_figure(values: pd.DataFrame, *, conditions: list[str] | None = None,
             y = wide[c].dropna().to_numpy(float)
             xc = i - 0.4 + width * (j + 0.5)
             mean = float(complete[c].mean()) if len(complete) else float("nan")
-            ax.bar(xc, mean, width * 0.9, color=_colour(c, j), label=c if i == 0 else None, alpha=0.85)
+            ax.bar(xc, mean, width * 0.9, color=_colour(c, j), label=c if i == 0 else None,
+                   alpha=0.85)
             xs = xc + rng.uniform(-width / 4, width / 4, y.size)
-            ax.scatter(xs, y, s=6, color="k", alpha=0.35 if y.size < 30 else 0.1, zorder=3, edgecolors="none",
-                       clip_on=False)
+            ax.scatter(xs, y, s=6, color="k", alpha=0.35 if y.size < 30 else 0.1, zorder=3,
+                       edgecolors="none", clip_on=False)
             if np.isfinite(mean):
                 _interval(ax, xc, mean, float(half[j]), 0.0, 100.0, f"{names[m]}, {c}", clipped,
                           color="k", ms=2, zorder=4)
@@ -260,11 +266,13 @@ def tlx_figure(values: pd.DataFrame, *, conditions: list[str] | None = None,
     ax.set_ylabel("NASA-TLX (0-100)")
     ax.legend(frameon=False, fontsize=8, ncols=k, loc="upper right")
     pct = _pct(confidence)
-    ax.set_title(f"NASA-TLX by condition: mean, within-participant {pct} CI; dots: participants", fontsize=9)
-    caption = ("WWL, raw TLX and subscales by condition" if "wwl" in measures else "Raw TLX and subscales by condition")
-    caption += (f": bars are the means over the participants with every condition, with within-participant "
-                f"{pct} CIs (Cousineau, 2005; Morey, 2008); dots are the participants. The axis is the "
-                "scale's 0-100." + _clip_note(clipped))
+    ax.set_title(f"NASA-TLX by condition: mean, within-participant {pct} CI; dots: participants",
+                 fontsize=9)
+    caption = ("WWL, raw TLX and subscales by condition" if "wwl" in measures
+               else "Raw TLX and subscales by condition")
+    caption += (": bars are the means over the participants with every condition, with "
+                f"within-participant {pct} CIs (Cousineau, 2005; Morey, 2008); dots are the "
+                "participants. The axis is the scale's 0-100." + _clip_note(clipped))
     return Drawn(fig, caption, tuple(clipped))
 
 
@@ -282,7 +290,8 @@ def learning_positions(trials: pd.DataFrame) -> pd.DataFrame:
     DataFrame
         A copy with ``condition_index`` (:func:`units.add_trial_indices`) and ``learning_x``.
     """
-    df = units.add_trial_indices(trials) if "condition_index" not in trials.columns else trials.copy()
+    df = (units.add_trial_indices(trials) if "condition_index" not in trials.columns
+          else trials.copy())
     fam = (df["phase"] == PHASES[0]).groupby([df["participant"], df["condition"]]).transform("sum")
     df["learning_x"] = df["condition_index"] - fam.astype(int)
     return df
@@ -305,7 +314,8 @@ def learning_curve_figure(trials: pd.DataFrame, measure: str = "completion_time_
     ax = fig.add_subplot()
     fam = df[df["phase"] == PHASES[0]]
     if len(fam):
-        ax.axvspan(fam["learning_x"].min() - 0.5, 0.5, color="0.92", zorder=0, label="familiarisation")
+        ax.axvspan(fam["learning_x"].min() - 0.5, 0.5, color="0.92", zorder=0,
+                   label="familiarisation")
     clipped: list[Clip] = []
     for i, c in enumerate(units.ordered_conditions(ok["condition"])):
         d = ok[ok["condition"] == c]
@@ -319,18 +329,21 @@ def learning_curve_figure(trials: pd.DataFrame, measure: str = "completion_time_
         if (high > hi).any():
             clipped.append(Clip(f"the band of {c}", hi))
         ax.plot(idx, m, "-o", color=_colour(c, i), label=c, ms=4)
-        ax.fill_between(idx, np.maximum(low, lo), np.minimum(high, hi), color=_colour(c, i), alpha=0.2)
+        ax.fill_between(idx, np.maximum(low, lo), np.minimum(high, hi), color=_colour(c, i),
+                        alpha=0.2)
     unit = units.measure_unit(measure)
     ax.set_xlabel("trial in condition (test trials 1, 2, ...; familiarisation at 0 and below)"
                   if len(fam) else "test trial in condition")
     ax.set_ylabel(units.measure_label(measure) + (f" ({unit})" if unit else ""))
     ax.legend(frameon=False, fontsize=8)
     pct = _pct(confidence)
-    ax.set_title(f"Learning curves: mean and {pct} CI over participants (successful trials)", fontsize=9)
+    ax.set_title(f"Learning curves: mean and {pct} CI over participants (successful trials)",
+                 fontsize=9)
     _limit(ax, lo, hi)
-    caption = (f"Learning curves: {units.measure_label(measure).lower()} by trial in each condition (test "
-               "trials from 1; the condition's familiarisation trials, shaded, at 0 and below): the mean over "
-               f"participants with its {pct} CI over participants (between-participant t) at each position")
+    caption = (f"Learning curves: {units.measure_label(measure).lower()} by trial in each "
+               "condition (test trials from 1; the condition's familiarisation trials, shaded, at "
+               f"0 and below): the mean over participants with its {pct} CI over participants "
+               "(between-participant t) at each position")
     if clipped:
         caption += ("; bands that reach beyond the measure's range are cut at its bound: "
                     + "; ".join(c.text() for c in clipped))
@@ -348,13 +361,15 @@ def _runs(labels: np.ndarray) -> list[tuple[int, int, int]]:
     return [(int(a), int(b), int(labels[a])) for a, b in zip(starts, stops)]
 
 
-def segmentation_timeline(truth, predicted, times, segments: list[str], *, title: str | None = None) -> Figure:
+def segmentation_timeline(truth, predicted, times, segments: list[str], *,
+                          title: str | None = None) -> Figure:
     """Ground truth (upper bar) above the predicted segmentation (lower bar) of one sequence, like
     the seed's Fig. 5. ``truth``/``predicted`` are integer segment ids per sample (-1: none),
     ``times`` the sample times in seconds, ``segments`` the names by id."""
     truth, predicted, times = (np.asarray(a) for a in (truth, predicted, times))
     if not (truth.shape == predicted.shape == times.shape):
-        raise ValueError(f"truth, predicted and times differ in length: {truth.size}, {predicted.size}, {times.size}")
+        raise ValueError(f"truth, predicted and times differ in length: {truth.size}, "
+                         f"{predicted.size}, {times.size}")
     dt = float(np.median(np.diff(times))) if times.size > 1 else 1.0
     edges = np.r_[times, times[-1] + dt] if times.size else times
     cmap = [f"C{i % 10}" for i in range(len(segments))]
@@ -373,10 +388,11 @@ def segmentation_timeline(truth, predicted, times, segments: list[str], *, title
     from matplotlib.patches import Patch
 
     handles = [Patch(color=cmap[s], label=segments[s]) for s in used if 0 <= s < len(segments)]
-    fig.legend(handles=handles, loc="outside lower center", ncols=min(5, max(len(handles), 1)), fontsize=7,
-               frameon=False)
+    fig.legend(handles=handles, loc="outside lower center", ncols=min(5, max(len(handles), 1)),
+               fontsize=7, frameon=False)
     acc = float(np.mean(truth == predicted)) if truth.size else float("nan")
-    ax.set_title(title or f"Segmentation: ground truth above prediction (frame accuracy {acc:.3f})", fontsize=9)
+    ax.set_title(title or f"Segmentation: ground truth above prediction (frame accuracy {acc:.3f})",
+                 fontsize=9)
     return fig
 
 
@@ -387,15 +403,18 @@ def latency_figure(latency: pd.DataFrame) -> Figure:
 
     long = latency_long(latency)
     mods = list(dict.fromkeys(long["module"]))
-    data = [np.maximum(long.loc[long["module"] == m, "time_s"].to_numpy(float) * 1e3, 1e-4) for m in mods]
+    data = [np.maximum(long.loc[long["module"] == m, "time_s"].to_numpy(float) * 1e3, 1e-4)
+            for m in mods]
     wide = not ({"module", "time_s"} <= set(latency.columns))
     if wide:
-        cols = [c for c in latency.columns if pd.api.types.is_numeric_dtype(latency[c]) and c != "frame"]
+        cols = [c for c in latency.columns
+                if pd.api.types.is_numeric_dtype(latency[c]) and c != "frame"]
         mods.append("total")
         data.append(np.maximum(latency[cols].sum(axis=1).to_numpy(float) * 1e3, 1e-4))
     fig = _figure(6.0, 0.6 + 0.45 * len(mods) + 1.0)
     ax = fig.add_subplot()
-    ax.boxplot(data, orientation="horizontal", tick_labels=mods, showfliers=True, flierprops=dict(ms=2))
+    ax.boxplot(data, orientation="horizontal", tick_labels=mods, showfliers=True,
+               flierprops=dict(ms=2))
     ax.set_xscale("log")
     ax.set_xlabel("time per frame (ms)")
     ax.invert_yaxis()

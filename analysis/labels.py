@@ -50,8 +50,9 @@ COLUMN_LABELS: dict[str, str] = {
     "failed": "Failures", "aborted": "Aborted", "success_rate": "Success rate (0-1)",
     "participant_mean_rate": "Mean of participants' rates (0-1)",
     "label": "Measure", "n": "n", "mean": "M", "sd": "SD",
-    "alpha": "alpha", "power": "Power", "min_d_z": "Smallest detectable d_z", "this_study": "This study",
-    "method": "Method", "decoding": "Decoding", "split": "Split", "sequences": "Sequences",
+    "alpha": "alpha", "power": "Power", "min_d_z": "Smallest detectable d_z",
+    "this_study": "This study", "method": "Method", "decoding": "Decoding", "split": "Split",
+    "sequences": "Sequences",
     "module": "Module", "frames": "Frames", "mean_ms": "Mean latency (ms)",
     "sd_ms": "SD (ms)", "median_ms": "Median latency (ms)", "p95_ms": "p95 latency (ms)",
 }

@@ -22,7 +22,7 @@ import pandas as pd
 from contracts.tlx_form import DEFAULT_FORM, TlxFormSpec
 
 from . import units
-from .schema import PHASES, REFERENCE
+from .schema import PHASES
 from .settings import AnalysisSettings
 
 #: The distributions whose versions the methods name, in order, with the name a paper uses.
@@ -32,7 +32,8 @@ SOFTWARE: tuple[tuple[str, str], ...] = (
 
 #: The works the methods cite, as the report's reference list prints them.
 REFERENCES: tuple[str, ...] = (
-    "Cohen, J. (1988). *Statistical Power Analysis for the Behavioral Sciences* (2nd ed.). Erlbaum.",
+    "Cohen, J. (1988). *Statistical Power Analysis for the Behavioral Sciences* (2nd ed.). "
+    "Erlbaum.",
     "Hart, S. G., & Staveland, L. E. (1988). Development of NASA-TLX (Task Load Index): Results of "
     "empirical and theoretical research. In P. A. Hancock & N. Meshkati (Eds.), *Human Mental "
     "Workload* (pp. 139-183). North-Holland.",
@@ -156,13 +157,15 @@ def protocol_sentences(trials: pd.DataFrame, protocol: Mapping | None = None) ->
     if protocol and protocol.get("blocks"):
         blocks = [dict(b) for b in protocol["blocks"]]
         name = protocol.get("name")
-        head = (f"Each participant did one session of the protocol `{name}` ({len(blocks)} blocks, in "
-                "the order of the first participant): " if name else
-                f"Each participant did one session of {len(blocks)} blocks (in the order of the first "
-                "participant): ")
+        head = (f"Each participant did one session of the protocol `{name}` ({len(blocks)} blocks, "
+                "in the order of the first participant): " if name else
+                f"Each participant did one session of {len(blocks)} blocks (in the order of the "
+                "first participant): ")
         phases = [p for p in PHASES if any(b["phase"] == p for b in blocks)]
-        text = head + ", then ".join(_phase_text(p, [b for b in blocks if b["phase"] == p]) for p in phases) + "."
-        test_conditions = list(dict.fromkeys(b["condition"] for b in blocks if b["phase"] == "test"))
+        text = head + ", then ".join(_phase_text(p, [b for b in blocks if b["phase"] == p])
+                                     for p in phases) + "."
+        test_conditions = list(dict.fromkeys(b["condition"] for b in blocks
+                                             if b["phase"] == "test"))
         scheme = protocol.get("counterbalance", "latin_square")
         if scheme == "latin_square" and len(test_conditions) > 1:
             square = "AB/BA" if len(test_conditions) == 2 else "a balanced Latin square"
@@ -182,7 +185,8 @@ def protocol_sentences(trials: pd.DataFrame, protocol: Mapping | None = None) ->
                      else f"{len(tlx_after)} of the blocks")
             text += f" A NASA-TLX form followed {where}."
     else:
-        per_block = trials.groupby(["participant", "block", "phase", "condition"], sort=False)["trial"].nunique()
+        per_block = trials.groupby(["participant", "block", "phase", "condition"],
+                                   sort=False)["trial"].nunique()
         per_block = per_block.reset_index()
         parts = []
         for p in PHASES:
@@ -210,31 +214,37 @@ def _fits_sentences(settings: AnalysisSettings, mixed_rows: pd.DataFrame | None)
     if mixed_rows is None or not len(mixed_rows):
         return []
     m = len(mixed_rows)
-    of = (lambda k: "the comparison" if m == 1 else
-          f"{'every one' if k == m else k} of the {m} comparisons")
+
+    def of(k):
+        return ("the comparison" if m == 1 else
+                f"{'every one' if k == m else k} of the {m} comparisons")
+
     fitted = mixed_rows["mean_diff"].notna()
     tested = mixed_rows["p"].notna()
     method = mixed_rows["df_method"].astype(str)
     out = []
     if (~fitted).any():
         k = int((~fitted).sum())
-        out.append(f"In this study the model could not be fitted for {of(k)} (too few participants or "
-                   "conditions, or fixed effects the trials cannot estimate; the reasons are in the "
-                   "statistics notes).")
-    for which, words in (("containment", f"the {_level(settings)} left no degrees of freedom for a t"),
+        out.append(f"In this study the model could not be fitted for {of(k)} (too few participants "
+                   "or conditions, or fixed effects the trials cannot estimate; the reasons are in "
+                   "the statistics notes).")
+    for which, words in (("containment",
+                          f"the {_level(settings)} left no degrees of freedom for a t"),
                          ("satterthwaite", "Satterthwaite's degrees of freedom were below 1")):
         untested = fitted & ~tested & (method == which)
         if untested.any():
             k = int(untested.sum())
-            out.append(f"For {of(k)} {words}, so the model's estimate is given without a test or CI.")
+            out.append(f"For {of(k)} {words}, so the model's estimate is given without "
+                       "a test or CI.")
     if settings.mixed_inference == "satterthwaite_t":
-        fell = fitted & (method == "containment") & (mixed_rows["df_fallback_reason"].astype(str) != "")
+        fell = (fitted & (method == "containment")
+                & (mixed_rows["df_fallback_reason"].astype(str) != ""))
         if fell.any():
             k = int(fell.sum())
             out.append(f"Satterthwaite's degrees of freedom could not be computed for {of(k)} (a "
                        "variance estimated at 0, or a likelihood not curved in every variance: "
-                       "df_fallback_reason in data/statistics.csv), which used the degrees of freedom "
-                       f"of the {_level(settings)} instead.")
+                       "df_fallback_reason in data/statistics.csv), which used the degrees of "
+                       f"freedom of the {_level(settings)} instead.")
     return out
 
 
@@ -294,7 +304,8 @@ def tests_sentences(conditions: list[str], settings: AnalysisSettings | None = N
                  "statsmodels MixedLM; Seabold & Perktold, 2010); "
                  + (f"its condition effect was tested with t on the degrees of freedom of the "
                     f"{level} (their number - participants - within-participant fixed effects), "
-                    f"with {conf} CIs from that t." if settings.mixed_inference == "containment_t" else
+                    f"with {conf} CIs from that t."
+                    if settings.mixed_inference == "containment_t" else
                     "its condition effect was tested with t on Satterthwaite's degrees of freedom "
                     "(Satterthwaite, 1946; as lmerTest computes them, Kuznetsova et al., 2017), "
                     f"with {conf} CIs from that t; where those cannot be computed, on the degrees "
@@ -309,7 +320,8 @@ def tests_sentences(conditions: list[str], settings: AnalysisSettings | None = N
              "each family of tests: primary ("
              + (f"the t-tests on completion time and {workload}, {primary} vs {reference}"
                 if primary in conditions else
-                f"empty: the study has no {primary} condition, so these t-tests are in the secondary family")
+                f"empty: the study has no {primary} condition, so these t-tests are in the "
+                "secondary family")
              + "), secondary (the other t-tests), nonparametric, assumption and sensitivity.")
     return text
 
@@ -331,7 +343,8 @@ def software_versions() -> dict[str, str]:
     return out
 
 
-def software_sentence(versions: Mapping[str, str] | None = None, code_version: str | None = None) -> str:
+def software_sentence(versions: Mapping[str, str] | None = None,
+                      code_version: str | None = None) -> str:
     """The software in one sentence.
 
     Parameters
@@ -421,11 +434,13 @@ def synthetic_caveats(trials: pd.DataFrame, tlx: pd.DataFrame | None,
         Empty when every participant is a person.
     """
     out = []
-    per = _flag(trials["synthetic"]).groupby(trials["participant"]).all() if len(trials) else pd.Series(dtype=bool)
+    per = (_flag(trials["synthetic"]).groupby(trials["participant"]).all() if len(trials)
+           else pd.Series(dtype=bool))
     n_syn, n = int(per.sum()), int(len(per))
     if n_syn:
         who = "Every participant is" if n_syn == n else f"{n_syn} of the {n} participants are"
-        out.append(f"{who} synthetic: their trials are runs of the simulated operator, not of people.")
+        out.append(f"{who} synthetic: their trials are runs of the simulated operator, "
+                   "not of people.")
     if tlx is not None and len(tlx):
         col = "model_output" if "model_output" in tlx.columns else "synthetic"
         k = int(_flag(tlx[col]).sum())

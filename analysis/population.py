@@ -11,7 +11,8 @@ once, what the report's primary analysis needs of each member:
 - the member's counterbalancing group (its order of conditions in the test phase);
 - per non-reference condition, the sufficient statistics of the report's mixed model of that
   comparison on the member's successful test trials of the condition and the reference
-  (:mod:`analysis.reml`, per participant x condition cell): a column for the condition, the practice term and one per
+  (:mod:`analysis.reml`, per participant x condition cell): a column for the condition, the practice
+  term and one per
   condition order (the order term, coded by level so that a study holding only some orders still
   has its order term), the outcome completion time.
 

@@ -361,7 +361,8 @@ def mixed_pilot(trials: pd.DataFrame, phase: str | None = "test",
     row = stats.mixed_model(ok, outcome=_MIXED_OUTCOME, comparisons=[comparison], random=random)
     row = row.iloc[0]
     if not np.isfinite(row["mean_diff"]):
-        raise PowerInputError(f"the report's mixed model cannot be fitted to the pilot: {row['note']}")
+        raise PowerInputError("the report's mixed model cannot be fitted to the pilot: "
+                              f"{row['note']}")
     fit = stats.mixed_fit(ok[ok["condition"].isin([REFERENCE, comparison])],
                           outcome=_MIXED_OUTCOME, random=random)
     order = [k for k in fit.names if k.startswith("C(order)")]
@@ -371,8 +372,8 @@ def mixed_pilot(trials: pd.DataFrame, phase: str | None = "test",
         fam = idx[idx["phase"] != phase].groupby("participant").size()
         n_fam = int(round(float(fam.median()))) if len(fam) else 0
     return MixedPilot(
-        estimate=float(row["mean_diff"]), ci_low=float(row["ci_low"]), ci_high=float(row["ci_high"]),
-        p=float(row["p"]), intercept=fit.effect("Intercept")[0],
+        estimate=float(row["mean_diff"]), ci_low=float(row["ci_low"]),
+        ci_high=float(row["ci_high"]), p=float(row["p"]), intercept=fit.effect("Intercept")[0],
         session=fit.effect("session_index_c")[0] if "session_index_c" in fit.names else 0.0,
         order=fit.effect(order[0])[0] if order else 0.0, tau2=fit.tau2, sigma2=fit.sigma2,
         n_fam=n_fam, trials_per_condition=_trials_per_condition(trials, phase),
@@ -451,7 +452,8 @@ def power_ci(hits: np.ndarray | int, replicates: int) -> tuple[np.ndarray, np.nd
     low, high = proportion_confint(hits, replicates, alpha=0.05, method="wilson")
     power = hits / replicates
     # at 0 or all hits the Wilson bound is the power itself, up to rounding
-    return power, np.minimum(np.asarray(low, float), power), np.maximum(np.asarray(high, float), power)
+    return (power, np.minimum(np.asarray(low, float), power),
+            np.maximum(np.asarray(high, float), power))
 
 
 def paired_power(means, sds, corr: float, n: int, replicates: int, rng: np.random.Generator,
@@ -507,7 +509,8 @@ def mixed_design(n: int, k: int, n_fam: int = 0) -> MixedDesign:
             rows.append((f"S{i + 1:03d}", cond, n_fam + j + 1, ">".join(seq)))
     frame = pd.DataFrame(rows, columns=["participant", "condition", "session_index", "order"])
     s = frame["session_index"].to_numpy(float)
-    cols = [np.ones(len(frame)), (frame["condition"] == PRIMARY_COMPARISON).to_numpy(float), s - s.mean()]
+    cols = [np.ones(len(frame)), (frame["condition"] == PRIMARY_COMPARISON).to_numpy(float),
+            s - s.mean()]
     names = ["Intercept", PRIMARY_COMPARISON, "session_index_c"]
     levels = sorted(frame["order"].unique())
     if len(levels) > 1:
@@ -758,7 +761,8 @@ def pilot_basis(pilots: dict[str, "PairedPilot"], wanted: Sequence[str], smalles
         lo, hi = d_z_ci(p.d_z, p.n)
         bound = ci_bound_nearer_zero(lo, hi)
         row = smallest[(smallest["outcome"] == m) & (smallest["model"] == "paired_t")
-                       & (smallest["correction"] == "holm") & (smallest["effect_source"] == "pilot")]
+                       & (smallest["correction"] == "holm")
+                       & (smallest["effect_source"] == "pilot")]
         n80 = row["n_for_80"].iloc[0] if len(row) else np.nan
         n80 = None if not np.isfinite(n80) else int(n80)
         at = n80 if n80 is not None else int(max(ns))
@@ -782,7 +786,8 @@ def basis_notes(basis: PilotBasis, alpha: float) -> list[str]:
                "and a sample size from them is a rough guide, not a plan)" if basis.small else "")
             + ".")
     if basis.synthetic_participants:
-        lead += (" Every participant of the pilot is" if basis.synthetic_participants == basis.participants
+        lead += (" Every participant of the pilot is"
+                 if basis.synthetic_participants == basis.participants
                  else f" {basis.synthetic_participants} of its participants are") + (
             " synthetic: their trials are runs of the simulated operator, so the effect is the "
             "simulation's.")
@@ -792,10 +797,11 @@ def basis_notes(basis: PilotBasis, alpha: float) -> list[str]:
         head = (f"80% power at n = {o.n_for_80}" if o.n_for_80 is not None
                 else f"80% power not reached up to n = {o.power_n}")
         text = (f"{label}: {head} (paired t, Holm) at the pilot's d_z = {_fmt(o.d_z)} from "
-                f"{o.pilot_n} pairs, whose 95% CI is [{_fmt(o.d_z_ci_low)}, {_fmt(o.d_z_ci_high)}]; "
-                f"at its bound nearer zero ({_fmt(o.d_z_bound)}) the power at n = {o.power_n} is "
-                f"{o.power_at_bound:.2f}"
-                + (f" (the CI reaches zero: power there is alpha, {alpha:g})" if o.d_z_bound == 0 else "")
+                f"{o.pilot_n} pairs, whose 95% CI is [{_fmt(o.d_z_ci_low)}, "
+                f"{_fmt(o.d_z_ci_high)}]; at its bound nearer zero ({_fmt(o.d_z_bound)}) the power "
+                f"at n = {o.power_n} is {o.power_at_bound:.2f}"
+                + (f" (the CI reaches zero: power there is alpha, {alpha:g})" if o.d_z_bound == 0
+                   else "")
                 + ".")
         if o.model_output:
             text += (" Its values are the output of the synthetic NASA-TLX response model, not "
@@ -864,8 +870,9 @@ def given_effects(effect: Optional[Effect], pilots: dict[str, PairedPilot],
         value = effect.resolve(pilots[m].reference_mean)
         est = pilots[m].estimate
         if est != 0 and math.copysign(1, value) != math.copysign(1, est):
-            raise PowerInputError(f"effect={effect.text} is invalid: its sign differs from the pilot's "
-                                  f"{m} estimate ({est:+.3g}); give an effect in the pilot's direction")
+            raise PowerInputError(f"effect={effect.text} is invalid: its sign differs from the "
+                                  f"pilot's {m} estimate ({est:+.3g}); give an effect in the "
+                                  "pilot's direction")
         out[m] = value
     return out
 
@@ -900,7 +907,8 @@ def _mixed_stage(pilot, source, effect, ns, trials, replicates, seed, alpha, sta
         design = mixed_design(n, k, pilot.n_fam)
         y = simulate_mixed(pilot, effect, design, replicates, _rng(seed, stage_no, n, k))
         hits = int((np.nan_to_num(mixed_p(y, design, random=pilot.random), nan=1.0) < alpha).sum())
-        rows += _rows(_MIXED_OUTCOME, "mixedlm", n, k, effect, source, "none", hits, replicates, seed)
+        rows += _rows(_MIXED_OUTCOME, "mixedlm", n, k, effect, source, "none", hits, replicates,
+                      seed)
         if progress:
             progress(f"mixed model ({source})", i + 1, len(cells))
     return rows
@@ -908,7 +916,8 @@ def _mixed_stage(pilot, source, effect, ns, trials, replicates, seed, alpha, sta
 
 def power_study(trials: pd.DataFrame, tlx: pd.DataFrame | None, *, phase: str | None = "test",
                 outcomes: Sequence[str] | None = None, ns: Sequence[int] = DEFAULT_N,
-                replicates: int = 5000, mixed: bool = True, mixed_ns: Sequence[int] = DEFAULT_MIXED_N,
+                replicates: int = 5000, mixed: bool = True,
+                mixed_ns: Sequence[int] = DEFAULT_MIXED_N,
                 trials_per_condition: Sequence[int] = DEFAULT_TRIALS, mixed_replicates: int = 200,
                 effect=None, alpha: float = 0.05, seed: int = 0,
                 progress: Optional[Callable[[str, int, int], None]] = None,
@@ -1003,7 +1012,8 @@ def check_grid(ns, replicates, mixed_ns, trials_per_condition, mixed_replicates,
     ------
     PowerInputError
     """
-    for key, values, low in (("n", ns, 2), ("mixed_n", mixed_ns, 2), ("trials", trials_per_condition, 1)):
+    for key, values, low in (("n", ns, 2), ("mixed_n", mixed_ns, 2),
+                             ("trials", trials_per_condition, 1)):
         values = list(values)
         if not values:
             raise PowerInputError(f"{key}=[] is invalid: at least one value")
@@ -1034,7 +1044,8 @@ def _pilot_summary(pilots, wanted, corr, corr_note, mp, check, given, effect, al
     return out
 
 
-def assumption_notes(pilots: dict[str, PairedPilot], mp: Optional[MixedPilot], alpha: float) -> list:
+def assumption_notes(pilots: dict[str, PairedPilot], mp: Optional[MixedPilot],
+                     alpha: float) -> list:
     """What the simulation assumes, and what it cannot show, as sentences."""
     notes = [
         "Differences are drawn from a normal distribution with the pilot's mean difference and SD "

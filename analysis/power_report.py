@@ -31,7 +31,8 @@ def power_figure(table: pd.DataFrame):
     condition), a line style per effect source, 95% intervals as bands, 80% and 90% marked."""
     paired = table[table["model"] == "paired_t"]
     mixed = table[table["model"] == "mixedlm"]
-    panels = [("paired_t", m) for m in paired["outcome"].unique()] + ([("mixedlm", None)] if len(mixed) else [])
+    panels = ([("paired_t", m) for m in paired["outcome"].unique()]
+              + ([("mixedlm", None)] if len(mixed) else []))
     fig = figures._figure(4.2 * len(panels), 3.4)
     axes = np.atleast_1d(fig.subplots(1, len(panels), sharey=True))
     for ax, (model, outcome) in zip(axes, panels):
@@ -51,13 +52,15 @@ def power_figure(table: pd.DataFrame):
 def _band(ax, g, colour, style, label, alpha=1.0):
     g = g.sort_values("n")
     ax.plot(g["n"], g["power"], ls=style, color=colour, label=label, alpha=alpha)
-    ax.fill_between(g["n"], g["power_ci_low"], g["power_ci_high"], color=colour, alpha=0.15 * alpha, lw=0)
+    ax.fill_between(g["n"], g["power_ci_low"], g["power_ci_high"], color=colour, alpha=0.15 * alpha,
+                    lw=0)
 
 
 def _paired_panel(ax, t: pd.DataFrame, outcome: str) -> None:
     for i, (source, g) in enumerate(t.groupby("effect_source", sort=False)):
         eff = g["effect"].iloc[0]
-        _band(ax, g[g["correction"] == "holm"], f"C{i}", _STYLE.get(source, "-"), f"{source} ({eff:.3g}), Holm")
+        _band(ax, g[g["correction"] == "holm"], f"C{i}", _STYLE.get(source, "-"),
+              f"{source} ({eff:.3g}), Holm")
         _band(ax, g[g["correction"] == "none"], f"C{i}", _STYLE.get(source, "-"), None, alpha=0.35)
     ax.set_title(f"paired t: {units.measure_label(outcome)}", fontsize=9)
 
@@ -65,7 +68,8 @@ def _paired_panel(ax, t: pd.DataFrame, outcome: str) -> None:
 def _mixed_panel(ax, t: pd.DataFrame) -> None:
     for i, (k, gk) in enumerate(t.groupby("trials_per_condition")):
         for source, g in gk.groupby("effect_source", sort=False):
-            _band(ax, g, f"C{i + 3}", _STYLE.get(source, "-"), f"{k} trials, {source} ({g['effect'].iloc[0]:.3g})")
+            _band(ax, g, f"C{i + 3}", _STYLE.get(source, "-"),
+                  f"{k} trials, {source} ({g['effect'].iloc[0]:.3g})")
     ax.set_title("mixed model: completion time", fontsize=9)
 
 
@@ -78,11 +82,12 @@ def _pilot_items(pilot: dict) -> list[str]:
     for m, p in pilot["paired"].items():
         unit = units.measure_unit(m)
         u = f" {unit}" if unit else ""
-        items.append(f"{units.measure_label(m)}: n = {p['n']} pairs, mean difference {_num(p['estimate'])}{u} "
-                     f"(95% CI [{_num(p['ci_low'])}, {_num(p['ci_high'])}]), SD {_num(p['sd'])}{u}, "
-                     f"d_z = {_num(p['d_z'])}; unassisted mean {_num(p['reference_mean'])}{u}; CI bound nearer "
-                     f"zero {_num(p['ci_bound'])}{u}" + (" (the CI crosses zero: power there is alpha)"
-                                                        if p["ci_bound"] == 0 else "") + ".")
+        items.append(f"{units.measure_label(m)}: n = {p['n']} pairs, mean difference "
+                     f"{_num(p['estimate'])}{u} (95% CI [{_num(p['ci_low'])}, "
+                     f"{_num(p['ci_high'])}]), SD {_num(p['sd'])}{u}, d_z = {_num(p['d_z'])}; "
+                     f"unassisted mean {_num(p['reference_mean'])}{u}; CI bound nearer zero "
+                     f"{_num(p['ci_bound'])}{u}" + (" (the CI crosses zero: power there is alpha)"
+                                                    if p["ci_bound"] == 0 else "") + ".")
     if len(pilot["paired"]) > 1:
         items.append(f"Correlation of the participants' differences between the outcomes: r = "
                      f"{_num(pilot['correlation'])} ({pilot['correlation_note']}).")
@@ -94,16 +99,18 @@ def _pilot_items(pilot: dict) -> list[str]:
                      + (f"participant x condition SD {_num(np.sqrt(mx['omega2']))} s, "
                         if mx.get("random") == "participant_condition" else "")
                      + f"residual SD {_num(np.sqrt(mx['sigma2']))} s, practice "
-                     f"{_num(mx['session'], 3)} s per trial, {mx['n_fam']} familiarisation trials before the test "
-                     f"trials; {mx['participants']} participants.")
+                     f"{_num(mx['session'], 3)} s per trial, {mx['n_fam']} familiarisation trials "
+                     f"before the test trials; {mx['participants']} participants.")
         c = mx.get("check")
         if c:
             items.append(f"The vectorised mixed-model fit was checked against the report's own "
-                         f"`analysis.stats.mixed_model` on {c['replicates']} simulated studies: largest "
-                         f"difference {c['max_abs_diff_estimate']:.2g} in the estimate, {c['max_abs_diff_p']:.2g} in p.")
+                         f"`analysis.stats.mixed_model` on {c['replicates']} simulated studies: "
+                         f"largest difference {c['max_abs_diff_estimate']:.2g} in the estimate, "
+                         f"{c['max_abs_diff_p']:.2g} in p.")
     if pilot.get("given_effects"):
-        items.append("Given smallest effect of interest (effect=" + str(pilot["effect"]) + "): " + ", ".join(
-            f"{m} {v:.4g}" for m, v in pilot["given_effects"].items()) + ".")
+        items.append("Given smallest effect of interest (effect=" + str(pilot["effect"]) + "): "
+                     + ", ".join(f"{m} {v:.4g}" for m, v in pilot["given_effects"].items())
+                     + ".")
     return items
 
 
@@ -112,9 +119,10 @@ def _wilcoxon_text(w: pd.DataFrame, alpha: float, csv: str) -> str:
     if not cannot:
         return (f"Exact Wilcoxon signed-rank test: at every n of the grid the smallest two-sided p "
                 f"(2 / 2^n) is below {alpha:g}.")
-    return (f"Exact Wilcoxon signed-rank test: at n = {', '.join(map(str, cannot))} its smallest two-sided "
-            f"p (2 / 2^n; {w['min_p'].iloc[0]:.4g} at n = {w['n'].iloc[0]}) is not below {alpha:g}, so it cannot "
-            f"reject at all there, whatever the effect (`{csv}` lists every n).")
+    return (f"Exact Wilcoxon signed-rank test: at n = {', '.join(map(str, cannot))} its smallest "
+            f"two-sided p (2 / 2^n; {w['min_p'].iloc[0]:.4g} at n = {w['n'].iloc[0]}) is not below "
+            f"{alpha:g}, so it cannot reject at all there, whatever the effect (`{csv}` lists "
+            "every n).")
 
 
 def section_blocks(folder: Path, prefix: str = "") -> list:
@@ -127,18 +135,22 @@ def section_blocks(folder: Path, prefix: str = "") -> list:
     files = [f"{prefix}{f}" for f in FILES]
     alpha = pilot["alpha"]
     blocks = [Heading("Sample size (simulated from this study as a pilot)"),
-              Paragraph(f"New studies were simulated from the models the report fits to this study and analysed "
-                        f"with the report's own primary tests (alpha = {alpha:g}, two-sided; seed "
-                        f"{pilot['seed']}). Power is the share of simulated studies with p < alpha (Holm: "
-                        "the Holm-adjusted p over the primary family), with a 95% Wilson interval."),
+              Paragraph("New studies were simulated from the models the report fits to this study "
+                        f"and analysed with the report's own primary tests (alpha = {alpha:g}, "
+                        f"two-sided; seed {pilot['seed']}). Power is the share of simulated "
+                        "studies with p < alpha (Holm: the Holm-adjusted p over the primary "
+                        "family), with a 95% Wilson interval."),
               Bullets(_pilot_items(pilot)),
-              Table(smallest, "Smallest n of the grid whose simulated power reaches 80% and 90% (empty: not "
-                    "reached up to max_n)", {"effect": 3, "power_at_max_n": 3, "n_for_80": 0, "n_for_90": 0}, [f"{prefix}smallest_n.csv"]),
+              Table(smallest, "Smallest n of the grid whose simulated power reaches 80% and 90% "
+                    "(empty: not reached up to max_n)",
+                    {"effect": 3, "power_at_max_n": 3, "n_for_80": 0, "n_for_90": 0},
+                    [f"{prefix}smallest_n.csv"]),
               Paragraph(_wilcoxon_text(wil, alpha, f"{prefix}wilcoxon.csv"))]
     png = folder / f"{FIGURE}.png"
     if png.exists():
-        blocks.append(Image(f"{prefix}{FIGURE}.png", "Simulated power against the number of participants "
-                            "(bands: 95% intervals; dashed lines: 80% and 90%)", png.read_bytes(),
+        blocks.append(Image(f"{prefix}{FIGURE}.png", "Simulated power against the number of "
+                            "participants (bands: 95% intervals; dashed lines: "
+                            "80% and 90%)", png.read_bytes(),
                             [f"{prefix}{FIGURE}.png", f"{prefix}{FIGURE}.pdf"]))
     blocks.append(Bullets(pilot.get("notes", [])))
     blocks.append(Paragraph("Files: " + ", ".join(f"`{f}`" for f in files)))
@@ -164,7 +176,8 @@ def write_power(out_dir: Path, result: PowerResult, *, overwrite: bool = False,
         tables.to_csv(result.table[list(POWER_COLUMNS)], stage / "power.csv")
         tables.to_csv(result.smallest, stage / "smallest_n.csv")
         tables.to_csv(result.wilcoxon, stage / "wilcoxon.csv")
-        meta = dict(result.pilot, notes=result.notes, provenance=provenance or {}, files=list(FILES))
+        meta = dict(result.pilot, notes=result.notes, provenance=provenance or {},
+                    files=list(FILES))
         (stage / "power.json").write_text(json.dumps(meta, indent=1, default=_json_default))
         figures.save_figure(power_figure(result.table), stage / FIGURE)
         (stage / "power.md").write_text(to_markdown_doc(section_blocks(stage)))

@@ -82,11 +82,13 @@ def write_pdf(html: Path, pdf: Path, *, timeout: float = 180) -> Path:
         page.write_text(print_html(html.read_text()))
         out = Path(tmp) / "report.pdf"
         try:
-            r = subprocess.run([program, *CHROMIUM_FLAGS, f"--user-data-dir={Path(tmp) / 'profile'}",
-                                f"--print-to-pdf={out}", page.as_uri()],
+            r = subprocess.run([program, *CHROMIUM_FLAGS,
+                                f"--user-data-dir={Path(tmp) / 'profile'}", f"--print-to-pdf={out}",
+                                page.as_uri()],
                                capture_output=True, text=True, timeout=timeout)
         except subprocess.TimeoutExpired:
-            raise PdfError(f"report.pdf not written: Chromium did not finish in {timeout:g} s") from None
+            raise PdfError("report.pdf not written: Chromium did not finish in "
+                           f"{timeout:g} s") from None
         if not out.is_file() or out.stat().st_size == 0:
             last = [ln for ln in (r.stderr or "").splitlines() if ln.strip()][-1:] or ["no message"]
             why = re.sub(r"\s+", " ", last[0])[:200]

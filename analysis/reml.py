@@ -294,7 +294,8 @@ class _Gathered:
         self.a0 = self.a_w + self.xx.sum(axis=(1, 2))
         self.c0 = self.c_w + self.xy.sum(axis=(1, 2))
         self.s0 = self.s_w + self.yy.sum(axis=(1, 2))
-        self.gx0, self.gy0, self.h0 = self.x_sum.sum(axis=2), self.y_sum.sum(axis=2), self.m.sum(axis=2)
+        self.gx0, self.gy0, self.h0 = (self.x_sum.sum(axis=2), self.y_sum.sum(axis=2),
+                                       self.m.sum(axis=2))
         p = stats.a_w.shape[1]
         diag = np.einsum("rpp->rp", self.a0)
         self.absent = diag <= 1e-12 * np.maximum(diag.max(axis=1, keepdims=True), 1.0)
@@ -583,7 +584,7 @@ def maximise_two_log_ratios(ll_at, replicates: int, *, grid: int = 12, iteration
         best_ll, a, b = cand_ll, cand_a, cand_b
         near = 4 * np.maximum(np.abs(da), np.abs(db))
         new_step = np.where(moved, step, step / 2)
-        new_step = np.where(concave_a & concave_b, np.minimum(new_step, np.maximum(near, tolerance / 2)),
-                            new_step)
+        new_step = np.where(concave_a & concave_b,
+                            np.minimum(new_step, np.maximum(near, tolerance / 2)), new_step)
         step = np.where(active, new_step, step)
     return a, b

@@ -80,7 +80,8 @@ def to_markdown_doc(blocks: list[Block]) -> str:
 #: do not; a table wider than the text scrolls on screen rather than being cut), and print
 #: without loss (smaller type, rows kept whole, headers repeated on each page).
 _STYLE = """
-body{font-family:system-ui,-apple-system,Segoe UI,Helvetica,Arial,sans-serif;max-width:72rem;margin:2rem auto;
+body{font-family:system-ui,-apple-system,Segoe UI,Helvetica,Arial,sans-serif;\
+max-width:72rem;margin:2rem auto;
 padding:0 1rem;line-height:1.45;color:#222}
 .table-wrap{max-width:100%;overflow-x:auto;margin:.5rem 0 1rem}
 table{border-collapse:collapse;font-size:.85rem}
@@ -108,7 +109,8 @@ _ITALIC = re.compile(r"(?<![*\w])\*(?![*\s])([^*]+?)(?<!\s)\*(?![*\w])")
 def _inline(text: str) -> str:
     """Escape text, keeping `code` spans, **bold** and *italic* of the Markdown source."""
     parts = html.escape(text).split("`")
-    s = "".join(f"<code>{p}</code>" if i % 2 else _ITALIC.sub(r"<em>\1</em>", p) for i, p in enumerate(parts))
+    s = "".join(f"<code>{p}</code>" if i % 2 else _ITALIC.sub(r"<em>\1</em>", p)
+                for i, p in enumerate(parts))
     bold = s.split("**")
     return "".join(f"<strong>{p}</strong>" if i % 2 else p for i, p in enumerate(bold))
 
@@ -122,10 +124,12 @@ def _table_html(t: Table) -> str:
     rows = ["<div class=\"table-wrap\"><table>"]
     if t.caption:
         rows.append(f"<caption>{_inline(t.caption)}</caption>")
-    head = "".join(f"<th{_NUM if n else ''}>{html.escape(str(c))}</th>" for c, n in zip(df.columns, num))
+    head = "".join(f"<th{_NUM if n else ''}>{html.escape(str(c))}</th>"
+                   for c, n in zip(df.columns, num))
     rows.append(f"<thead><tr>{head}</tr></thead><tbody>")
     for r in _cells(df, t.digits):
-        rows.append("<tr>" + "".join(f"<td class=\"{'num' if n else ''}\">{html.escape(v)}</td>" for v, n in zip(r, num))
+        rows.append("<tr>" + "".join(f"<td class=\"{'num' if n else ''}\">{html.escape(v)}</td>"
+                                     for v, n in zip(r, num))
                     + "</tr>")
     rows.append("</tbody></table></div>")
     if t.files:
@@ -147,7 +151,8 @@ def to_html_doc(blocks: list[Block], title: str) -> str:
             out.append(_table_html(b))
         elif isinstance(b, Image):
             data = base64.b64encode(b.png).decode("ascii")
-            out.append(f"<figure><img alt=\"{html.escape(b.caption)}\" src=\"data:image/png;base64,{data}\">"
+            out.append(f"<figure><img alt=\"{html.escape(b.caption)}\" "
+                       f"src=\"data:image/png;base64,{data}\">"
                        f"<figcaption>{_inline(b.caption)}</figcaption></figure>")
     out.append("</body></html>")
     return "\n".join(out) + "\n"

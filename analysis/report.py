@@ -81,7 +81,8 @@ def _apply_declared(trials, tlx, declared: pd.DataFrame):
         keep_t &= ~m
         if mf is not None and pd.isna(d.trial if d.trial is not None else np.nan):
             keep_f &= ~mf
-        rows.append(dict(participant=d.participant, condition=d.condition or "", block=d.block if d.block is not None else "",
+        rows.append(dict(participant=d.participant, condition=d.condition or "",
+                         block=d.block if d.block is not None else "",
                          trial=d.trial if d.trial is not None else "", measure="all",
                          reason=f"declared: {d.reason} ({int(m.sum())} trials"
                                 + (f", {int(mf.sum())} TLX forms)" if mf is not None else ")")))
@@ -123,9 +124,10 @@ class _Writer:
         self.files.append(rel)
         return rel
 
-    def table(self, df: pd.DataFrame, name: str, caption: str, digits=2, inline: pd.DataFrame | None = None,
-              latex: bool = True, csv: bool = True, *, shown: pd.DataFrame | None = None,
-              headers: dict | None = None, data: str | None = None, latex_headers: dict | None = None) -> None:
+    def table(self, df: pd.DataFrame, name: str, caption: str, digits=2,
+              inline: pd.DataFrame | None = None, latex: bool = True, csv: bool = True, *,
+              shown: pd.DataFrame | None = None, headers: dict | None = None,
+              data: str | None = None, latex_headers: dict | None = None) -> None:
         """A table in the text, its CSV in data/ and its LaTeX in tables/.
 
         ``df`` is the tidy table written to ``data/<name>.csv`` (``csv=False``: already written,
@@ -138,8 +140,8 @@ class _Writer:
         dg = labels.relabel_digits(digits, headers)
         if latex:
             rel = f"tables/{name}.tex"
-            (self.root / rel).write_text(tables.to_latex(full, caption=caption, label=f"tab:{name}", digits=dg,
-                                                         headers=latex_headers))
+            (self.root / rel).write_text(tables.to_latex(full, caption=caption, label=f"tab:{name}",
+                                                         digits=dg, headers=latex_headers))
             self.files.append(rel)
             files.append(rel)
         self.blocks.append(Table(text, caption, dg, files))
@@ -163,15 +165,16 @@ def _exclusion_blocks(w: _Writer, a: Analysis, declared_rows: pd.DataFrame) -> N
     w.add(Heading("What was excluded and why"))
     items = []
     if d["phase"] is not None:
-        items.append(f"{d['familiarisation_excluded']} familiarisation trials: excluded by design (the analysis uses "
-                     f"{d['phase']} trials only).")
-    items.append(f"Unit of analysis: each participant's mean per condition; {d['trials_used']} successful "
-                 f"{d['phase'] or ''} trials feed completion time.")
+        items.append(f"{d['familiarisation_excluded']} familiarisation trials: excluded by design "
+                     f"(the analysis uses {d['phase']} trials only).")
+    items.append(f"Unit of analysis: each participant's mean per condition; {d['trials_used']} "
+                 f"successful {d['phase'] or ''} trials feed completion time.")
     excl = a.exclusions
     if len(excl):
-        counts = excl.assign(kind=excl["reason"].astype(str).str.split(";").str[0].str.replace(r"\(.*\)", "", regex=True)
-                             .str.strip()).groupby("kind").agg(rows=("reason", "size"),
-                                                              participants=("participant", "nunique"))
+        counts = (excl.assign(kind=excl["reason"].astype(str).str.split(";").str[0]
+                              .str.replace(r"\(.*\)", "", regex=True).str.strip())
+                  .groupby("kind")
+                  .agg(rows=("reason", "size"), participants=("participant", "nunique")))
         for kind, r in counts.iterrows():
             items.append(f"{kind}: {r['rows']} row(s), {r['participants']} participant(s).")
     else:
@@ -180,7 +183,8 @@ def _exclusion_blocks(w: _Writer, a: Analysis, declared_rows: pd.DataFrame) -> N
     if len(excl):
         show = excl if len(excl) <= MAX_ROWS_INLINE else excl.head(MAX_ROWS_INLINE)
         cap = "Exclusions" + ("" if len(excl) <= MAX_ROWS_INLINE else
-                              f" (first {MAX_ROWS_INLINE} of {len(excl)} rows; all in data/exclusions.csv)")
+                              f" (first {MAX_ROWS_INLINE} of {len(excl)} rows; all in "
+                              "data/exclusions.csv)")
         w.table(excl, "exclusions", cap, inline=show, latex=False)
     else:
         w.csv(excl, "exclusions")
@@ -218,10 +222,11 @@ def _stat_rows(a: Analysis, **where) -> pd.DataFrame:
 def _results_blocks(w: _Writer, a: Analysis, caveats: list[str]) -> None:
     w.add(Heading("Results in brief"))
     if not a.design["comparisons"]:
-        held = (f"hold only the condition(s) {', '.join(a.design['conditions'])}" if a.design["conditions"]
+        held = (f"hold only the condition(s) {', '.join(a.design['conditions'])}"
+                if a.design["conditions"]
                 else "are none")
-        w.add(Paragraph(f"No paired comparison is possible: the {a.design['phase'] or ''} trials {held}. "
-                        "Tables show what there is."))
+        w.add(Paragraph(f"No paired comparison is possible: the {a.design['phase'] or ''} trials "
+                        f"{held}. Tables show what there is."))
         if caveats:
             w.add(Paragraph(" ".join(caveats)))
         return
@@ -231,8 +236,8 @@ def _results_blocks(w: _Writer, a: Analysis, caveats: list[str]) -> None:
     n = a.design["n_primary"] or (int(t_ct["n"].max()) if len(t_ct) else 0)
     if n >= 2:
         dz = stats.sensitivity_power(n)
-        items.append(f"Sensitivity: with n = {n} pairs, a two-sided paired t-test at alpha = .05 has 80% power only "
-                     f"for |d_z| >= {dz:.2f}.")
+        items.append(f"Sensitivity: with n = {n} pairs, a two-sided paired t-test at alpha = .05 "
+                     f"has 80% power only for |d_z| >= {dz:.2f}.")
     w.add(Paragraph(families_sentence(a.design["comparisons"],
                                       workload="raw TLX" if a.design.get("workload") == "raw_tlx"
                                       else "WWL") + " Each sentence names its comparison."),
@@ -251,7 +256,8 @@ def _accuracy_blocks(w: _Writer, acc: pd.DataFrame) -> None:
     rest = [m for m in metrics if m not in first]
     over = f"M (SD) over sequences per {' x '.join(by)}"
     names = {m: labels.SEGMENTATION_LABELS.get(m, m) for m in metrics}
-    w.table(table, "segmentation_accuracy", shown=tables.mean_sd_table(table, first or metrics, names),
+    w.table(table, "segmentation_accuracy",
+            shown=tables.mean_sd_table(table, first or metrics, names),
             caption=f"Segmentation of held-out and training demonstrations (seed Table I): {over}")
     if first and rest:
         w.table(table, "segmentation_transitions", csv=False, data="data/segmentation_accuracy.csv",
@@ -274,47 +280,52 @@ def _segmentation_blocks(w: _Writer, seg: Mapping) -> None:
     if seg.get("closed_loop") is not None and len(seg["closed_loop"]):
         cl = seg["closed_loop"]
         w.csv(cl, "closed_loop_per_trial")
-        num = [c for c in cl.columns if pd.api.types.is_numeric_dtype(cl[c]) and c not in ("trial", "block", "attempt")]
+        num = [c for c in cl.columns
+               if pd.api.types.is_numeric_dtype(cl[c]) and c not in ("trial", "block", "attempt")]
         summ = pd.DataFrame([dict(metric=c, n=int(cl[c].notna().sum()), mean=float(cl[c].mean()),
                                   sd=float(cl[c].std(ddof=1))) for c in num])
-        w.table(summ, "closed_loop", "Closed loop, over the study's assisted trials: M and SD per trial "
-                "(n = trials with a value)", digits=3, shown=_closed_loop_shown(summ),
+        w.table(summ, "closed_loop", "Closed loop, over the study's assisted trials: M and SD per "
+                "trial (n = trials with a value)", digits=3, shown=_closed_loop_shown(summ),
                 headers={"metric": "Measure", "n": "Trials"})
     left = seg.get("closed_loop_left_out")
     if left is not None and len(left):
         w.csv(left, "closed_loop_left_out")
         w.table(left, "closed_loop_left_out", "Trial files left out of the closed-loop measures, "
-                "and why (they failed the check against the SHA-256 their rows recorded)", csv=False)
+                "and why (they failed the check against the SHA-256 their rows recorded)",
+                csv=False)
     if seg.get("latency") is not None and len(seg["latency"]):
         lat = seg["latency"]
         w.csv(tables.latency_long(lat), "latency_per_frame")
-        w.table(tables.latency_table(lat), "latency", "Online time per frame by module (ms; seed Table II), "
-                "streaming held-out demonstrations (study evaluate)", digits=2)
-        w.figure(figures.latency_figure(lat), "latency", "Online segmentation time per frame, by module, "
-                 "streaming held-out demonstrations")
+        w.table(tables.latency_table(lat), "latency", "Online time per frame by module (ms; seed "
+                "Table II), streaming held-out demonstrations (study evaluate)", digits=2)
+        w.figure(figures.latency_figure(lat), "latency", "Online segmentation time per frame, by "
+                 "module, streaming held-out demonstrations")
     live = seg.get("live_latency")
     if live is not None and len(live):
         live = live.drop(columns=[c for c in ("trial_id",) if c in live.columns])
         w.csv(tables.latency_long(live), "live_latency_per_frame")
         offline = seg.get("latency") is not None and len(seg["latency"])
-        w.table(tables.latency_table(live), "live_latency", "Online time per frame by module (ms), in the "
-                "study's own assisted trials (the segmenter ran beside the simulation)"
-                + ("" if offline else "; no offline evaluation (study evaluate) was found"), digits=2)
+        w.table(tables.latency_table(live), "live_latency", "Online time per frame by module (ms), "
+                "in the study's own assisted trials (the segmenter ran beside the simulation)"
+                + ("" if offline else "; no offline evaluation (study evaluate) was found"),
+                digits=2)
         if not offline:
-            w.figure(figures.latency_figure(live), "live_latency", "Online segmentation time per frame, by "
-                     "module, in the study's own assisted trials")
+            w.figure(figures.latency_figure(live), "live_latency", "Online segmentation time per "
+                     "frame, by module, in the study's own assisted trials")
     tl = seg.get("timeline")
     if tl is not None:
-        w.figure(figures.segmentation_timeline(tl["truth"], tl["predicted"], tl["times"], list(tl["segments"]),
-                                               title=tl.get("title")),
-                 "segmentation_timeline", tl.get("title") or "A demonstration: ground truth above prediction")
+        w.figure(figures.segmentation_timeline(tl["truth"], tl["predicted"], tl["times"],
+                                               list(tl["segments"]), title=tl.get("title")),
+                 "segmentation_timeline",
+                 tl.get("title") or "A demonstration: ground truth above prediction")
 
 
 def write_report(out_dir: str | Path, trials: pd.DataFrame, tlx: pd.DataFrame | None,
                  provenance: Mapping, segmentation: Mapping | None = None,
-                 exclusions: pd.DataFrame | Iterable[Mapping] | None = None, *, overwrite: bool = False,
-                 phase: str | None = "test", mixed: bool = True, power_section: list | None = None,
-                 protocol: Mapping | None = None, tlx_form: TlxFormSpec | Mapping | None = None,
+                 exclusions: pd.DataFrame | Iterable[Mapping] | None = None, *,
+                 overwrite: bool = False, phase: str | None = "test", mixed: bool = True,
+                 power_section: list | None = None, protocol: Mapping | None = None,
+                 tlx_form: TlxFormSpec | Mapping | None = None,
                  software: Mapping[str, str] | None = None,
                  mixed_inference: str = stats.DEFAULT_MIXED_INFERENCE,
                  mixed_random: str = stats.DEFAULT_MIXED_RANDOM, pdf: bool = False) -> Path:
@@ -379,7 +390,8 @@ def write_report(out_dir: str | Path, trials: pd.DataFrame, tlx: pd.DataFrame | 
         raise FileExistsError(f"{out_dir} exists and is not a folder")
     if out_dir.is_dir() and holds_output(out_dir, keep=(POWER_DIR,)) and not overwrite:
         first = out_dir / "report.md" if (out_dir / "report.md").exists() else out_dir
-        raise FileExistsError(f"{first} already exists; pass overwrite=True to replace the report in {out_dir}")
+        raise FileExistsError(f"{first} already exists; pass overwrite=True to replace the report "
+                              f"in {out_dir}")
     trials = validate_trials(trials)
     tlx = validate_tlx(tlx) if tlx is not None and len(tlx) else None
     declared = _declared(exclusions)
@@ -402,8 +414,10 @@ def write_report(out_dir: str | Path, trials: pd.DataFrame, tlx: pd.DataFrame | 
     stage = new_stage(out_dir)
     try:
         w = _Writer(stage)
-        _build(w, a, trials, tlx, provenance, segmentation, declared_rows, people, power_section, context)
-        study = str(provenance.get("study") or (trials["study"].iloc[0] if len(trials) else "study"))
+        _build(w, a, trials, tlx, provenance, segmentation, declared_rows, people, power_section,
+               context)
+        study = str(provenance.get("study")
+                    or (trials["study"].iloc[0] if len(trials) else "study"))
         (stage / "report.md").write_text(to_markdown_doc(w.blocks))
         (stage / "report.html").write_text(to_html_doc(w.blocks, f"Study report: {study}"))
         w.files += ["report.md", "report.html"]
@@ -412,7 +426,8 @@ def write_report(out_dir: str | Path, trials: pd.DataFrame, tlx: pd.DataFrame | 
 
             write_pdf(stage / "report.html", stage / "report.pdf")
             w.files.append("report.pdf")
-        manifest = dict(schema=MANIFEST_SCHEMA, version=MANIFEST_VERSION, files=sorted(w.files + [MANIFEST]),
+        manifest = dict(schema=MANIFEST_SCHEMA, version=MANIFEST_VERSION,
+                        files=sorted(w.files + [MANIFEST]),
                         provenance={k: str(v) for k, v in provenance.items()})
         (stage / MANIFEST).write_text(json.dumps(manifest, indent=1))
         _install(stage, out_dir, manifest["files"])
@@ -440,8 +455,8 @@ def _install(stage: Path, out_dir: Path, files: list[str]) -> None:
         os.replace(stage / f, dest)
 
 
-def _build(w: _Writer, a: Analysis, trials, tlx, provenance: Mapping, segmentation, declared_rows, people: str,
-           power_section: list | None = None, context: Mapping | None = None) -> None:
+def _build(w: _Writer, a: Analysis, trials, tlx, provenance: Mapping, segmentation, declared_rows,
+           people: str, power_section: list | None = None, context: Mapping | None = None) -> None:
     d = a.design
     context = context or {}
     study = provenance.get("study") or (trials["study"].iloc[0] if len(trials) else "")
@@ -449,14 +464,18 @@ def _build(w: _Writer, a: Analysis, trials, tlx, provenance: Mapping, segmentati
     prov = {k: provenance.get(k) for k in PROVENANCE_KEYS}
     prov["study"] = study
     prov.update({k: v for k, v in provenance.items() if k not in PROVENANCE_KEYS})
-    prov["participants"] = people + (f"; {trials['participant'].nunique()} after declared exclusions"
+    prov["participants"] = people + (f"; {trials['participant'].nunique()} after "
+                                     "declared exclusions"
                                      if len(declared_rows) else "")
     prov["conditions"] = ", ".join(d["conditions"]) or "none"
     prov["condition orders"] = "; ".join(f"{k}: {v}" for k, v in d["orders"].items()) or "none"
-    prov["trials"] = f"{d['trials_total']} ({', '.join(f'{k} {v}' for k, v in d['outcomes'].items())} in the analysed phase)"
+    prov["trials"] = (f"{d['trials_total']} "
+                      f"({', '.join(f'{k} {v}' for k, v in d['outcomes'].items())} in the "
+                      "analysed phase)")
     prov["NASA-TLX forms"] = str(d["tlx_forms"])
-    prov_df = pd.DataFrame({"item": list(prov), "value": [("not recorded" if v in (None, "") else str(v))
-                                                        for v in prov.values()]})
+    prov_df = pd.DataFrame({"item": list(prov),
+                            "value": [("not recorded" if v in (None, "") else str(v))
+                                      for v in prov.values()]})
     w.table(prov_df, "provenance", "Provenance", latex=False)
     _exclusion_blocks(w, a, declared_rows)
 
@@ -466,8 +485,8 @@ def _build(w: _Writer, a: Analysis, trials, tlx, provenance: Mapping, segmentati
     w.add(Heading("Methods"))
     code_version = provenance.get("code_version")
     for text in methods.methods_paragraphs(trials, conditions=d["conditions"], settings=settings,
-                                           protocol=context.get("protocol"), has_tlx=tlx is not None,
-                                           statistics=a.statistics,
+                                           protocol=context.get("protocol"),
+                                           has_tlx=tlx is not None, statistics=a.statistics,
                                            code_version=str(code_version) if code_version else None,
                                            versions=context.get("software")):
         w.add(Paragraph(text))
@@ -485,15 +504,16 @@ def _build(w: _Writer, a: Analysis, trials, tlx, provenance: Mapping, segmentati
 
     w.add(Heading("Completion time"))
     ct = tables.condition_table(a.values, measure="completion_time_s")
-    _participant_table(w, ct, "completion_time", "Completion time (s), mean of successful test trials per "
-                                                 "participant (seed Table III)",
-                       "No successful trial in the analysed phase, so no completion times: no table or "
-                       "figure (the success rates below say what happened).")
+    _participant_table(w, ct, "completion_time", "Completion time (s), mean of successful test "
+                                                 "trials per participant (seed Table III)",
+                       "No successful trial in the analysed phase, so no completion times: no "
+                       "table or figure (the success rates below say what happened).")
     if (a.values["measure"] == "completion_time_s").any():
         w.figure(figures.paired_figure(a.values, "completion_time_s", reference=settings.reference,
                                        confidence=settings.confidence), "completion_time")
     if ((trials["outcome"] == "success") & trials["completion_time_s"].notna()).any():
-        w.figure(figures.learning_curve_figure(trials, confidence=settings.confidence), "learning_curves")
+        w.figure(figures.learning_curve_figure(trials, confidence=settings.confidence),
+                 "learning_curves")
 
     w.add(Heading("Success rate"))
     w.table(tables.success_table(trials, d["phase"]), "success_rate",
@@ -519,9 +539,11 @@ def _build(w: _Writer, a: Analysis, trials, tlx, provenance: Mapping, segmentati
                 shown=_summary_shown(summary))
         present = units.tlx_measures_present(tlx)
         for m in [m for m in ["raw_tlx", *TLX_SCALES] if m in present]:
-            _participant_table(w, tables.condition_table(a.values, measure=m), f"tlx_{m}" if m != "raw_tlx" else m,
+            _participant_table(w, tables.condition_table(a.values, measure=m),
+                               f"tlx_{m}" if m != "raw_tlx" else m,
                                f"{units.measure_label(m)} per participant",
-                               f"No NASA-TLX form has a value of {units.measure_label(m)}: no table.")
+                               "No NASA-TLX form has a value of "
+                               f"{units.measure_label(m)}: no table.")
         if (a.values["measure"] == main).any():
             w.figure(figures.paired_figure(a.values, main, reference=settings.reference,
                                            confidence=settings.confidence), main)
@@ -532,7 +554,8 @@ def _build(w: _Writer, a: Analysis, trials, tlx, provenance: Mapping, segmentati
     sec = tables.secondary_table(trials, d["phase"])
     w.add(Heading("Secondary outcomes"))
     if len(sec):
-        w.table(sec, "secondary", "Secondary outcomes per condition: mean and SD of participant means", digits=3,
+        w.table(sec, "secondary",
+                "Secondary outcomes per condition: mean and SD of participant means", digits=3,
                 shown=_summary_shown(sec))
     else:
         w.add(Paragraph("The trials table has no secondary outcome columns (drops, regrasps, "
@@ -540,16 +563,18 @@ def _build(w: _Writer, a: Analysis, trials, tlx, provenance: Mapping, segmentati
 
     _statistics_blocks(w, a, caveats)
     w.add(Heading("Sensitivity power"))
-    w.table(a.power, "power", csv=False, caption="Smallest d_z detectable with the stated power (two-sided paired t-test)", digits=3)
+    w.table(a.power, "power", csv=False, caption="Smallest d_z detectable with the stated power "
+            "(two-sided paired t-test)", digits=3)
     if power_section:
         w.add(*power_section)
 
     if segmentation:
         _segmentation_blocks(w, segmentation)
     w.add(Heading("References"), Bullets(list(methods.REFERENCES)))
-    w.add(Heading("Files"), Paragraph("Every number above comes from the CSV tables in `data/`; LaTeX tables "
-                                      "(booktabs; a document that inputs them needs "
-                                      + " and ".join(f"`\\usepackage{{{p}}}`" for p in tables.LATEX_PACKAGES)
+    w.add(Heading("Files"), Paragraph("Every number above comes from the CSV tables in `data/`; "
+                                      "LaTeX tables (booktabs; a document that inputs them needs "
+                                      + " and ".join(f"`\\usepackage{{{p}}}`"
+                                                     for p in tables.LATEX_PACKAGES)
                                       + ") are in `tables/`, figures (PNG, PDF) in `figures/`."))
 
 
@@ -566,22 +591,27 @@ def _statistics_blocks(w: _Writer, a: Analysis, caveats: list[str]) -> None:
     primary = (f"primary: completion time and {workload}, {st.primary_comparison} vs {st.reference}"
                if st.primary_comparison in a.design["conditions"] else
                f"primary: empty, as the study has no {st.primary_comparison} condition")
-    w.add(Paragraph("Paired t-tests, one row per outcome" + (" and comparison" if "Comparison" in res.columns else "")
-                    + ". M (SD) are over the participants with both conditions (n = df + 1); differences are "
-                    f"condition minus {st.reference}, with their {conf} CI; Holm p is adjusted within the test's "
-                    f"family ({primary}; secondary: the other t-tests). "
-                    "Every column of every test, with notes, is in `data/statistics.csv`."))
+    w.add(Paragraph("Paired t-tests, one row per outcome"
+                    + (" and comparison" if "Comparison" in res.columns else "")
+                    + ". M (SD) are over the participants with both conditions (n = df + 1); "
+                    f"differences are condition minus {st.reference}, with their {conf} CI; Holm p "
+                    f"is adjusted within the test's family ({primary}; secondary: the other "
+                    "t-tests). Every column of every test, with notes, is in "
+                    "`data/statistics.csv`."))
     if caveats:
         w.add(Paragraph("**Synthetic participants.** " + " ".join(caveats)))
-    w.table(a.statistics, "results", "Results: paired t-tests", csv=False, data="data/statistics.csv",
-            shown=res, latex_headers=LATEX_HEADERS)
+    w.table(a.statistics, "results", "Results: paired t-tests", csv=False,
+            data="data/statistics.csv", shown=res, latex_headers=LATEX_HEADERS)
     other = other_tests_table(a.statistics)
     if len(other):
-        w.table(a.statistics, "other_tests", "Wilcoxon signed-rank tests (effect size: matched-pairs rank-biserial "
-                "r), Shapiro-Wilk tests of the differences" + (", and " + mixed_caption(st) if st.mixed else ""),
+        w.table(a.statistics, "other_tests",
+                "Wilcoxon signed-rank tests (effect size: matched-pairs rank-biserial "
+                "r), Shapiro-Wilk tests of the differences"
+                + (", and " + mixed_caption(st) if st.mixed else ""),
                 csv=False, data="data/statistics.csv", shown=other, latex_headers=LATEX_HEADERS)
     notes = a.statistics[a.statistics["note"].astype(str) != ""]
-    seen = list(dict.fromkeys(f"{r.test} on {r.outcome} ({r.comparison}): {r.note}" for r in notes.itertuples()))
+    seen = list(dict.fromkeys(f"{r.test} on {r.outcome} ({r.comparison}): {r.note}"
+                              for r in notes.itertuples()))
     if seen:
         w.add(Paragraph("Notes on individual tests:"), Bullets(seen))
 
@@ -590,10 +620,11 @@ def mixed_caption(settings: AnalysisSettings) -> str:
     """The mixed model's part of the other tests' caption, from the analysis's settings."""
     model = stats.RANDOM_WORDS[settings.mixed_random]
     test = {"containment_t": ("t on the degrees of freedom of the "
-                              + ("participant x condition cells" if settings.mixed_random == "participant_condition"
+                              + ("participant x condition cells"
+                                 if settings.mixed_random == "participant_condition"
                                  else "trials")),
-            "satterthwaite_t": "t on Satterthwaite's degrees of freedom (the containment df where those "
-                               "cannot be computed: the row's df_method)",
+            "satterthwaite_t": "t on Satterthwaite's degrees of freedom (the containment df where "
+                               "those cannot be computed: the row's df_method)",
             "wald_z": "Wald z"}[settings.mixed_inference]
-    return (f"the linear mixed model of completion times ({model}; estimate: the condition's fixed effect, "
-            f"s, with its {settings.confidence_pct} CI; {test})")
+    return (f"the linear mixed model of completion times ({model}; estimate: the condition's fixed "
+            f"effect, s, with its {settings.confidence_pct} CI; {test})")

@@ -41,7 +41,8 @@ def _m_sd(x: np.ndarray, digits: int) -> str:
     if x.size == 0:
         return ""
     sd = x.std(ddof=1) if x.size > 1 else np.nan
-    return format_number(x.mean(), digits) + (f" ({format_number(sd, digits)})" if np.isfinite(sd) else "")
+    return (format_number(x.mean(), digits)
+            + (f" ({format_number(sd, digits)})" if np.isfinite(sd) else ""))
 
 
 def _pair_values(values: pd.DataFrame, measure: str, comparison: str, reference: str):
@@ -60,7 +61,8 @@ def _compared(comparison: str) -> str:
 
 def _ordered(rows: pd.DataFrame, conditions: list[str]) -> pd.DataFrame:
     """Primary rows first, then by comparison (in condition order) and measure order."""
-    measure_order = {m: i for i, m in enumerate(list(units.TRIAL_MEASURES) + list(units.TLX_MEASURES))}
+    measure_order = {m: i
+                     for i, m in enumerate(list(units.TRIAL_MEASURES) + list(units.TLX_MEASURES))}
     cond_order = {c: i for i, c in enumerate(conditions)}
     key = pd.DataFrame({
         "fam": rows["family"].map(_FAMILY_ORDER).fillna(9),
@@ -109,7 +111,8 @@ def results_table(statistics: pd.DataFrame, values: pd.DataFrame, *,
               if np.isfinite(r.ci_low) else _num(r.mean_diff, d))
         row = {"Outcome": measure_heading(r.outcome), "Comparison": comparison_name(r.comparison),
                ref_col: _m_sd(a, d), cmp_col: _m_sd(b, d), "Difference [95% CI]": ci,
-               "t(df)": (f"{format_number(r.statistic)} ({format_df(r.df)})" if np.isfinite(r.statistic)
+               "t(df)": (f"{format_number(r.statistic)} ({format_df(r.df)})"
+                         if np.isfinite(r.statistic)
                           else ""),
                "p": format_p(r.p), "Holm p": format_p(r.p_holm), "d_z": _num(r.effect_size)}
         rows.append(row)
@@ -150,9 +153,11 @@ def other_tests_table(statistics: pd.DataFrame) -> pd.DataFrame:
         est = ""
         if r.test == "mixedlm" and np.isfinite(r.mean_diff):
             est = f"{_num(r.mean_diff, d)} [{_num(r.ci_low, d)}, {_num(r.ci_high, d)}]"
-        effect = (f"r = {format_number(r.effect_size)}" if r.test == "wilcoxon" and np.isfinite(r.effect_size)
+        effect = (f"r = {format_number(r.effect_size)}"
+                  if r.test == "wilcoxon" and np.isfinite(r.effect_size)
                   else "")
-        rows.append({"Outcome": measure_heading(r.outcome), "Comparison": comparison_name(r.comparison),
+        rows.append({"Outcome": measure_heading(r.outcome),
+                     "Comparison": comparison_name(r.comparison),
                      "Test": _TEST_NAMES[r.test], "n": int(r.n), "Estimate [95% CI]": est,
                      "Statistic": (f"{symbol} = {format_number(r.statistic, stat_digits)}"
                                    if np.isfinite(r.statistic) else ""),

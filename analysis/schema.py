@@ -168,7 +168,8 @@ def _text(ck: _Checker, df: pd.DataFrame, column: str, allowed: tuple[str, ...] 
         ck.flag(blank, column, lambda i: f"{column} is empty; a value is required")
     if allowed is not None:
         bad = np.array([v is not None and v != "" and v not in allowed for v in as_str], dtype=bool)
-        ck.flag(bad, column, lambda i: f"{column} {as_str.iloc[i]!r} is not one of {', '.join(allowed)}")
+        ck.flag(bad, column,
+                lambda i: f"{column} {as_str.iloc[i]!r} is not one of {', '.join(allowed)}")
     if pattern:
         rx = re.compile(pattern)
         bad = np.array([v is not None and v != "" and rx.fullmatch(v) is None for v in as_str],
@@ -656,6 +657,8 @@ def validate_study(trials: pd.DataFrame, tlx: pd.DataFrame | None = None, *,
 
 def empty_statistics() -> pd.DataFrame:
     """A statistics table with no rows and every column, so callers can rely on the columns."""
-    return pd.DataFrame({c: pd.Series(dtype="float64" if c not in ("outcome", "family", "test", "effect_name",
-                                                                    "comparison", "note") else "str")
+    return pd.DataFrame({c: pd.Series(dtype="float64"
+                                      if c not in ("outcome", "family", "test", "effect_name",
+                                                   "comparison", "note")
+                                      else "str")
                          for c in STATISTICS_COLUMNS + STATISTICS_EXTRA_COLUMNS})

@@ -15,8 +15,7 @@ from typing import Mapping
 from contracts.tlx_form import DEFAULT_FORM, TlxFormSpec
 
 from .schema import PRIMARY_COMPARISON, REFERENCE
-from .stats import (DEFAULT_MIXED_INFERENCE, DEFAULT_MIXED_RANDOM, MIXED_INFERENCE, MIXED_RANDOM,
-                    check_random)
+from .stats import DEFAULT_MIXED_INFERENCE, DEFAULT_MIXED_RANDOM, MIXED_INFERENCE, check_random
 
 #: The workload measures a primary family can hold.
 WORKLOADS: tuple[str, ...] = ("wwl", "raw_tlx")

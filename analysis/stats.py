@@ -63,8 +63,8 @@ def _frame(rows: list[dict]) -> pd.DataFrame:
         return empty_statistics()
     df = pd.DataFrame(rows, columns=list(ALL_COLUMNS))
     df["n"] = df["n"].astype("int64")
-    for c in ("mean_unassisted", "mean_assisted", "mean_diff", "ci_low", "ci_high", "statistic", "df",
-              "p", "p_holm", "effect_size"):
+    for c in ("mean_unassisted", "mean_assisted", "mean_diff", "ci_low", "ci_high", "statistic",
+              "df", "p", "p_holm", "effect_size"):
         df[c] = df[c].astype("float64")
     return df
 
@@ -73,10 +73,11 @@ def _pairs(reference, comparison) -> tuple[np.ndarray, np.ndarray]:
     a = np.asarray(reference, dtype=float).ravel()
     b = np.asarray(comparison, dtype=float).ravel()
     if a.shape != b.shape:
-        raise ValueError(f"paired samples differ in length: {a.size} reference, {b.size} comparison")
+        raise ValueError(f"paired samples differ in length: {a.size} reference, "
+                         f"{b.size} comparison")
     if not (np.isfinite(a).all() and np.isfinite(b).all()):
-        raise ValueError("paired samples contain NaN or infinite values; exclude incomplete pairs first "
-                         "(analysis.units.paired) so the exclusion is recorded")
+        raise ValueError("paired samples contain NaN or infinite values; exclude incomplete pairs "
+                         "first (analysis.units.paired) so the exclusion is recorded")
     return a, b
 
 
@@ -120,8 +121,8 @@ def paired_ttest(unassisted, assisted, *, outcome: str = "", family: str = "seco
     p = 2 * sps.t.sf(abs(t), df)
     q = sps.t.ppf(0.5 + confidence / 2, df)
     note = "" if confidence == 0.95 else f"{confidence:.0%} CI"
-    return _frame([_row(**base, ci_low=d.mean() - q * se, ci_high=d.mean() + q * se, statistic=t, df=df,
-                        df_method="n_minus_1", p=p, effect_size=d.mean() / sd, note=note)])
+    return _frame([_row(**base, ci_low=d.mean() - q * se, ci_high=d.mean() + q * se, statistic=t,
+                        df=df, df_method="n_minus_1", p=p, effect_size=d.mean() / sd, note=note)])
 
 
 def rank_biserial(diff) -> float:
@@ -202,9 +203,10 @@ def wilcoxon(unassisted, assisted, *, outcome: str = "", family: str = "nonparam
     notes.insert(0, label)
     floor = wilcoxon_min_p(n_eff)
     if floor > alpha and label.startswith("exact"):
-        notes.append(f"n = {n_eff}: the smallest possible two-sided p is {floor:.4g}, so p < {alpha:g} "
-                     "cannot be reached")
-    return _frame([_row(**base, statistic=stat, p=p, effect_size=rank_biserial(d), note="; ".join(notes))])
+        notes.append(f"n = {n_eff}: the smallest possible two-sided p is {floor:.4g}, so p < "
+                     f"{alpha:g} cannot be reached")
+    return _frame([_row(**base, statistic=stat, p=p, effect_size=rank_biserial(d),
+                        note="; ".join(notes))])
 
 
 def shapiro(unassisted, assisted, *, outcome: str = "", family: str = "assumption",
@@ -422,7 +424,8 @@ def mixed_fit(trials: pd.DataFrame, *, outcome: str = "completion_time_s",
         boundary.append("participant x condition variance at its boundary 0")
     notes += boundary
     sigma2 = float(fit.sigma2[0])
-    fallback = [reml.SATTERTHWAITE_FALLBACK[int(k)] + (f" ({'; '.join(boundary)})" if boundary and k else "")
+    fallback = [reml.SATTERTHWAITE_FALLBACK[int(k)]
+                + (f" ({'; '.join(boundary)})" if boundary and k else "")
                 for k in fit.satterthwaite_fallback[0]]
     return MixedFit(names=names, beta=fit.beta[0], se=fit.se[0], sigma2=sigma2,
                     tau2=float(fit.gamma[0]) * sigma2, omega2=float(fit.omega[0]) * sigma2,
@@ -431,9 +434,10 @@ def mixed_fit(trials: pd.DataFrame, *, outcome: str = "completion_time_s",
                     satterthwaite_fallback=fallback)
 
 
-def mixed_model(trials: pd.DataFrame, *, outcome: str = "completion_time_s", family: str = "sensitivity",
-                reference: str = REFERENCE, comparisons: list[str] | None = None,
-                confidence: float = 0.95, inference: str = DEFAULT_MIXED_INFERENCE,
+def mixed_model(trials: pd.DataFrame, *, outcome: str = "completion_time_s",
+                family: str = "sensitivity", reference: str = REFERENCE,
+                comparisons: list[str] | None = None, confidence: float = 0.95,
+                inference: str = DEFAULT_MIXED_INFERENCE,
                 random: str = DEFAULT_MIXED_RANDOM) -> pd.DataFrame:
     """Linear mixed model on trial-level values: ``outcome ~ C(condition) + session_index +
     C(order)`` with random intercepts by ``random`` (REML, :mod:`analysis.reml`), as a
@@ -471,7 +475,8 @@ def mixed_model(trials: pd.DataFrame, *, outcome: str = "completion_time_s", fam
     with the reason in the note instead of raising.
     """
     if inference not in MIXED_INFERENCE:
-        raise ValueError(f"inference={inference!r} is invalid: allowed: {', '.join(MIXED_INFERENCE)}")
+        raise ValueError(f"inference={inference!r} is invalid: allowed: "
+                         f"{', '.join(MIXED_INFERENCE)}")
     check_random(random)
     df = trials[["participant", "condition", "session_index", "order", outcome]].dropna()
     present = [c for c in df["condition"].unique() if c != reference]
@@ -502,7 +507,8 @@ def mixed_model(trials: pd.DataFrame, *, outcome: str = "completion_time_s", fam
         est, se = fit.effect(name)
         dof, method, why = fit.effect_inference(name, inference)
         head = f"{fit.trials} trials, {fit.participants} participants; {fit.formula}"
-        level = "between-within df" if random == "participant" else "participant x condition cell df"
+        level = ("between-within df" if random == "participant"
+                 else "participant x condition cell df")
         ratio = est / se if se > 0 else np.nan
         kw = dict(mean_diff=est, df_method=method, df_fallback_reason=why)
         if method == "wald_z":
@@ -510,18 +516,21 @@ def mixed_model(trials: pd.DataFrame, *, outcome: str = "completion_time_s", fam
             rows.append(_row(**b, **kw, ci_low=est - q * se, ci_high=est + q * se, statistic=ratio,
                              p=p, note="; ".join([f"{head}; Wald z"] + fit.notes)))
             continue
-        used = (f"Satterthwaite df" if method == "satterthwaite" else
+        used = ("Satterthwaite df" if method == "satterthwaite" else
                 level + (f" (Satterthwaite's df could not be computed: {why})" if why else ""))
         if not dof >= 1:
-            why_not = (f"Satterthwaite df = {format_df(dof)}, below 1: no t" if method == "satterthwaite" else
+            why_not = (f"Satterthwaite df = {format_df(dof)}, below 1: no t"
+                       if method == "satterthwaite" else
                        f"{used} = {format_df(dof)}: no degrees of freedom left for a t"
                        + (" (cells - participants - within-participant fixed effects)"
                           if random == "participant_condition" else ""))
-            rows.append(_row(**b, **kw, df=dof, note="; ".join([f"{head}; {why_not}, so no test"] + fit.notes)))
+            rows.append(_row(**b, **kw, df=dof,
+                             note="; ".join([f"{head}; {why_not}, so no test"] + fit.notes)))
             continue
         q, p = sps.t.ppf(0.5 + confidence / 2, dof), 2 * sps.t.sf(abs(ratio), dof)
         rows.append(_row(**b, **kw, ci_low=est - q * se, ci_high=est + q * se, statistic=ratio,
-                         df=dof, p=p, note="; ".join([f"{head}; t({format_df(dof)}), {used}"] + fit.notes)))
+                         df=dof, p=p, note="; ".join([f"{head}; t({format_df(dof)}), {used}"]
+                                                     + fit.notes)))
     return _frame(rows)
 
 
@@ -538,7 +547,8 @@ def _num(x: float, digits: int = 2) -> str:
 
 #: The random part of the mixed model in words (for the APA sentence).
 RANDOM_WORDS = {"participant": "random intercept per participant",
-                "participant_condition": "random intercepts per participant and per participant x condition"}
+                "participant_condition": "random intercepts per participant and per "
+                                         "participant x condition"}
 
 
 def apa(row, label: str | None = None, unit: str | None = None, *,
@@ -558,28 +568,32 @@ def apa(row, label: str | None = None, unit: str | None = None, *,
     n = int(r["n"])
     test = r["test"]
     means = (f"M = {_num(r['mean_assisted'])}{u} {comp} vs {_num(r['mean_unassisted'])}{u} {ref}")
-    holm_txt = f", Holm-adjusted {_fmt_p(r['p_holm'], 'p')}" if np.isfinite(r.get("p_holm", np.nan)) else ""
+    holm_txt = (f", Holm-adjusted {_fmt_p(r['p_holm'], 'p')}"
+                if np.isfinite(r.get("p_holm", np.nan)) else "")
     note = f" ({r['note']})" if r.get("note") else ""
     if test == "paired_t":
         if not np.isfinite(r["statistic"]):
             return f"{label}: {means}; paired t-test not available, n = {n}{note}."
         return (f"{label}: {means}, mean difference {_num(r['mean_diff'])}{u}, "
                 f"95% CI [{_num(r['ci_low'])}, {_num(r['ci_high'])}], t({format_df(r['df'])}) = "
-                f"{_num(r['statistic'])}, {_fmt_p(r['p'])}{holm_txt}, d_z = {_num(r['effect_size'])}, "
-                f"n = {n}.")
+                f"{_num(r['statistic'])}, {_fmt_p(r['p'])}{holm_txt}, d_z = "
+                f"{_num(r['effect_size'])}, n = {n}.")
     if test == "wilcoxon":
         if not np.isfinite(r["p"]):
             return f"{label}: Wilcoxon signed-rank test not available, n = {n}{note}."
-        return (f"{label}: Wilcoxon signed-rank W = {_num(r['statistic'], 1)}, {_fmt_p(r['p'])}{holm_txt}, "
-                f"rank-biserial r = {_num(r['effect_size'])}, n = {n}{note}.")
+        return (f"{label}: Wilcoxon signed-rank W = {_num(r['statistic'], 1)}, "
+                f"{_fmt_p(r['p'])}{holm_txt}, rank-biserial r = {_num(r['effect_size'])}, "
+                f"n = {n}{note}.")
     if test == "shapiro":
         if not np.isfinite(r["p"]):
             return f"{label}: Shapiro-Wilk on the differences not available, n = {n}{note}."
-        return f"{label}: Shapiro-Wilk on the differences W = {_num(r['statistic'], 3)}, {_fmt_p(r['p'])}, n = {n}."
+        return (f"{label}: Shapiro-Wilk on the differences W = {_num(r['statistic'], 3)}, "
+                f"{_fmt_p(r['p'])}, n = {n}.")
     if test == "mixedlm":
         if mixed_random not in RANDOM_WORDS:
-            raise ValueError(f"mixed_random={mixed_random!r} is invalid for a mixed-model row: allowed: "
-                             f"{', '.join(RANDOM_WORDS)} (the random structure the analysis fitted)")
+            raise ValueError(f"mixed_random={mixed_random!r} is invalid for a mixed-model row: "
+                             f"allowed: {', '.join(RANDOM_WORDS)} (the random structure the "
+                             "analysis fitted)")
         model = RANDOM_WORDS[mixed_random]
         if not np.isfinite(r["mean_diff"]):
             return f"{label} (linear mixed model, {model}): not available{note}."
@@ -589,6 +603,6 @@ def apa(row, label: str | None = None, unit: str | None = None, *,
         ratio = (f"z = {_num(r['statistic'])}" if r.get("df_method") == "wald_z"
                  else f"t({format_df(r['df'])}) = {_num(r['statistic'])}")
         return (f"{label} (linear mixed model, {model}): {comp} vs {ref} "
-                f"b = {_num(r['mean_diff'])}{u}, 95% CI [{_num(r['ci_low'])}, {_num(r['ci_high'])}], "
-                f"{ratio}, {_fmt_p(r['p'])}, {n} participants{note}.")
+                f"b = {_num(r['mean_diff'])}{u}, 95% CI [{_num(r['ci_low'])}, "
+                f"{_num(r['ci_high'])}], {ratio}, {_fmt_p(r['p'])}, {n} participants{note}.")
     return f"{label}: {test} statistic = {_num(r['statistic'])}, {_fmt_p(r['p'])}, n = {n}{note}."

@@ -13,7 +13,6 @@ full precision.
 """
 from __future__ import annotations
 
-import math
 from typing import Sequence
 from pathlib import Path
 
@@ -27,8 +26,9 @@ from .schema import PRIMARY_COMPARISON, REFERENCE
 ALL = "All"
 
 
-def condition_table(values: pd.DataFrame, *, measure: str | None = None, conditions: list[str] | None = None,
-                    reference: str = REFERENCE, comparison: str = PRIMARY_COMPARISON) -> pd.DataFrame:
+def condition_table(values: pd.DataFrame, *, measure: str | None = None,
+                    conditions: list[str] | None = None, reference: str = REFERENCE,
+                    comparison: str = PRIMARY_COMPARISON) -> pd.DataFrame:
     """Participant x condition table of a long table of participant values (units.VALUE_COLUMNS;
     ``measure`` selects one), with an "All" row and ``change_pct``. Columns: ``participant``, the
     conditions, ``change_pct`` (when both reference and comparison are present). ``attrs['n_all']``
@@ -71,12 +71,12 @@ def success_table(trials: pd.DataFrame, phase: str | None = "test") -> pd.DataFr
         k = d["outcome"].value_counts()
         s, f, a = int(k.get("success", 0)), int(k.get("failed", 0)), int(k.get("aborted", 0))
         r = rates.loc[rates["condition"] == c, "value"]
-        rows.append(dict(condition=c, participants=int(d["participant"].nunique()), trials=int(len(d)),
-                         success=s, failed=f, aborted=a,
+        rows.append(dict(condition=c, participants=int(d["participant"].nunique()),
+                         trials=int(len(d)), success=s, failed=f, aborted=a,
                          success_rate=s / (s + f) if s + f else np.nan,
                          participant_mean_rate=float(r.mean()) if len(r) else np.nan))
-    return pd.DataFrame(rows, columns=["condition", "participants", "trials", "success", "failed", "aborted",
-                                       "success_rate", "participant_mean_rate"])
+    return pd.DataFrame(rows, columns=["condition", "participants", "trials", "success", "failed",
+                                       "aborted", "success_rate", "participant_mean_rate"])
 
 
 def summary_table(values: pd.DataFrame, measures: list[str] | None = None) -> pd.DataFrame:
@@ -88,8 +88,8 @@ def summary_table(values: pd.DataFrame, measures: list[str] | None = None) -> pd
         v = values[values["measure"] == m]
         for c in units.ordered_conditions(v["condition"]):
             x = v.loc[v["condition"] == c, "value"].astype(float)
-            rows.append(dict(measure=m, label=units.measure_label(m), unit=units.measure_unit(m), condition=c,
-                             n=int(len(x)), mean=float(x.mean()) if len(x) else np.nan,
+            rows.append(dict(measure=m, label=units.measure_label(m), unit=units.measure_unit(m),
+                             condition=c, n=int(len(x)), mean=float(x.mean()) if len(x) else np.nan,
                              sd=float(x.std(ddof=1)) if len(x) > 1 else np.nan))
     return pd.DataFrame(rows, columns=["measure", "label", "unit", "condition", "n", "mean", "sd"])
 
@@ -143,7 +143,8 @@ def latency_long(latency: pd.DataFrame) -> pd.DataFrame:
     with one numeric column per module in seconds (a ``_s`` suffix is dropped from the name)."""
     if {"module", "time_s"} <= set(latency.columns):
         return latency[["module", "time_s"]].copy()
-    cols = [c for c in latency.columns if pd.api.types.is_numeric_dtype(latency[c]) and c != "frame"]
+    cols = [c for c in latency.columns
+            if pd.api.types.is_numeric_dtype(latency[c]) and c != "frame"]
     long = latency[cols].melt(var_name="module", value_name="time_s")
     long["module"] = long["module"].str.removesuffix("_s")
     return long
@@ -157,19 +158,22 @@ def latency_table(latency: pd.DataFrame) -> pd.DataFrame:
     rows = []
     for m, d in long.groupby("module", sort=False):
         x = d["time_s"].to_numpy(float) * 1e3
-        rows.append(dict(module=m, frames=int(x.size), mean_ms=x.mean(), sd_ms=x.std(ddof=1) if x.size > 1 else np.nan,
+        rows.append(dict(module=m, frames=int(x.size), mean_ms=x.mean(),
+                         sd_ms=x.std(ddof=1) if x.size > 1 else np.nan,
                          median_ms=float(np.median(x)), p95_ms=float(np.percentile(x, 95))))
     wide = not ({"module", "time_s"} <= set(latency.columns))
     if wide:
-        cols = [c for c in latency.columns if pd.api.types.is_numeric_dtype(latency[c]) and c != "frame"]
+        cols = [c for c in latency.columns
+                if pd.api.types.is_numeric_dtype(latency[c]) and c != "frame"]
         tot = latency[cols].sum(axis=1).to_numpy(float) * 1e3
         rows.append(dict(module="total", frames=int(tot.size), mean_ms=tot.mean(),
-                         sd_ms=tot.std(ddof=1) if tot.size > 1 else np.nan, median_ms=float(np.median(tot)),
-                         p95_ms=float(np.percentile(tot, 95))))
+                         sd_ms=tot.std(ddof=1) if tot.size > 1 else np.nan,
+                         median_ms=float(np.median(tot)), p95_ms=float(np.percentile(tot, 95))))
     else:
         rows.append(dict(module="total", frames=pd.NA, mean_ms=sum(r["mean_ms"] for r in rows),
                          sd_ms=np.nan, median_ms=np.nan, p95_ms=np.nan))
-    out = pd.DataFrame(rows, columns=["module", "frames", "mean_ms", "sd_ms", "median_ms", "p95_ms"])
+    out = pd.DataFrame(rows,
+                       columns=["module", "frames", "mean_ms", "sd_ms", "median_ms", "p95_ms"])
     out["frames"] = out["frames"].astype("Int64")
     return out
 
@@ -202,7 +206,8 @@ def mean_sd_table(table: pd.DataFrame, metrics: Sequence[str], labels: dict[str,
     for m in shown:
         d = digits.get(m, 3) if isinstance(digits, dict) else digits
         mean = table[f"{m}_mean"].to_numpy(float)
-        sd = table[f"{m}_sd"].to_numpy(float) if f"{m}_sd" in table.columns else np.full(len(table), np.nan)
+        sd = (table[f"{m}_sd"].to_numpy(float) if f"{m}_sd" in table.columns
+              else np.full(len(table), np.nan))
         out[labels.get(m, m)] = [
             "" if not np.isfinite(a) else f"{a:.{d}f}" + (f" ({b:.{d}f})" if np.isfinite(b) else "")
             for a, b in zip(mean, sd)]
@@ -226,7 +231,8 @@ def _cells(df: pd.DataFrame, digits: int | dict) -> list[list[str]]:
     values with fixed decimals), for the Markdown, HTML and LaTeX renderings alike."""
     dg = (lambda c: digits.get(c, 2)) if isinstance(digits, dict) else (lambda c: digits)
     cols = [str(c) for c in df.columns]
-    return [[format_cell(v, dg(c), c) for c, v in zip(cols, row)] for row in df.itertuples(index=False)]
+    return [[format_cell(v, dg(c), c) for c, v in zip(cols, row)]
+            for row in df.itertuples(index=False)]
 
 
 def to_markdown(df: pd.DataFrame, digits: int | dict = 2) -> str:
@@ -234,15 +240,19 @@ def to_markdown(df: pd.DataFrame, digits: int | dict = 2) -> str:
     a column -> digits dict)."""
     head = [str(c) for c in df.columns]
     body = _cells(df, digits)
-    esc = lambda s: s.replace("|", "\\|")
+
+    def esc(s):
+        return s.replace("|", "\\|")
+
     align = ["---:" if is_numeric_column(df[c]) else ":---" for c in df.columns]
     lines = ["| " + " | ".join(esc(h) for h in head) + " |", "| " + " | ".join(align) + " |"]
     lines += ["| " + " | ".join(esc(x) for x in r) + " |" for r in body]
     return "\n".join(lines) + "\n"
 
 
-_LATEX_SPECIAL = {"\\": r"\textbackslash{}", "&": r"\&", "%": r"\%", "$": r"\$", "#": r"\#", "_": r"\_",
-                  "{": r"\{", "}": r"\}", "~": r"\textasciitilde{}", "^": r"\textasciicircum{}",
+_LATEX_SPECIAL = {"\\": r"\textbackslash{}", "&": r"\&", "%": r"\%", "$": r"\$", "#": r"\#",
+                  "_": r"\_", "{": r"\{", "}": r"\}", "~": r"\textasciitilde{}",
+                  "^": r"\textasciicircum{}",
                   # the default (OT1) font encoding has no <, > or | in text: set them as math
                   "<": r"$<$", ">": r"$>$", "|": r"$|$"}
 

@@ -1,10 +1,12 @@
-"""The unit of analysis: one value per participant per condition, and the record of what was left out.
+"""The unit of analysis: one value per participant per condition, and the record of what was
+left out.
 
 Treating trials as independent observations is pseudoreplication, so every test and table works on
 participant means. This module is the only place that reduces trials and forms to those means; it
 says, row by row in an exclusions table, what it left out and why (an aborted or failed trial, a
 participant without one of the two conditions, a participant without a TLX form). Familiarisation
-trials are left out by design (``phase="test"``), which the report states once rather than per trial.
+trials are left out by design (``phase="test"``), which the report states once rather than
+per trial.
 
 Which trials feed which measure:
 
@@ -27,7 +29,7 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
-from .schema import CONDITIONS, REFERENCE, TLX_SCALES, TRIAL_OPTIONAL_COLUMNS, tlx_form_of
+from .schema import CONDITIONS, REFERENCE, TLX_SCALES, tlx_form_of
 
 #: Columns of a long table of participant values.
 VALUE_COLUMNS: tuple[str, ...] = ("participant", "condition", "measure", "value", "n")
@@ -70,7 +72,8 @@ def empty_exclusions() -> pd.DataFrame:
 
 
 def exclusions_frame(rows: list[dict]) -> pd.DataFrame:
-    """Rows (dicts with any of EXCLUSION_COLUMNS) as an exclusions table; absent fields are empty."""
+    """Rows (dicts with any of EXCLUSION_COLUMNS) as an exclusions table; absent fields are
+    empty."""
     if not rows:
         return empty_exclusions()
     return pd.DataFrame([{c: r.get(c, "") for c in EXCLUSION_COLUMNS} for r in rows],
@@ -89,12 +92,13 @@ def add_trial_indices(trials: pd.DataFrame) -> pd.DataFrame:
     same within participant x condition). The first captures practice for the mixed model; the
     second is the x axis of learning curves."""
     df = trials.copy()
-    order = df.sort_values(["participant", "session", "block", "trial", "attempt"], kind="stable").index
+    order = df.sort_values(["participant", "session", "block", "trial", "attempt"],
+                           kind="stable").index
     df["session_index"] = 0
     df.loc[order, "session_index"] = df.loc[order].groupby("participant").cumcount().to_numpy() + 1
     df["condition_index"] = 0
-    df.loc[order, "condition_index"] = (df.loc[order].groupby(["participant", "condition"]).cumcount()
-                                        .to_numpy() + 1)
+    df.loc[order, "condition_index"] = (df.loc[order].groupby(["participant", "condition"])
+                                        .cumcount().to_numpy() + 1)
     return df
 
 
@@ -103,7 +107,8 @@ def condition_order(trials: pd.DataFrame, phase: str | None = "test") -> pd.Seri
     like ``"unassisted>assisted"``: the counterbalancing group."""
     df = trials if phase is None else trials[trials["phase"] == phase]
     df = df.sort_values(["participant", "session", "block", "trial", "attempt"], kind="stable")
-    return df.groupby("participant", sort=True)["condition"].agg(lambda s: ">".join(dict.fromkeys(s)))
+    return (df.groupby("participant", sort=True)["condition"]
+            .agg(lambda s: ">".join(dict.fromkeys(s))))
 
 
 def trial_exclusions(trials: pd.DataFrame, phase: str | None = "test") -> pd.DataFrame:
@@ -112,8 +117,9 @@ def trial_exclusions(trials: pd.DataFrame, phase: str | None = "test") -> pd.Dat
     rows = []
     for r in df[df["outcome"] != "success"].itertuples(index=False):
         measure = "all" if r.outcome == "aborted" else "completion_time_s and per-success measures"
-        rows.append(dict(participant=r.participant, condition=r.condition, block=r.block, trial=r.trial,
-                         attempt=r.attempt, measure=measure, reason=f"{r.outcome}: {r.reason}"))
+        rows.append(dict(participant=r.participant, condition=r.condition, block=r.block,
+                         trial=r.trial, attempt=r.attempt, measure=measure,
+                         reason=f"{r.outcome}: {r.reason}"))
     return exclusions_frame(rows)
 
 
@@ -132,9 +138,11 @@ def trial_values(trials: pd.DataFrame, measure: str = "completion_time_s",
         if measure not in df.columns:
             return pd.DataFrame(columns=list(VALUE_COLUMNS))
         v = df.assign(value=pd.to_numeric(df[measure], errors="coerce")).dropna(subset=["value"])
-    g = v.groupby(["participant", "condition"], sort=True)["value"].agg(["mean", "size"]).reset_index()
-    out = pd.DataFrame({"participant": g["participant"], "condition": g["condition"], "measure": measure,
-                        "value": g["mean"].astype(float), "n": g["size"].astype("int64")})
+    g = (v.groupby(["participant", "condition"], sort=True)["value"].agg(["mean", "size"])
+         .reset_index())
+    out = pd.DataFrame({"participant": g["participant"], "condition": g["condition"],
+                        "measure": measure, "value": g["mean"].astype(float),
+                        "n": g["size"].astype("int64")})
     return out[list(VALUE_COLUMNS)]
 
 
@@ -142,7 +150,8 @@ def tlx_forms(tlx: pd.DataFrame) -> tuple[pd.DataFrame, pd.DataFrame]:
     """One form per participant and block: identical repeated entries (double data entry) collapse
     to one; entries that disagree leave that block's forms out, with the reason recorded."""
     if tlx is None or len(tlx) == 0:
-        return (pd.DataFrame(columns=["participant", "block", "condition", *TLX_MEASURES]), empty_exclusions())
+        return (pd.DataFrame(columns=["participant", "block", "condition", *TLX_MEASURES]),
+                empty_exclusions())
     cols = list(TLX_SCALES) + [f"w_{s}" for s in TLX_SCALES] + ["condition"]
     if not tlx_form_of(tlx).per_scale:  # a score-only form's entries differ only in their score
         cols += [c for c in ("wwl", "raw_tlx") if c in tlx.columns]
@@ -151,10 +160,12 @@ def tlx_forms(tlx: pd.DataFrame) -> tuple[pd.DataFrame, pd.DataFrame]:
     n_versions = distinct.groupby(key, sort=False)["condition"].transform("size")
     bad = distinct[n_versions > 1]
     rows = []
-    for (p, b), g in tlx[tlx.set_index(key).index.isin(bad.set_index(key).index)].groupby(key, sort=True):
+    for (p, b), g in (tlx[tlx.set_index(key).index.isin(bad.set_index(key).index)]
+                      .groupby(key, sort=True)):
         rows.append(dict(participant=p, condition=g["condition"].iloc[0], block=b, measure="tlx",
                          reason=f"{len(g)} entries of this form disagree (entries "
-                                f"{', '.join(map(str, g['entry']))}); settle them against the paper form"))
+                                f"{', '.join(map(str, g['entry']))}); settle them against the "
+                                "paper form"))
     forms = distinct[n_versions == 1].sort_values(key, kind="stable").reset_index(drop=True)
     return forms, exclusions_frame(rows)
 
@@ -168,9 +179,11 @@ def tlx_values(tlx: pd.DataFrame, measure: str = "wwl", *, collapse: bool = True
     if len(forms) == 0:
         return pd.DataFrame(columns=list(VALUE_COLUMNS))
     g = (forms.assign(value=pd.to_numeric(forms[measure]))
-         .groupby(["participant", "condition"], sort=True)["value"].agg(["mean", "size"]).reset_index())
-    out = pd.DataFrame({"participant": g["participant"], "condition": g["condition"], "measure": measure,
-                        "value": g["mean"].astype(float), "n": g["size"].astype("int64")})
+         .groupby(["participant", "condition"], sort=True)["value"].agg(["mean", "size"])
+         .reset_index())
+    out = pd.DataFrame({"participant": g["participant"], "condition": g["condition"],
+                        "measure": measure, "value": g["mean"].astype(float),
+                        "n": g["size"].astype("int64")})
     return out[list(VALUE_COLUMNS)]
 
 
@@ -205,4 +218,5 @@ def tlx_measures_present(tlx: pd.DataFrame | None) -> list[str]:
     form that records only each block's WWL, or the raw TLX without weights, has no others."""
     if tlx is None or len(tlx) == 0:
         return []
-    return [m for m in TLX_MEASURES if m in tlx.columns and pd.to_numeric(tlx[m], errors="coerce").notna().any()]
+    return [m for m in TLX_MEASURES
+            if m in tlx.columns and pd.to_numeric(tlx[m], errors="coerce").notna().any()]

@@ -53,7 +53,8 @@ class LegendLabels:
 class InstructionsConfig:
     """What the participant's window says (``protocol.instructions``), so that a lab can change or
     translate it; the defaults describe the seed task. Titles and short texts are one line of at
-    most 200 characters, the longer texts at most 1000 (line breaks allowed), no other control characters.
+    most 200 characters, the longer texts at most 1000 (line breaks allowed), no other
+    control characters.
     ``{ready}`` and ``{help}`` stand for the device's start and help keys; ``{seconds}`` (rest
     only) for the rest left. Text in a script the default font lacks (CJK, ...) needs a font
     that has it: ``font`` names a font file, or the station looks for one (see

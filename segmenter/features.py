@@ -7,7 +7,8 @@ The seed fine-tunes an ImageNet ResNet18. No ImageNet weights exist on this mach
 their segment labels as supervision (results are labelled "no ImageNet"); with weights it is
 fine-tuned the same way ("ImageNet"). ``backbone_training="random"`` is the baseline whose visual
 features are learned without labels: a seeded random backbone whose batch-norm statistics come from
-the training frames, then the autoencoder (itself unsupervised). The 128-d codes are standardized with the training codes' mean and SD
+the training frames, then the autoencoder (itself unsupervised). The 128-d codes are standardized
+with the training codes' mean and SD
 (the silhouette that chooses k is Euclidean, so unscaled codes let a few dimensions decide).
 
 Kinematic: the configured fields, quaternion sign made canonical (w >= 0), standardized with
@@ -139,7 +140,7 @@ class VisualFeatureExtractor(TransformerMixin, BaseEstimator):
         if vc.backbone_training == "supervised" and vc.epochs > 0:
             if labels_list is None:
                 raise DataError("supervised backbone training needs segment labels")
-            y = np.concatenate([np.asarray(l, dtype=np.int64) for l in labels_list])
+            y = np.concatenate([np.asarray(lab, dtype=np.int64) for lab in labels_list])
             self._train_supervised(net, frames, y, vc, rng, progress)
             if vc.recalibrate_batchnorm:
                 self._calibrate_batchnorm(net, frames, vc, rng, progress)

@@ -18,7 +18,6 @@ predicting. Over a stream of a demonstration's frames it returns exactly what
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
 from typing import Callable, Optional
 
 import numpy as np

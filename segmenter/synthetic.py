@@ -17,7 +17,8 @@ from typing import Optional
 
 import numpy as np
 
-from contracts.labels import SEGMENTS
+# SEGMENTS is re-exported: segmenter.bench and the tests import it from here
+from contracts.labels import SEGMENTS  # noqa: F401
 from segmenter.data import Demonstration
 
 LEFT_PEGS = ((-0.055, -0.035), (-0.060, 0.0), (-0.055, 0.035))
@@ -103,15 +104,22 @@ def make_demonstration(name: str, rng: np.random.Generator, *, image_size: int =
         p = pos + w * (mv.target - pos)
         g = grip + w[:, 0] * (mv.grip - grip)
         yw = yaw + w[:, 0] * (mv.yaw - yaw)
-        P.append(p); G.append(g); Y.append(yw); L.append(np.full(n, mv.label))
+        P.append(p)
+        G.append(g)
+        Y.append(yw)
+        L.append(np.full(n, mv.label))
         T.append(t + np.arange(1, n + 1) * dt)
         tube = p - np.array([0, 0, 0.004]) if mv.tube == "held" else \
             np.repeat(mv.tube_at[None], n, 0)
         TUBE.append(tube)
         t += n * dt
         pos, grip, yaw = mv.target.copy(), mv.grip, mv.yaw
-    P = np.concatenate(P); G = np.concatenate(G); Y = np.concatenate(Y)
-    L = np.concatenate(L).astype(np.int64); T = np.concatenate(T) - dt; TUBE = np.concatenate(TUBE)
+    P = np.concatenate(P)
+    G = np.concatenate(G)
+    Y = np.concatenate(Y)
+    L = np.concatenate(L).astype(np.int64)
+    T = np.concatenate(T) - dt
+    TUBE = np.concatenate(TUBE)
     F = len(P)
     P = P + noise * rng.normal(0, 0.0005, P.shape)
     G = np.clip(G + noise * rng.normal(0, 0.02, F), 0, None)

@@ -173,7 +173,8 @@ def study_closed_loop(study_folder: Path, trials: pd.DataFrame,
             try:
                 r, t = trial_closed_loop(path, tolerance_s, stored.get(f))
             except Exception as exc:  # noqa: BLE001 - an unreadable file is the file's
-                problem = f"unreadable ({str(exc).splitlines()[0] if str(exc) else type(exc).__name__})"
+                problem = ("unreadable "
+                           f"({str(exc).splitlines()[0] if str(exc) else type(exc).__name__})")
         if problem is not None:
             left_out.append({"trial_file": f, "reason": problem})
             continue

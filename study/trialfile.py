@@ -72,7 +72,8 @@ KINEMATIC_FIELDS: tuple[str, ...] = (
     "quat_w", "quat_x", "quat_y", "quat_z",
     "grip",
 )
-KINEMATIC_UNITS: tuple[str, ...] = ("m",) * 3 + ("m/s",) * 3 + ("rad/s",) * 3 + ("1",) * 4 + ("rad",)
+KINEMATIC_UNITS: tuple[str, ...] = (("m",) * 3 + ("m/s",) * 3 + ("rad/s",) * 3 + ("1",) * 4
+                                    + ("rad",))
 
 #: Arrays every trial file has; the frame arrays may be empty (F = 0) when frames are off.
 REQUIRED_ARRAYS = (

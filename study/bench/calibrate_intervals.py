@@ -1,4 +1,5 @@
-"""How well the calibration's intervals hold a known rate: ``python -m study.bench.calibrate_intervals
+"""How well the calibration's intervals hold a known rate: \
+``python -m study.bench.calibrate_intervals
 [--members 60] [--populations 300] [--replicates 1000]``.
 
 Each planted population has ``--members`` members whose paired differences are drawn from a

@@ -93,10 +93,12 @@ def main(argv: list[str] | None = None) -> dict:
     with tempfile.TemporaryDirectory(prefix="calibrate-speed-") as tmp:
         cwd = Path(tmp)
         res["participant_no_frames"] = one_participant(cwd, "bench_a", [NO_SEGMENTER])
-        print(f"one participant, no segmenter, no frames: {res['participant_no_frames']}", flush=True)
+        print(f"one participant, no segmenter, no frames: {res['participant_no_frames']}",
+              flush=True)
         res["participant_frames"] = one_participant(
             cwd, "bench_b", [NO_SEGMENTER, "apparatus.frames.enabled=true"])
-        print(f"one participant, no segmenter, frames kept: {res['participant_frames']}", flush=True)
+        print(f"one participant, no segmenter, frames kept: {res['participant_frames']}",
+              flush=True)
         if args.model:
             res["participant_segmenter"] = one_participant(
                 cwd, "bench_c", [f"model={Path(args.model).resolve()}"])

@@ -1,9 +1,11 @@
-"""Cross-validation benchmark of the segmenter on recorded demonstrations (the CV figures of docs/segmenter.md).
+"""Cross-validation benchmark of the segmenter on recorded demonstrations (the CV figures of \
+docs/segmenter.md).
 
     python -m study.bench.segmenter_cv DEMOS [--preset fast] [--folds 3] [--gmm-seeds 0 1 2]
                                        [--methods hierarchical flat_gmm supervised]
                                        [--set visual.augment_shift=0 ...] [--out FILE.csv]
-                                       [--decoders min_duration_fraction=0 min_duration_fraction=0.5]
+                                       [--decoders min_duration_fraction=0
+                                                   min_duration_fraction=0.5]
 
 Leave-demonstrations-out folds as ``study evaluate segmenter.evaluation.cv_folds=K`` (covering
 ``evaluation.stratify_by``, see :mod:`segmenter.splits`; ``--set 'evaluation.stratify_by=[]'``

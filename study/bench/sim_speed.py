@@ -1,4 +1,5 @@
-"""Benchmark of the apparatus (the figures of docs/apparatus.md): ``python -m study.bench.sim_speed``.
+"""Benchmark of the apparatus (the figures of docs/apparatus.md): \
+``python -m study.bench.sim_speed``.
 
 Measures, in one run on this machine: bare ``mj_step`` of the same model (the physics alone),
 the real-time factor of whole synthetic trials without frames and with 224x224 frames at 10 Hz,

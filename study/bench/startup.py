@@ -1,7 +1,8 @@
 """Start-up time of the ``study`` command: ``python -m study.bench.startup [--runs 5]``.
 
 Times whole calls as a user makes them (a fresh process each, wall time from the parent) and
-prints the median of ``--runs`` runs per command (and the median CPU time of a call): ``study --help`` (the dispatcher alone),
+prints the median of ``--runs`` runs per command (and the median CPU time of a call):
+``study --help`` (the dispatcher alone),
 ``study status study=NAME`` on a small study (two synthetic participants enrolled, one session
 started, in a temporary folder), a few more record verbs, and the error paths
 (:func:`error_cases`: refused commands, each to be one line well under a second, before any

@@ -16,7 +16,7 @@
 Without a display the window uses SDL's dummy driver (no compositor), so a real screen adds its
 own presentation time (typically one refresh, ~16 ms at 60 Hz) to the latency. The machine may be
 shared: run it twice and compare.
-"""
+"""  # noqa: E501 (--help prints this text as it is: line 8 stays whole)
 from __future__ import annotations
 
 import argparse

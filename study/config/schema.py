@@ -1,14 +1,15 @@
 """Top-level schemas of each verb and the registration of every component schema.
 
-Groups (docs/design.md): protocol, apparatus, operator, segmenter, assistance, storage, report. A group
+Groups (docs/design.md): protocol, apparatus, operator, segmenter, assistance, storage, report. A
+group
 option's YAML lists ``base_<group>`` (or ``base_<option>`` where options differ in shape) first in
 its defaults, which types it.
 """
 from __future__ import annotations
 
 import importlib
-from dataclasses import dataclass, field
-from typing import Any, Optional
+from dataclasses import dataclass
+from typing import Any
 
 from hydra.core.config_store import ConfigStore
 from omegaconf import MISSING
@@ -109,6 +110,6 @@ SCHEMA_MODULES: tuple[str, ...] = (
     "study.protocol.schema", "study.storage.config", "study.verbs.plan", "study.verbs.tlx",
     "study.verbs.status", "study.verbs.export", "study.verbs.import_records", "study.verbs.correct",
     "study.verbs.verify", "study.verbs.run",
-    "study.verbs.report", "study.verbs.power", "study.verbs.fit", "study.verbs.evaluate", "segmenter.config",
-    "study.verbs.main", "study.verbs.calibrate",
+    "study.verbs.report", "study.verbs.power", "study.verbs.fit", "study.verbs.evaluate",
+    "segmenter.config", "study.verbs.main", "study.verbs.calibrate",
 )

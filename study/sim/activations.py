@@ -21,8 +21,8 @@ DEFAULT_TOLERANCE_S = 1.0
 
 def activation_measures(labels: np.ndarray, predicted: np.ndarray, t: np.ndarray,
                         tolerance_s: float = DEFAULT_TOLERANCE_S) -> dict:
-    """Delay, missed, early and false activations of one trial (definitions: ``study.closed_loop``) from
-    its true and controller-given segments at the simulation rate.
+    """Delay, missed, early and false activations of one trial (definitions: ``study.closed_loop``)
+    from its true and controller-given segments at the simulation rate.
 
     Parameters
     ----------
@@ -64,7 +64,8 @@ def activation_measures(labels: np.ndarray, predicted: np.ndarray, t: np.ndarray
 
 @dataclass(frozen=True)
 class ClosedLoopMeasures:
-    """One trial's closed-loop measures (definitions: ``study.closed_loop``), with the tolerance they used.
+    """One trial's closed-loop measures (definitions: ``study.closed_loop``), with the tolerance
+    they used.
 
     ``accuracy`` (over the frames the online segmenter read) and ``activation_delay_s`` are NaN
     where undefined.

@@ -1,8 +1,8 @@
 """Schemas (dataclasses) for the apparatus, the assistance and the synthetic operator.
 
 They are the structured configs behind ``protocols/apparatus``, ``protocols/assistance`` and
-``protocols/operator``: Hydra rejects an unknown key or a wrong type, and ``__post_init__`` rejects a
-bad value with one line naming the key and what is allowed. :mod:`study.sim` uses them directly,
+``protocols/operator``: Hydra rejects an unknown key or a wrong type, and ``__post_init__`` rejects
+a bad value with one line naming the key and what is allowed. :mod:`study.sim` uses them directly,
 so the simulation can be driven without Hydra (tests, notebooks).
 """
 from __future__ import annotations

@@ -155,7 +155,7 @@ def _tube_xml(cfg: ApparatusConfig) -> str:
             f'quat="{_q(rot_z(a))}" mass="{mass:.6g}" friction="0.9 0.005 0.0001" '
             f'rgba="0.95 0.45 0.1 1" condim="3"/>')
     return ('<body name="tube" pos="0 0 0.5"><freejoint name="tube"/>' + "".join(staves) +
-            f'<site name="tube_centre" size="0.001"/></body>')
+            '<site name="tube_centre" size="0.001"/></body>')
 
 
 def _board_xml(cfg: ApparatusConfig) -> str:

@@ -21,8 +21,8 @@ from  to                           when
 Seated: not held, tube axis within ``seat_tilt_deg`` [8 deg] of vertical, its bottom below
 ``seat_height_m`` [4 mm] and its axis within the peg clearance (+0.5 mm) of the peg axis.
 Drop: in a carrying segment (1-3, 6-8), a tube that was held is neither held nor seated on any
-peg for ``drop_time_s`` [0.5 s]: the label returns to the reach segment of that half (0 or 5), or with
-``drop_policy: fail`` the trial fails as ``dropped``. A tube below the board or off it: failed,
+peg for ``drop_time_s`` [0.5 s]: the label returns to the reach segment of that half (0 or 5), or
+with ``drop_policy: fail`` the trial fails as ``dropped``. A tube below the board or off it: failed,
 ``tube_lost``. Labels only move forward otherwise.
 
 Completion time runs from the first operator motion to the 8 -> done predicate.

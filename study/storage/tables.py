@@ -20,8 +20,8 @@ TRIAL_METRIC_COLUMNS: tuple[str, ...] = tuple(TRIAL_METRICS)
 
 
 def trials_table(db: StudyDb):
-    """One row per recorded trial attempt (the tidy trials table of docs/design.md, extended); for an
-    imported study, the imported table as it was read."""
+    """One row per recorded trial attempt (the tidy trials table of docs/design.md, extended); for
+    an imported study, the imported table as it was read."""
     import pandas as pd
 
     imported = _imports.imported_table(db.conn, "trials")
@@ -50,8 +50,8 @@ def trials_table(db: StudyDb):
 
 
 def tlx_table(db: StudyDb, *, include_unconfirmed: bool = False):
-    """One row per NASA-TLX form that counts (the tidy TLX table of docs/design.md, extended): forms from
-    the prompt or the model, and paper forms whose two entries agree (entry 1 is exported).
+    """One row per NASA-TLX form that counts (the tidy TLX table of docs/design.md, extended): forms
+    from the prompt or the model, and paper forms whose two entries agree (entry 1 is exported).
     ``include_unconfirmed`` lists every entry, with its status. ``tlx_form`` names the form each
     row was recorded in; the columns that form does not have are empty."""
     import pandas as pd

@@ -117,7 +117,8 @@ def check_trial_file(path: Path, sha256: Optional[str], *, arrays: bool = True
     try:
         read_trial(path, verify=True)
     except Exception as exc:  # noqa: BLE001 - any failure to read is the file's
-        return f"unreadable or corrupt ({str(exc).splitlines()[0] if str(exc) else type(exc).__name__})"
+        return ("unreadable or corrupt "
+                f"({str(exc).splitlines()[0] if str(exc) else type(exc).__name__})")
     return None
 
 

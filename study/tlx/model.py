@@ -24,8 +24,8 @@ per trial, ``D`` and ``R`` the mean drops and regrasps per trial::
 SD ``noise_sd``). The result is clipped to 0-100 and rounded as the declared form records a
 rating (:mod:`contracts.tlx_form`): to the nearest multiple of 5 like a mark on the paper scale
 (the default), to a whole number (``step1``), or to 0.1 like a mark on a 100 mm line read to the
-millimetre (``continuous``). Performance runs Good (0) to Poor (100), so slower, error-prone blocks rate
-it higher (worse), as people do.
+millimetre (``continuous``). Performance runs Good (0) to Poor (100), so slower, error-prone blocks
+rate it higher (worse), as people do.
 
 Weights. Each participant has a stable importance ``u_{p,s}`` per scale (normal, SD
 ``importance_sd``); in a block a scale's utility is ``u_{p,s} + rating_gain * (rating_s - 50) / 50``

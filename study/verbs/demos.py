@@ -83,8 +83,9 @@ def run(cfg: DemosConfig) -> list[dict]:
     plans = plan_demos(cfg)
     clashes = [p["name"] for p in plans if (out / f"{p['name']}{SUFFIX}").exists()]
     if clashes or (out / DATASET_INDEX).exists():
-        raise UserError(f"out={cfg.out!r} already holds demonstrations ({(clashes or [DATASET_INDEX])[0]}"
-                        f"...); choose another out= (recorded data is never overwritten)")
+        raise UserError(f"out={cfg.out!r} already holds demonstrations "
+                        f"({(clashes or [DATASET_INDEX])[0]}...); choose another out= (recorded "
+                        "data is never overwritten)")
     if not cfg.apparatus.frames.enabled:
         raise UserError("apparatus.frames.enabled=false: demonstrations need frames for the "
                         "segmenter's visual features")

@@ -1,4 +1,5 @@
-"""Write the study's tidy tables (docs/design.md) as CSV and Parquet, readable by pandas, R and JASP:
+"""Write the study's tidy tables (docs/design.md) as CSV and Parquet, \
+readable by pandas, R and JASP:
 ``trials`` (one row per trial attempt), ``tlx`` (one row per NASA-TLX form that counts) and
 ``participants`` (pseudonymous ID, synthetic flag, consent record, metadata fields), with their
 codebook beside them (``codebook.csv``, ``codebook.md``: every column's type, unit, meaning and

@@ -365,7 +365,6 @@ def files_to_stage(files: list[tuple[Path, str, Optional[str]]], dest: Path, whe
 def run(cfg: ImportConfig) -> dict:
     from analysis.schema import (TLX_FORM_COLUMN, SchemaError, stored_types,
                                  validate_participants, validate_study)
-    from study.storage import StudyStore
     from study.trialfile import file_sha256
 
     study = require_study(cfg.study)

@@ -172,9 +172,11 @@ def _basis(basis, alpha: float) -> None:
     for o in basis.outcomes:
         ci = ", ".join("unbounded" if v != v or abs(v) == float("inf") else f"{v:.2f}"
                        for v in (o.d_z_ci_low, o.d_z_ci_high))
-        line = (f"  {mark}{o.outcome}: pilot d_z {o.d_z:.2f}, 95% CI [{ci}] from {o.pilot_n} pairs; "
+        line = (f"  {mark}{o.outcome}: pilot d_z {o.d_z:.2f}, 95% CI [{ci}] from "
+                f"{o.pilot_n} pairs; "
                 f"at its bound nearer zero ({o.d_z_bound:.2f}) the power at n = {o.power_n} is "
-                f"{o.power_at_bound:.2f}" + (" (alpha: the CI reaches zero)" if o.d_z_bound == 0 else ""))
+                f"{o.power_at_bound:.2f}"
+                + (" (alpha: the CI reaches zero)" if o.d_z_bound == 0 else ""))
         if o.model_output:
             line += "; its values are synthetic NASA-TLX response-model output, not measurements"
         print(line)

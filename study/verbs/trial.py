@@ -24,7 +24,7 @@ def run(cfg: TrialVerbConfig) -> dict:
         raise UserError("assistance driven by the segmenter needs a trained model; use "
                         "assistance=oracle here, or 'study run' with a fitted study")
     name = (f"trial_o{cfg.origin}_t{cfg.target}_s{cfg.seed}_{cfg.assistance.mode}"
-            f"{'_oracle' if cfg.assistance.source == 'oracle' and cfg.assistance.mode != 'none' else ''}")
+            f"{'_oracle' if cfg.assistance.source == 'oracle' and cfg.assistance.mode != 'none' else ''}")  # noqa: E501
     path = Path(cfg.out) / f"{name}{SUFFIX}"
     if path.exists():
         raise UserError(f"{path} exists; recorded trials are never overwritten (choose out=)")

@@ -21,11 +21,12 @@ def values_from(table: dict, measure: str) -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
-def trial_row(participant, block, condition, trial, time, *, phase="test", outcome="success", reason="completed",
-              attempt=1, study="s", **extra):
-    return dict(study=study, participant=participant, session=1, block=block, phase=phase, condition=condition,
-                trial=trial, attempt=attempt, peg_from=0, peg_to=3, outcome=outcome, reason=reason,
-                completion_time_s=time, synthetic=False, trial_file=f"{participant}-{block}-{trial}.trial.zip", **extra)
+def trial_row(participant, block, condition, trial, time, *, phase="test", outcome="success",
+              reason="completed", attempt=1, study="s", **extra):
+    return dict(study=study, participant=participant, session=1, block=block, phase=phase,
+                condition=condition, trial=trial, attempt=attempt, peg_from=0, peg_to=3,
+                outcome=outcome, reason=reason, completion_time_s=time, synthetic=False,
+                trial_file=f"{participant}-{block}-{trial}.trial.zip", **extra)
 
 
 def seed_trials(table: dict = SEED_TIME, familiarisation: bool = True) -> pd.DataFrame:
@@ -35,13 +36,15 @@ def seed_trials(table: dict = SEED_TIME, familiarisation: bool = True) -> pd.Dat
     for p, (u, a) in table.items():
         if familiarisation:
             for b, c in ((1, "unassisted"), (2, "assisted")):
-                rows += [trial_row(p, b, c, t, 200.0 + t, phase="familiarisation") for t in (1, 2, 3)]
+                rows += [trial_row(p, b, c, t, 200.0 + t, phase="familiarisation")
+                         for t in (1, 2, 3)]
         for b, c, m in ((3, "unassisted", u), (4, "assisted", a)):
             rows += [trial_row(p, b, c, t, m + (t - 2)) for t in (1, 2, 3)]
     return pd.DataFrame(rows)
 
 
-def tlx_row(participant, block, condition, ratings, weights=(5, 4, 3, 2, 1, 0), entry="1", study="s"):
+def tlx_row(participant, block, condition, ratings, weights=(5, 4, 3, 2, 1, 0), entry="1",
+            study="s"):
     ratings = np.asarray(ratings, float)
     weights = np.asarray(weights, int)
     wwl, raw = tlx_scores(ratings, weights)
@@ -54,5 +57,6 @@ def seed_tlx(participants=("A", "B", "C", "D")) -> pd.DataFrame:
     rows = []
     for i, p in enumerate(participants):
         rows.append(tlx_row(p, 3, "unassisted", [60 + 5 * i, 50, 40, 30, 55, 45]))
-        rows.append(tlx_row(p, 4, "assisted", [40 + 5 * i, 35 + 5 * (i % 2), 30, 25, 40 - 5 * (i % 3), 20]))
+        rows.append(tlx_row(p, 4, "assisted",
+                            [40 + 5 * i, 35 + 5 * (i % 2), 30, 25, 40 - 5 * (i % 3), 20]))
     return pd.DataFrame(rows)

@@ -33,7 +33,8 @@ def require_tools(*tools: str) -> None:
     missing = [t for t in tools if shutil.which(t) is None]
     if missing:
         pkgs = sorted({PACKAGES.get(t, t) for t in missing})
-        _missing(f"{', '.join(missing)} not installed (make setup installs Debian's {', '.join(pkgs)})")
+        _missing(f"{', '.join(missing)} not installed (make setup installs Debian's "
+                 f"{', '.join(pkgs)})")
 
 
 def require_latex_package(name: str) -> None:
@@ -41,7 +42,8 @@ def require_latex_package(name: str) -> None:
     require_tools("pdflatex", "kpsewhich")
     r = subprocess.run(["kpsewhich", f"{name}.sty"], capture_output=True, text=True, timeout=30)
     if r.returncode != 0 or not r.stdout.strip():
-        _missing(f"{name}.sty not installed (make setup installs Debian's texlive-latex-recommended)")
+        _missing(f"{name}.sty not installed (make setup installs Debian's "
+                 "texlive-latex-recommended)")
 
 
 def chromium(*args: str, timeout: float = 90) -> subprocess.CompletedProcess:
@@ -59,8 +61,8 @@ def print_to_pdf(html: Path, pdf: Path) -> Path:
 
 
 def pdf_text(pdf: Path) -> str:
-    r = subprocess.run(["pdftotext", "-enc", "UTF-8", str(pdf), "-"], capture_output=True, text=True,
-                       timeout=60)
+    r = subprocess.run(["pdftotext", "-enc", "UTF-8", str(pdf), "-"], capture_output=True,
+                       text=True, timeout=60)
     assert r.returncode == 0, r.stderr
     return r.stdout
 

@@ -48,7 +48,8 @@ def test_the_headline_panel_shows_each_participants_difference_with_the_paired_t
     d = np.array([a - u for u, a in SEED_TIME.values()])
     points = np.sort(ax_d.collections[0].get_offsets()[:, 1])
     assert points.tolist() == pytest.approx(np.sort(d).tolist())       # one point per participant
-    row = stats.paired_ttest([u for u, _ in SEED_TIME.values()], [a for _, a in SEED_TIME.values()]).iloc[0]
+    row = stats.paired_ttest([u for u, _ in SEED_TIME.values()],
+                             [a for _, a in SEED_TIME.values()]).iloc[0]
     (_, low, high), = _intervals(ax_d)
     assert (low, high) == pytest.approx((row.ci_low, row.ci_high))      # the paired t-test's CI
     # the conditions' intervals are within-participant (Cousineau 2005 with Morey 2008's correction)
@@ -97,7 +98,8 @@ def test_tlx_figure(tmp_path):
     assert "within-participant 95% CIs" in drawn.caption
     # ratings at the top of the scale: an interval cut at 100 is marked and named
     top = v.copy()
-    top.loc[(top.measure == "mental") & (top.condition == "unassisted"), "value"] = [100.0, 100.0, 70.0, 100.0]
+    top.loc[(top.measure == "mental") & (top.condition == "unassisted"),
+            "value"] = [100.0, 100.0, 70.0, 100.0]
     drawn = figures.tlx_figure(top)
     assert any("mental, unassisted" == c.what and c.bound == 100 for c in drawn.clipped)
     assert "mental, unassisted (at 100)" in drawn.caption
@@ -114,8 +116,10 @@ def test_learning_curves_stay_at_zero_and_above():
 def test_segmentation_timeline(tmp_path):
     truth = np.repeat(np.arange(9), 20)
     pred = np.roll(truth, 3)
-    fig = figures.segmentation_timeline(truth, pred, np.arange(truth.size) * 0.1, [f"s{i}" for i in range(9)])
-    assert "0.850" in fig.axes[0].get_title()  # 9 boundaries (8 + the wrap) x 3 samples: 153 of 180 agree
+    fig = figures.segmentation_timeline(truth, pred, np.arange(truth.size) * 0.1,
+                                        [f"s{i}" for i in range(9)])
+    # 9 boundaries (8 + the wrap) x 3 samples: 153 of 180 agree
+    assert "0.850" in fig.axes[0].get_title()
     _check(fig, tmp_path, "timeline")
     with pytest.raises(ValueError, match="differ in length"):
         figures.segmentation_timeline(truth, pred[:-1], np.arange(truth.size), ["a"] * 9)
@@ -124,8 +128,11 @@ def test_segmentation_timeline(tmp_path):
 
 def test_latency_figure(tmp_path):
     rng = np.random.default_rng(0)
-    wide = pd.DataFrame({"features_s": rng.normal(0.0445, 0.003, 200), "prediction_s": rng.normal(5e-4, 5e-5, 200)})
+    wide = pd.DataFrame({"features_s": rng.normal(0.0445, 0.003, 200),
+                         "prediction_s": rng.normal(5e-4, 5e-5, 200)})
     fig = figures.latency_figure(wide)
-    assert [t.get_text() for t in fig.axes[0].get_yticklabels()] == ["features", "prediction", "total"]
+    assert ([t.get_text() for t in fig.axes[0].get_yticklabels()]
+            == ["features", "prediction", "total"])
     _check(fig, tmp_path, "latency")
-    _check(figures.latency_figure(wide.melt(var_name="module", value_name="time_s")), tmp_path, "latency_long")
+    _check(figures.latency_figure(wide.melt(var_name="module", value_name="time_s")), tmp_path,
+           "latency_long")

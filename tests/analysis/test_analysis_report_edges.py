@@ -29,7 +29,8 @@ def test_learning_curves_keep_test_trials_out_of_the_familiarisation_band():
     assert set(points) == {"unassisted", "placebo", "assisted_oracle", "wrong_target"}
     for cond, x in points.items():
         inside = x[(x > lo) & (x < hi)]
-        # only unassisted was familiarised: its 2 familiarisation trials, and nothing else, in the band
+        # only unassisted was familiarised: its 2 familiarisation trials, and nothing else, in the
+        # band
         assert inside.tolist() == ([-1.0, 0.0] if cond == "unassisted" else []), cond
         assert x[x > hi].tolist() == [1.0, 2.0, 3.0], cond
     pos = figures.learning_positions(validate_trials(t))
@@ -40,10 +41,11 @@ def test_learning_curves_keep_test_trials_out_of_the_familiarisation_band():
 def test_live_latency_without_an_evaluation_is_captioned_as_the_studys_trials(tmp_path):
     seg = segmentation_inputs()
     live_only = {k: seg[k] for k in ("closed_loop", "live_latency")}
-    md = write_report(tmp_path / "live", seed_trials(), None, {}, live_only, mixed=False).read_text()
+    md = write_report(tmp_path / "live", seed_trials(), None, {}, live_only,
+                      mixed=False).read_text()
     assert "streaming held-out demonstrations" not in md
-    assert "in the study's own assisted trials (the segmenter ran beside the simulation); no offline " \
-           "evaluation (study evaluate) was found" in md
+    assert "in the study's own assisted trials (the segmenter ran beside the simulation); no " \
+           "offline evaluation (study evaluate) was found" in md
     assert "figures/live_latency.png" in md and "data/latency.csv" not in md
 
 
@@ -53,13 +55,16 @@ def test_a_study_where_every_trial_failed_says_so_without_empty_tables_or_warnin
         warnings.simplefilter("error")
         md = write_report(tmp_path / "r", t, f, {}).read_text()
     section = md[md.index("## Completion time"): md.index("## Success rate")]
-    assert "No successful trial in the analysed phase, so no completion times: no table or figure" in section
+    assert ("No successful trial in the analysed phase, so no completion times: no table or figure"
+            in section)
     assert "|" not in section and "![" not in section  # no table, no figure
     assert not (tmp_path / "r" / "figures" / "completion_time.png").exists()
     assert not (tmp_path / "r" / "figures" / "learning_curves.png").exists()
-    assert "| unassisted | 4 | 12 | 0 | 12 | 0 | 0.000 |" in md  # the success table says what happened
+    # the success table says what happened
+    assert "| unassisted | 4 | 12 | 0 | 12 | 0 | 0.000 |" in md
     # the brief's mixed-model lines, not available, still name their comparisons
     brief = md[md.index("## Results in brief"): md.index("## Completion time")]
     mixed = [line for line in brief.splitlines() if line.startswith("- ") and "mixed model" in line]
-    assert [m[2:].split(",")[0] for m in mixed] == ["assisted_oracle vs unassisted", "placebo vs unassisted",
+    assert [m[2:].split(",")[0] for m in mixed] == ["assisted_oracle vs unassisted",
+                                                    "placebo vs unassisted",
                                                     "wrong_target vs unassisted"]

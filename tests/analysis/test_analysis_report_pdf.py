@@ -12,7 +12,8 @@ import pandas as pd
 import pytest
 
 from analysis.report import write_report
-from report_testdata import VALIDITY_PROTOCOL, VALIDITY_PROVENANCE, segmentation_inputs, validity_study
+from report_testdata import (VALIDITY_PROTOCOL, VALIDITY_PROVENANCE, segmentation_inputs,
+                             validity_study)
 from report_tools import pdf_text, require_tools
 
 #: A browser's print header: a date and time ("12/22/26, 7:25 AM") or an ISO date.

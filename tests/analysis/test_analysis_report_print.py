@@ -16,7 +16,8 @@ import pytest
 from analysis.results_table import results_table
 from analysis.tables import LATEX_PACKAGES
 from report_testdata import validity_report
-from report_tools import chromium, pdf_text, print_to_pdf, require_latex_package, require_tools, squeeze
+from report_tools import (chromium, pdf_text, print_to_pdf, require_latex_package, require_tools,
+                          squeeze)
 
 #: Appended to a copy of the page: records, after layout, the tables that do not fit the text
 #: column or the window (their captions), and the window's width.
@@ -39,7 +40,8 @@ def report(tmp_path_factory):
 
 
 def _headers(page: str) -> list[str]:
-    return [html.unescape(re.sub(r"<[^>]+>", "", h)) for h in re.findall(r"<th[^>]*>(.*?)</th>", page)]
+    return [html.unescape(re.sub(r"<[^>]+>", "", h))
+            for h in re.findall(r"<th[^>]*>(.*?)</th>", page)]
 
 
 def test_every_table_fits_a_1280_px_window(report, tmp_path):
@@ -76,7 +78,8 @@ def test_every_latex_table_compiles_within_the_page_width(report, tmp_path):
     require_latex_package("booktabs")
     out, res = report
     tex = sorted((out / "tables").glob("*.tex"))
-    assert {"results.tex", "other_tests.tex", "segmentation_accuracy.tex", "latency.tex"} <= {p.name for p in tex}
+    assert ({"results.tex", "other_tests.tex", "segmentation_accuracy.tex", "latency.tex"}
+            <= {p.name for p in tex})
     for p in tex:
         body = p.read_text()
         assert r"\toprule" in body and r"\bottomrule" in body and r"\resizebox" in body, p.name

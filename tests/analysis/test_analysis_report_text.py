@@ -14,7 +14,8 @@ from analysis_testdata import seed_tlx, seed_trials
 from contracts.tlx_form import TlxFormSpec
 from report_testdata import validity_report, validity_study
 
-COMPARISONS = ("assisted_oracle vs unassisted", "placebo vs unassisted", "wrong_target vs unassisted")
+COMPARISONS = ("assisted_oracle vs unassisted", "placebo vs unassisted",
+               "wrong_target vs unassisted")
 
 
 def _section(md: str, heading: str) -> str:
@@ -50,23 +51,26 @@ def test_every_sentence_of_the_brief_names_its_comparison(validity_md):
         assert len(mixed) == 1 and f"{comp.split(' vs ')[0]} vs unassisted b = " in mixed[0]
         assert sum("t(3) = " in i for i in mine) == 2 and sum("Wilcoxon" in i for i in mine) == 2
     assert all(any(i.startswith(c) for c in COMPARISONS) for i in tests)
-    assert "no assisted condition, so its primary family is empty" in _section(validity_md, "Results in brief")
+    assert ("no assisted condition, so its primary family is empty"
+            in _section(validity_md, "Results in brief"))
 
 
 def test_a_study_of_two_conditions_names_its_comparison_too(people_md):
-    tests = [i for i in _bullets(_section(people_md, "Results in brief")) if not i.startswith("Sensitivity")]
+    tests = [i for i in _bullets(_section(people_md, "Results in brief"))
+             if not i.startswith("Sensitivity")]
     assert len(tests) == 4 and all(i.startswith("assisted vs unassisted, ") for i in tests)
 
 
 def test_the_methods_give_protocol_tlx_tests_and_software(validity_md):
     m = _section(validity_md, "Methods")
     assert "the protocol `validity` (5 blocks, in the order of the first participant)" in m
-    assert "a familiarisation block of 2 trials, unassisted, then 4 test blocks of 3 trials, one per " \
-           "condition (unassisted, placebo, wrong_target and assisted_oracle)" in m
+    assert "a familiarisation block of 2 trials, unassisted, then 4 test blocks of 3 trials, one " \
+           "per condition (unassisted, placebo, wrong_target and assisted_oracle)" in m
     assert "counterbalanced across participants by participant index (a balanced Latin square)" in m
     assert "A NASA-TLX form followed each test block." in m
     assert "Hart & Staveland (1988)" in m and "NASA Ames Research Center, 1986" in m
-    for test in ("paired t-test", "Wilcoxon signed-rank", "Shapiro-Wilk", "linear mixed model", "Holm's correction"):
+    for test in ("paired t-test", "Wilcoxon signed-rank", "Shapiro-Wilk", "linear mixed model",
+                 "Holm's correction"):
         assert test in m, test
     for dist, name in (("numpy", "NumPy"), ("scipy", "SciPy"), ("statsmodels", "statsmodels"),
                        ("mujoco", "MuJoCo"), ("torch", "PyTorch")):
@@ -79,8 +83,10 @@ def test_the_methods_give_protocol_tlx_tests_and_software(validity_md):
 def test_without_a_stored_protocol_the_design_is_read_from_the_trials():
     t, _ = validity_study(4)
     text = methods.protocol_sentences(t)
-    assert "not on record" in text and "familiarisation trials of unassisted (typically 2 trials per block)" in text
-    assert "test trials of unassisted, assisted_oracle, placebo and wrong_target (typically 3 trials" in text
+    assert ("not on record" in text
+            and "familiarisation trials of unassisted (typically 2 trials per block)" in text)
+    assert ("test trials of unassisted, assisted_oracle, placebo and wrong_target "
+            "(typically 3 trials" in text)
 
 
 def test_the_nasa_tlx_sentence_takes_the_studys_form():
@@ -96,8 +102,8 @@ def test_the_nasa_tlx_sentence_takes_the_studys_form():
 
 def test_the_limits_of_synthetic_participants_stand_where_the_results_are(validity_md, people_md):
     caveat = methods.SYNTHETIC_TLX_CAVEAT.format(workload="WWL")
-    assert caveat.startswith("The synthetic NASA-TLX responses are the output of a response model of the "
-                             "trial's observables (mostly its orientation corrections)")
+    assert caveat.startswith("The synthetic NASA-TLX responses are the output of a response model "
+                             "of the trial's observables (mostly its orientation corrections)")
     for section in ("Results in brief", "Workload (NASA-TLX)", "Statistics"):
         assert caveat in _section(validity_md, section), section
     assert "Every participant is synthetic" in _section(validity_md, "Results in brief")

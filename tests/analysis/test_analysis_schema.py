@@ -6,20 +6,24 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from analysis.schema import (CONDITIONS, STATISTICS_COLUMNS, TLX_COLUMNS, TRIAL_COLUMNS, SchemaError, empty_statistics,
-                             validate_study, validate_tlx, validate_trials)
+from analysis.schema import (CONDITIONS, STATISTICS_COLUMNS, TLX_COLUMNS, TRIAL_COLUMNS,
+                             SchemaError, empty_statistics, validate_study, validate_tlx,
+                             validate_trials)
 from analysis_testdata import seed_tlx, seed_trials
 
 
 def test_constants_match_design():
-    assert TRIAL_COLUMNS == ("study", "participant", "session", "block", "phase", "condition", "trial", "attempt",
-                             "peg_from", "peg_to", "outcome", "reason", "completion_time_s", "synthetic", "trial_file")
-    assert STATISTICS_COLUMNS == ("outcome", "family", "test", "n", "mean_unassisted", "mean_assisted", "mean_diff",
-                                  "ci_low", "ci_high", "statistic", "df", "p", "p_holm", "effect_size", "effect_name")
+    assert TRIAL_COLUMNS == ("study", "participant", "session", "block", "phase", "condition",
+                             "trial", "attempt", "peg_from", "peg_to", "outcome", "reason",
+                             "completion_time_s", "synthetic", "trial_file")
+    assert STATISTICS_COLUMNS == ("outcome", "family", "test", "n", "mean_unassisted",
+                                  "mean_assisted", "mean_diff", "ci_low", "ci_high", "statistic",
+                                  "df", "p", "p_holm", "effect_size", "effect_name")
     assert TLX_COLUMNS[:4] == ("study", "participant", "block", "condition")
     assert TLX_COLUMNS[-4:] == ("wwl", "raw_tlx", "entry", "synthetic")
     assert len(TLX_COLUMNS) == 4 + 6 + 6 + 4
-    assert set(CONDITIONS) == {"unassisted", "assisted", "assisted_oracle", "placebo", "wrong_target"}
+    assert (set(CONDITIONS)
+            == {"unassisted", "assisted", "assisted_oracle", "placebo", "wrong_target"})
     assert list(empty_statistics().columns)[:15] == list(STATISTICS_COLUMNS)
 
 
@@ -78,14 +82,16 @@ def test_trials_bad_row_named(column, value, words):
 def test_trials_duplicate_names_both_rows():
     t = seed_trials()
     t = pd.concat([t, t.iloc[[4]]], ignore_index=True)
-    with pytest.raises(SchemaError, match=rf"trials row {len(t)}: duplicate trial .*already in row 5"):
+    with pytest.raises(SchemaError,
+                       match=rf"trials row {len(t)}: duplicate trial .*already in row 5"):
         validate_trials(t)
 
 
 def test_trials_block_with_two_conditions():
     t = _bad_trials(9)  # participant A block 3 rows 7-9 are unassisted
     t.loc[8, "condition"] = "assisted"
-    with pytest.raises(SchemaError, match=r"trials row 9: condition 'assisted' differs from 'unassisted' in row 7"):
+    with pytest.raises(SchemaError, match=r"trials row 9: condition 'assisted' differs from "
+                       r"'unassisted' in row 7"):
         validate_trials(t)
 
 
@@ -148,7 +154,8 @@ def test_tlx_bad_row_named(change, words):
 
 
 def test_tlx_weights_must_sum_to_15():
-    f = _bad_tlx(2, w_frustration=1)  # 5 4 3 2 1 1 = 16; wwl then mismatches too, weights come first
+    # 5 4 3 2 1 1 = 16; wwl then mismatches too, weights come first
+    f = _bad_tlx(2, w_frustration=1)
     with pytest.raises(SchemaError, match="tlx row 2: weights sum to 16, not 15"):
         validate_tlx(f)
 
@@ -156,11 +163,13 @@ def test_tlx_weights_must_sum_to_15():
 def test_tlx_impossible_tallies_rejected():
     # 5,5,5,0,0,0 sums to 15 but three scales cannot each win all five of their comparisons
     f = seed_tlx()
-    for w, v in zip(["w_mental", "w_physical", "w_temporal", "w_performance", "w_effort", "w_frustration"],
+    for w, v in zip(["w_mental", "w_physical", "w_temporal", "w_performance", "w_effort",
+                     "w_frustration"],
                     [5, 5, 5, 0, 0, 0]):
         f.loc[3, w] = v
     f.loc[3, "wwl"] = (f.loc[3, ["mental", "physical", "temporal"]].sum() * 5) / 15
-    with pytest.raises(SchemaError, match=r"tlx row 4: weights \[5, 5, 5, 0, 0, 0\] cannot come from 15 pairwise"):
+    with pytest.raises(SchemaError, match=r"tlx row 4: weights \[5, 5, 5, 0, 0, 0\] cannot come "
+                       r"from 15 pairwise"):
         validate_tlx(f)
 
 
@@ -168,12 +177,14 @@ def test_tlx_wwl_and_raw_must_match():
     f = seed_tlx()
     good = f.loc[4, "wwl"]
     f.loc[4, "wwl"] = good + 1.0
-    with pytest.raises(SchemaError, match=rf"tlx row 5: wwl {good + 1:g} does not match sum\(w x r\) / 15 = {good:.3f}"):
+    with pytest.raises(SchemaError, match=rf"tlx row 5: wwl {good + 1:g} does not match "
+                       rf"sum\(w x r\) / 15 = {good:.3f}"):
         validate_tlx(f)
     f.loc[4, "wwl"] = round(good, 1)  # rounded to one decimal: accepted
     validate_tlx(f)
     f.loc[1, "raw_tlx"] = 10.0
-    with pytest.raises(SchemaError, match="tlx row 2: raw_tlx 10 does not match the mean of the six ratings"):
+    with pytest.raises(SchemaError,
+                       match="tlx row 2: raw_tlx 10 does not match the mean of the six ratings"):
         validate_tlx(f)
 
 
@@ -186,11 +197,13 @@ def test_tlx_duplicate_form():
 def test_study_cross_check(trials4, tlx4):
     f = tlx4.copy()
     f.loc[2, "block"] = 9
-    with pytest.raises(SchemaError, match="tlx row 3: form for participant 'B' block 9 has no trials"):
+    with pytest.raises(SchemaError,
+                       match="tlx row 3: form for participant 'B' block 9 has no trials"):
         validate_study(trials4, f)
     f = tlx4.copy()
     f.loc[0, "condition"] = "assisted"
-    with pytest.raises(SchemaError, match=r"tlx row 1: condition 'assisted' differs from the block's trials \(unassisted\)"):
+    with pytest.raises(SchemaError, match=r"tlx row 1: condition 'assisted' differs from the "
+                       r"block's trials \(unassisted\)"):
         validate_study(trials4, f)
 
 

@@ -57,14 +57,16 @@ def test_the_methods_say_what_the_settings_and_the_fits_did(inference, random, n
     st = a.settings
     assert (st.mixed_inference, st.mixed_random) == (inference, random)
     rows = a.statistics[a.statistics.test == "mixedlm"]
-    text = methods.methods_paragraphs(counterbalanced(n), conditions=a.design["conditions"], settings=st,
-                                      has_tlx=False, statistics=a.statistics, versions={"Python": "3"})[1]
+    text = methods.methods_paragraphs(counterbalanced(n), conditions=a.design["conditions"],
+                                      settings=st, has_tlx=False, statistics=a.statistics,
+                                      versions={"Python": "3"})[1]
     level = "participant x condition cells" if random == "participant_condition" else "trials"
     # the random structure
     if random == "participant_condition":
         assert "random intercepts per participant and per participant x condition" in text
     else:
-        assert "a random intercept per participant," in text and "per participant x condition" not in text
+        assert ("a random intercept per participant," in text
+                and "per participant x condition" not in text)
     # the inference
     said = [s for s in _sentences(text) if "its condition effect was tested" in s]
     assert len(said) == 1
@@ -75,7 +77,8 @@ def test_the_methods_say_what_the_settings_and_the_fits_did(inference, random, n
         assert "Wald" not in text and "Satterthwaite" not in text
     else:
         assert "t on Satterthwaite's degrees of freedom" in said[0] and "Wald" not in text
-        assert f"on the degrees of freedom of the {level}" in text      # where they cannot be computed
+        # where they cannot be computed
+        assert f"on the degrees of freedom of the {level}" in text
     # each fit: the df it used is a column, consistent with the settings
     for r in rows.itertuples():
         if not np.isfinite(r.mean_diff):
@@ -84,7 +87,8 @@ def test_the_methods_say_what_the_settings_and_the_fits_did(inference, random, n
         allowed = {"wald_z": {"wald_z"}, "containment_t": {"containment"},
                    "satterthwaite_t": {"satterthwaite", "containment"}}[inference]
         assert r.df_method in allowed
-        assert (r.df_fallback_reason != "") == (inference == "satterthwaite_t" and r.df_method == "containment")
+        assert ((r.df_fallback_reason != "")
+                == (inference == "satterthwaite_t" and r.df_method == "containment"))
         if r.df_method == "wald_z":
             assert np.isnan(r.df) and "Wald z" in r.note
         elif np.isfinite(r.p):
@@ -107,7 +111,8 @@ def test_the_methods_say_what_the_settings_and_the_fits_did(inference, random, n
              if "linear mixed model" in s]
     words = stats.RANDOM_WORDS[random]
     assert all(f"(linear mixed model, {words})" in s for s in brief)
-    assert random in report.mixed_caption(st) or stats.RANDOM_WORDS[random] in report.mixed_caption(st)
+    assert (random in report.mixed_caption(st)
+            or stats.RANDOM_WORDS[random] in report.mixed_caption(st))
 
 
 def test_a_two_participant_report_says_the_tests_it_ran(tmp_path):
@@ -143,7 +148,8 @@ def test_where_satterthwaite_cannot_be_computed_the_note_and_columns_say_so():
     r = a.statistics[a.statistics.test == "mixedlm"].iloc[0]
     assert r.df_method == "containment" and "not negative definite" in r.df_fallback_reason
     assert "boundary 0" in r.df_fallback_reason
-    assert "Satterthwaite's df could not be computed" in r.note and ", Satterthwaite df" not in r.note
+    assert ("Satterthwaite's df could not be computed" in r.note
+            and ", Satterthwaite df" not in r.note)
     assert r.df == stats.mixed_fit(modelled(counterbalanced(3))).df
     ok = analyse(counterbalanced(6), None, mixed_inference="satterthwaite_t")
     r6 = ok.statistics[ok.statistics.test == "mixedlm"].iloc[0]
@@ -153,13 +159,16 @@ def test_where_satterthwaite_cannot_be_computed_the_note_and_columns_say_so():
 
 def test_a_fractional_df_prints_to_two_decimals_and_an_integer_as_an_integer():
     assert format_df(4.497) == "4.50" and format_df(4.0) == "4" and format_df(np.nan) == ""
-    base = stats.paired_ttest([1.0, 2.0, 4.0, 3.0, 7.0], [2.0, 2.5, 5.0, 5.0, 7.5], outcome="completion_time_s")
+    base = stats.paired_ttest([1.0, 2.0, 4.0, 3.0, 7.0], [2.0, 2.5, 5.0, 5.0, 7.5],
+                              outcome="completion_time_s")
     row = base.iloc[0].to_dict()
-    assert f"t(4) = " in stats.apa(row)
+    assert "t(4) = " in stats.apa(row)
     row["df"] = 4.497
     assert "t(4.50) = " in stats.apa(row) and "t(4) = " not in stats.apa(row)
-    values = pd.DataFrame([dict(participant=f"P{i}", condition=c, measure="completion_time_s", value=v, n=1)
-                           for i, (u, b) in enumerate(zip([1.0, 2.0, 4.0, 3.0, 7.0], [2.0, 2.5, 5.0, 5.0, 7.5]))
+    values = pd.DataFrame([dict(participant=f"P{i}", condition=c, measure="completion_time_s",
+                                value=v, n=1)
+                           for i, (u, b) in enumerate(zip([1.0, 2.0, 4.0, 3.0, 7.0],
+                                                          [2.0, 2.5, 5.0, 5.0, 7.5]))
                            for c, v in (("unassisted", u), ("assisted", b))])
     frac = base.assign(df=4.497)
     assert results_table(frac, values)["t(df)"].iloc[0].endswith("(4.50)")
@@ -185,7 +194,8 @@ def _balanced(seed: int, slope_sd: float, noise: float) -> pd.DataFrame:
         base, eff = rng.normal(50, 5), -5 + rng.normal(0, slope_sd)
         for c in ("unassisted", "assisted"):
             rows += [dict(participant=f"P{i}", condition=c, session_index=0, order="u>a",
-                          completion_time_s=base + (eff if c == "assisted" else 0) + rng.normal(0, noise))
+                          completion_time_s=base + (eff if c == "assisted" else 0)
+                          + rng.normal(0, noise))
                      for _ in range(4)]
     return pd.DataFrame(rows)
 
@@ -200,15 +210,15 @@ def test_the_balanced_model_is_the_paired_t_only_while_the_cell_variance_is_posi
         assert (fit.omega2 > 0) == equal
         assert (abs(mixed.statistic - paired.statistic) < 1e-6) == equal
     docs = " ".join(DOCS.read_text().split())
-    assert "exactly the paired t-test of the participants' cell means while the participant x condition " \
-           "variance is estimated above 0" in docs
+    assert "exactly the paired t-test of the participants' cell means while the participant x " \
+           "condition variance is estimated above 0" in docs
 
 
 # -- item 5: one formatter for every table ------------------------------------------------------
 
 def test_every_table_prints_p_and_values_as_the_results_table_does():
-    df = pd.DataFrame({"measure": ["grasp_orientation_error_rad"], "mean": [0.1234], "sd": [4.27e-06],
-                       "p": [4.27e-06], "p_holm": [0.0172], "n": [4]})
+    df = pd.DataFrame({"measure": ["grasp_orientation_error_rad"], "mean": [0.1234],
+                       "sd": [4.27e-06], "p": [4.27e-06], "p_holm": [0.0172], "n": [4]})
     md = tables.to_markdown(df, 3)
     tex = tables.to_latex(df, digits=3)
     html = to_html_doc([Table(df, "t", 3)], "t")

@@ -41,7 +41,8 @@ def test_paired_t_by_hand_on_seed_table_iii():
     ci = ref.confidence_interval(0.95)
     assert (r.ci_low, r.ci_high) == pytest.approx((ci.low, ci.high))
     q = 3.182446305284263  # t(.975, 3)
-    assert r.ci_low == pytest.approx(-9.8 - q * sd / 2) and r.ci_high == pytest.approx(-9.8 + q * sd / 2)
+    assert (r.ci_low == pytest.approx(-9.8 - q * sd / 2)
+            and r.ci_high == pytest.approx(-9.8 + q * sd / 2))
     assert r.comparison == "assisted - unassisted"
 
 
@@ -71,7 +72,8 @@ def _enumerated_p(d: np.ndarray) -> float:
     d = d[d != 0]
     r = sps.rankdata(np.abs(d))
     obs = r[d > 0].sum()
-    null = np.array([sum(ri for ri, s in zip(r, signs) if s) for signs in itertools.product([0, 1], repeat=d.size)])
+    null = np.array([sum(ri for ri, s in zip(r, signs) if s)
+                     for signs in itertools.product([0, 1], repeat=d.size)])
     lo, hi = np.mean(null <= obs + 1e-9), np.mean(null >= obs - 1e-9)
     return min(1.0, 2 * min(lo, hi))
 
@@ -127,7 +129,8 @@ def test_wilcoxon_first_example_by_hand():
 
 def test_rank_biserial_by_hand():
     assert stats.rank_biserial([1, -2, 3, 4, -5]) == pytest.approx((8 - 7) / 15)
-    assert stats.rank_biserial([1, -1, 2]) == pytest.approx((4.5 - 1.5) / 6)  # tied ranks 1.5, 1.5, 3
+    # tied ranks 1.5, 1.5, 3
+    assert stats.rank_biserial([1, -1, 2]) == pytest.approx((4.5 - 1.5) / 6)
     assert stats.rank_biserial([0, 1, 2]) == 1.0
     assert np.isnan(stats.rank_biserial([0, 0]))
 
@@ -155,7 +158,8 @@ def test_holm_by_hand_and_within_families():
     df["p"] = [0.01, 0.04, 0.03, 0.2, 0.02, np.nan]
     df["family"] = ["primary"] * 4 + ["secondary"] * 2
     out = stats.holm(df)
-    # primary, sorted 0.01 0.03 0.04 0.2: x4 x3 x2 x1 = 0.04 0.09 0.08 0.2, made monotone: 0.04 0.09 0.09 0.2
+    # primary, sorted 0.01 0.03 0.04 0.2: x4 x3 x2 x1 = 0.04 0.09 0.08 0.2, made monotone:
+    # 0.04 0.09 0.09 0.2
     assert out["p_holm"].iloc[:4].tolist() == pytest.approx([0.04, 0.09, 0.09, 0.2])
     # secondary: one valid p, the NaN does not count: unchanged
     assert out["p_holm"].iloc[4] == pytest.approx(0.02) and np.isnan(out["p_holm"].iloc[5])
@@ -183,14 +187,16 @@ def _lmm_trials(n=8, seed=0, same_order=True, effect=-8.0):
     rows = []
     for i in range(n):
         base = rng.normal(60, 6)
-        conds = ["unassisted", "assisted"] if (same_order or i % 2 == 0) else ["assisted", "unassisted"]
+        conds = (["unassisted", "assisted"] if (same_order or i % 2 == 0)
+                 else ["assisted", "unassisted"])
         order = ">".join(conds)
         k = 0
         for c in conds:
             for t in range(3):
                 k += 1
                 y = base + (effect if c == "assisted" else 0) - 0.5 * k + rng.normal(0, 2)
-                rows.append(dict(participant=f"P{i}", condition=c, session_index=k, order=order, completion_time_s=y))
+                rows.append(dict(participant=f"P{i}", condition=c, session_index=k, order=order,
+                                 completion_time_s=y))
     return pd.DataFrame(rows)
 
 
@@ -206,7 +212,8 @@ def test_mixed_model_equals_ols_when_design_is_identical_across_participants():
     assert r.df == len(df) - 8 - 2  # between-within: trials - participants - within effects
     assert r.ci_low < r.mean_diff < r.ci_high
     assert "order term dropped" in r.note
-    assert tuple(stats.mixed_model(df).columns) == STATISTICS_COLUMNS + STATISTICS_EXTRA_COLUMNS + stats.DF_COLUMNS
+    assert (tuple(stats.mixed_model(df).columns)
+            == STATISTICS_COLUMNS + STATISTICS_EXTRA_COLUMNS + stats.DF_COLUMNS)
     # the default model's t is on the participant x condition cells: 16 cells - 8 participants -
     # 1 (with one order for all, the practice term's cell means move with the condition)
     cell = stats.mixed_model(df).iloc[0]
@@ -222,8 +229,9 @@ def test_mixed_model_counterbalanced_recovers_effect():
 
 def test_mixed_model_problems_are_notes_not_crashes():
     # condition is collinear with the practice term (one trial per condition, same order): singular
-    df = pd.DataFrame(dict(participant=["a", "a", "b", "b", "c", "c"], condition=["unassisted", "assisted"] * 3,
-                           session_index=[1, 2] * 3, order="unassisted>assisted",
+    df = pd.DataFrame(dict(participant=["a", "a", "b", "b", "c", "c"],
+                           condition=["unassisted", "assisted"] * 3, session_index=[1, 2] * 3,
+                           order="unassisted>assisted",
                            completion_time_s=[60.0, 50, 62, 51, 58, 49]))
     with warnings.catch_warnings():
         warnings.simplefilter("error")  # nothing may leak out

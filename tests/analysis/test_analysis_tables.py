@@ -15,7 +15,8 @@ def test_table_iii_all_row_is_mean_of_rows_not_the_printed_one():
     assert list(t.columns) == ["participant", "unassisted", "assisted", "change_pct"]
     all_row = t[t.participant == "All"].iloc[0]
     assert all_row.unassisted == pytest.approx(63.55) and all_row.assisted == pytest.approx(53.75)
-    assert all_row.unassisted != pytest.approx(62.5)  # the seed's printed value is not the mean of its rows
+    # the seed's printed value is not the mean of its rows
+    assert all_row.unassisted != pytest.approx(62.5)
     assert all_row.change_pct == pytest.approx(100 * (53.75 - 63.55) / 63.55)  # -15.42 %
     assert round(all_row.change_pct, 1) == -15.4
     a = t[t.participant == "A"].iloc[0]
@@ -52,19 +53,23 @@ def test_tlx_tables():
     a = raw[raw.participant == "A"].iloc[0]
     assert a.unassisted == pytest.approx(np.mean([60, 50, 40, 30, 55, 45]))
     mental = tables.tlx_table(f, "mental")
-    assert mental[mental.participant == "All"].unassisted.iloc[0] == pytest.approx(np.mean([60, 65, 70, 75]))
+    assert (mental[mental.participant == "All"].unassisted.iloc[0]
+            == pytest.approx(np.mean([60, 65, 70, 75])))
     s = tables.tlx_summary_table(f)
-    assert set(s.measure) == {"wwl", "raw_tlx", "mental", "physical", "temporal", "performance", "effort",
-                              "frustration"}
+    assert set(s.measure) == {"wwl", "raw_tlx", "mental", "physical", "temporal", "performance",
+                              "effort", "frustration"}
 
 
 def test_success_and_secondary_tables():
     t = seed_trials()
-    t = pd.concat([t, pd.DataFrame([trial_row("A", 4, "assisted", 4, np.nan, outcome="failed", reason="timeout"),
-                                    trial_row("B", 4, "assisted", 4, np.nan, outcome="aborted", reason="device")])],
+    t = pd.concat([t, pd.DataFrame([trial_row("A", 4, "assisted", 4, np.nan, outcome="failed",
+                                              reason="timeout"),
+                                    trial_row("B", 4, "assisted", 4, np.nan, outcome="aborted",
+                                              reason="device")])],
                   ignore_index=True)
     s = tables.success_table(t).set_index("condition")
-    assert s.loc["assisted", "success"] == 12 and s.loc["assisted", "failed"] == 1 and s.loc["assisted", "aborted"] == 1
+    assert (s.loc["assisted", "success"] == 12 and s.loc["assisted", "failed"] == 1
+            and s.loc["assisted", "aborted"] == 1)
     assert s.loc["assisted", "success_rate"] == pytest.approx(12 / 13)
     assert s.loc["assisted", "participant_mean_rate"] == pytest.approx((0.75 + 1 + 1 + 1) / 4)
     assert s.loc["unassisted", "success_rate"] == 1.0
@@ -77,7 +82,8 @@ def test_success_and_secondary_tables():
 
 
 def test_segmentation_tables():
-    acc = pd.DataFrame({"split": ["training"] * 3 + ["testing"] * 2, "accuracy": [0.9, 0.88, 0.875, 0.86, 0.846]})
+    acc = pd.DataFrame({"split": ["training"] * 3 + ["testing"] * 2,
+                        "accuracy": [0.9, 0.88, 0.875, 0.86, 0.846]})
     a = tables.accuracy_table(acc).set_index("split")
     assert a.loc["testing", "accuracy_mean"] == pytest.approx(0.853)
     assert a.loc["training", "accuracy_sd"] == pytest.approx(np.std([0.9, 0.88, 0.875], ddof=1))
@@ -87,7 +93,8 @@ def test_segmentation_tables():
     assert L.loc["features", "mean_ms"] == pytest.approx(44.5)
     assert L.loc["total", "mean_ms"] == pytest.approx(45.4)
     long = tables.latency_long(lat)
-    assert tables.latency_table(long).set_index("module").loc["total", "mean_ms"] == pytest.approx(45.4)
+    assert (tables.latency_table(long).set_index("module").loc["total", "mean_ms"]
+            == pytest.approx(45.4))
 
 
 def test_renderers(tmp_path):
@@ -98,7 +105,7 @@ def test_renderers(tmp_path):
     tex = tables.to_latex(t, caption="Completion time (s)", label="tab:time")
     assert r"\toprule" in tex and r"\bottomrule" in tex and r"change\_pct" in tex
     lines = tex.splitlines()
-    i = next(k for k, l in enumerate(lines) if l.startswith("All"))
+    i = next(k for k, line in enumerate(lines) if line.startswith("All"))
     assert lines[i - 1] == r"\midrule"
     assert r"\caption{Completion time (s)}" in tex and r"\label{tab:time}" in tex
     assert tables.latex_escape("50% & a_b") == r"50\% \& a\_b"

@@ -34,7 +34,8 @@ def _trials(n=8, k=3, tau=6.0, omega=3.0, sigma=2.0, effect=-5.0, drop_every=0, 
                 t += 1
                 if drop_every and t % drop_every == 0:
                     continue
-                y = 50 + (effect if c == "assisted" else 0) + practice * s + u + v + rng.normal(0, sigma)
+                y = (50 + (effect if c == "assisted" else 0) + practice * s + u + v
+                     + rng.normal(0, sigma))
                 rows.append(dict(participant=f"P{i:02d}", condition=c, session_index=s,
                                  order=">".join(order), completion_time_s=y))
     return pd.DataFrame(rows)
@@ -46,7 +47,8 @@ def _statsmodels(df, random):
     vc = {"cell": "0 + C(condition)"} if random == "participant_condition" else None
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        model = smf.mixedlm("y ~ C(condition, Treatment('unassisted')) + session_index_c + C(order)",
+        model = smf.mixedlm("y ~ C(condition, Treatment('unassisted')) + "
+                            "session_index_c + C(order)",
                             d, groups=d["participant"], re_formula="1", vc_formula=vc)
         return model.fit(reml=True, method=["lbfgs", "powell"])
 
@@ -58,8 +60,10 @@ def test_the_fit_equals_statsmodels_mixedlm(random):
     df = _trials(n=10, drop_every=7, seed=3)
     fit = stats.mixed_fit(df, random=random)
     ref = _statsmodels(df, random)
-    for name, sm_name in (("C(condition)[T.assisted]", "C(condition, Treatment('unassisted'))[T.assisted]"),
-                          ("C(condition)[T.placebo]", "C(condition, Treatment('unassisted'))[T.placebo]"),
+    for name, sm_name in (("C(condition)[T.assisted]",
+                           "C(condition, Treatment('unassisted'))[T.assisted]"),
+                          ("C(condition)[T.placebo]",
+                           "C(condition, Treatment('unassisted'))[T.placebo]"),
                           ("session_index_c", "session_index_c")):
         assert fit.effect(name)[0] == pytest.approx(ref.params[sm_name], abs=2e-3)
     assert fit.sigma2 == pytest.approx(ref.scale, rel=1e-3)
@@ -84,8 +88,10 @@ def test_the_fit_is_at_least_as_likely_as_statsmodels_near_a_boundary():
     s = ok.session_index - ok.session_index.mean()
     for m in members:
         g = ok[ok.participant == m]
-        designs.append(np.column_stack([np.ones(len(g))] + [(g.condition == c).to_numpy(float) for c in levels[1:]]
-                                       + [s[g.index].to_numpy(), (g.order == orders[1]).to_numpy(float)]))
+        designs.append(np.column_stack([np.ones(len(g))]
+                                       + [(g.condition == c).to_numpy(float) for c in levels[1:]]
+                                       + [s[g.index].to_numpy(),
+                                          (g.order == orders[1]).to_numpy(float)]))
         ys.append(g.completion_time_s.to_numpy())
         cells.append(g.condition.map({c: k for k, c in enumerate(levels)}).to_numpy())
     st = reml.member_stats(designs, ys, ["i", "a", "p", "s", "o"], np.array([0, 1, 1, 1, 0], bool),
@@ -107,7 +113,8 @@ def test_with_a_cell_term_the_balanced_model_is_the_paired_t_test():
     df = df[df.condition != "placebo"].assign(session_index=1, order="any")
     row = stats.mixed_model(df, random="participant_condition").iloc[0]
     means = df.groupby(["participant", "condition"]).completion_time_s.mean().unstack()
-    paired = stats.paired_ttest(means["unassisted"].to_numpy(), means["assisted"].to_numpy()).iloc[0]
+    paired = stats.paired_ttest(means["unassisted"].to_numpy(),
+                                means["assisted"].to_numpy()).iloc[0]
     assert row.df == paired.df == 5
     assert row.mean_diff == pytest.approx(paired.mean_diff, abs=1e-9)
     assert row.p == pytest.approx(paired.p, rel=1e-5)
@@ -135,7 +142,8 @@ def test_power_simulates_the_cell_variance_it_fits():
     df = df[df.condition != "placebo"]
     rows = []
     for _, g in df.groupby("participant"):
-        for block, (c, h) in enumerate(sorted(g.groupby("condition"), key=lambda x: x[1].session_index.min())):
+        for block, (c, h) in enumerate(sorted(g.groupby("condition"),
+                                              key=lambda x: x[1].session_index.min())):
             for j, t in enumerate(h.completion_time_s):
                 rows.append(trial_row(h.participant.iloc[0], block + 1, c, j + 1, float(t)))
     pilot = pw.mixed_pilot(validate_trials(pd.DataFrame(rows)), random="participant_condition")

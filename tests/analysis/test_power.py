@@ -106,9 +106,9 @@ def test_a_pilot_of_one_participant_is_refused():
 
 def _planted_trials(n=30, k=10, effect=-8.0, tau=6.0, sigma=4.0, seed=0) -> pd.DataFrame:
     """A pilot with known fixed effects and variance components, as a tidy trials table."""
-    planted = pw.MixedPilot(estimate=effect, ci_low=np.nan, ci_high=np.nan, p=np.nan, intercept=60.0,
-                            session=-0.2, order=1.5, tau2=tau ** 2, sigma2=sigma ** 2, n_fam=0,
-                            trials_per_condition=k, participants=n)
+    planted = pw.MixedPilot(estimate=effect, ci_low=np.nan, ci_high=np.nan, p=np.nan,
+                            intercept=60.0, session=-0.2, order=1.5, tau2=tau ** 2,
+                            sigma2=sigma ** 2, n_fam=0, trials_per_condition=k, participants=n)
     design = pw.mixed_design(n, k, 0)
     y = pw.simulate_mixed(planted, effect, design, 1, np.random.default_rng(seed))[0].ravel()
     rows = []
@@ -120,7 +120,8 @@ def _planted_trials(n=30, k=10, effect=-8.0, tau=6.0, sigma=4.0, seed=0) -> pd.D
 
 def test_the_vectorised_fit_equals_the_reports_mixed_model():
     planted = pw.mixed_pilot(_planted_trials(n=8, k=3))
-    check = pw.check_mixed(planted, -3.0, pw.mixed_design(6, 3, 2), np.random.default_rng(4), replicates=4)
+    check = pw.check_mixed(planted, -3.0, pw.mixed_design(6, 3, 2), np.random.default_rng(4),
+                           replicates=4)
     assert check["max_abs_diff_estimate"] < 1e-8
     assert check["max_abs_diff_p"] < 1e-4
 
@@ -149,7 +150,8 @@ def test_mixed_power_recovers_planted_effects():
     se = sigma * math.sqrt(2 / (n * k))
     assert _mixed_power(pilot, -8.0, n, k, 200, 1) > 0.99
     moderate = -1.96 * se                           # power 0.5 by normal theory
-    assert abs(_mixed_power(pilot, moderate, n, k, replicates, 2) - 0.5) < 4 * _binomial_se(0.5, replicates)
+    assert (abs(_mixed_power(pilot, moderate, n, k, replicates, 2) - 0.5)
+            < 4 * _binomial_se(0.5, replicates))
     null = _mixed_power(pilot, 0.0, 40, 10, 200, 3)
     assert abs(null - 0.05) < 4 * _binomial_se(0.05, 200)
 
@@ -167,8 +169,8 @@ def test_wald_z_is_anticonservative_with_few_participants():
 
 def test_power_study_on_the_seed_pilot():
     trials, tlx = validate_trials(seed_trials()), validate_tlx(seed_tlx())
-    res = pw.power_study(trials, tlx, ns=[4, 8], replicates=400, mixed_ns=[4, 8], trials_per_condition=[3],
-                         mixed_replicates=40, effect="-10%")
+    res = pw.power_study(trials, tlx, ns=[4, 8], replicates=400, mixed_ns=[4, 8],
+                         trials_per_condition=[3], mixed_replicates=40, effect="-10%")
     t = res.table
     assert tuple(t.columns) == pw.POWER_COLUMNS
     assert set(t["effect_source"]) == {"pilot", "ci_bound", "given"}
@@ -180,8 +182,8 @@ def test_power_study_on_the_seed_pilot():
     paired = t[t["model"] == "paired_t"].pivot_table(index=["outcome", "n", "effect_source"],
                                                      columns="correction", values="power")
     assert (paired["holm"] <= paired["none"]).all()
-    again = pw.power_study(trials, tlx, ns=[4, 8], replicates=400, mixed_ns=[4, 8], trials_per_condition=[3],
-                           mixed_replicates=40, effect="-10%")
+    again = pw.power_study(trials, tlx, ns=[4, 8], replicates=400, mixed_ns=[4, 8],
+                           trials_per_condition=[3], mixed_replicates=40, effect="-10%")
     pd.testing.assert_frame_equal(t, again.table)
 
 
@@ -243,8 +245,10 @@ def test_a_tiny_synthetic_pilot_says_what_its_figure_rests_on(tmp_path):
 def test_the_d_z_interval_and_exact_power():
     lo, hi = pw.d_z_ci(0.5, 200)
     se = math.sqrt(1 / 200 + 0.5 ** 2 / (2 * 200))
-    assert lo == pytest.approx(0.5 - 1.96 * se, abs=0.01) and hi == pytest.approx(0.5 + 1.96 * se, abs=0.01)
-    assert pw.exact_paired_power(1.0, 6) == pytest.approx(TTestPower().power(1.0, 6, 0.05), rel=1e-6)
+    assert (lo == pytest.approx(0.5 - 1.96 * se, abs=0.01)
+            and hi == pytest.approx(0.5 + 1.96 * se, abs=0.01))
+    assert (pw.exact_paired_power(1.0, 6)
+            == pytest.approx(TTestPower().power(1.0, 6, 0.05), rel=1e-6))
     assert pw.exact_paired_power(0.0, 6) == pytest.approx(0.05)
 
 
@@ -264,7 +268,8 @@ def pilot_root(tmp_path_factory):
         for code in ("S01", "S02", "S03", "S04"):
             _, session = enroll_and_start(store, code)
             while (spec := store.begin_trial(session.id)) is not None:
-                t = 40.0 + spec.seq + rng.normal(0, 2) - (3.0 if spec.condition == "assisted" else 0)
+                t = (40.0 + spec.seq + rng.normal(0, 2)
+                     - (3.0 if spec.condition == "assisted" else 0))
                 run_trial(store, spec, time_s=t)
             for b in session.plan["blocks"]:
                 if b["tlx"]:

@@ -3,7 +3,6 @@ and the schema's description."""
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from pathlib import Path
 from typing import Optional
 
 from cli_helpers import REPO, one_line_error, study

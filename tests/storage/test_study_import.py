@@ -211,7 +211,8 @@ def test_names_and_undeclared_personal_columns_are_refused(exported, tmp_path):
     p = pd.read_csv(out / "participants.csv", keep_default_na=False, na_values=[""])
     p["email"] = "jane@example.org"
     p.to_csv(tmp_path / "p.csv", index=False)
-    r = _import(tmp_path / "here", f"trials={out / 'trials.csv'}", f"participants={tmp_path / 'p.csv'}")
+    r = _import(tmp_path / "here", f"trials={out / 'trials.csv'}",
+                f"participants={tmp_path / 'p.csv'}")
     assert r.returncode == 2, r.stderr
     assert "column 'email' is not a participant field of protocol 'seed'" in r.stderr
     assert not (tmp_path / "here" / "ext").exists()
@@ -227,7 +228,7 @@ def test_an_imported_study_is_read_only_for_study_tlx(exported, tmp_path):
         "read-only" in r.stderr, r.stderr
 
 
-# -- NASA-TLX data as labs record them --------------------------------------------------------------
+# -- NASA-TLX data as labs record them ------------------------------------------------------------
 #: The seed paper's Table IV: WWL per subject (no assistance, robot-assisted), recorded per block.
 SEED_TABLE_IV = {"A": (54.2, 30.5), "B": (77.4, 74.0), "C": (41.2, 24.8), "D": (37.9, 23.8)}
 #: Subject labels as the paper has them: a protocol may declare that pattern.
@@ -336,7 +337,7 @@ def _import_in_process(root, *args):
                          "import"))
 
 
-# -- the codebook is the validator ------------------------------------------------------------------
+# -- the codebook is the validator ----------------------------------------------------------------
 def _table(out, name="trials"):
     return pd.read_csv(out / f"{name}.csv", keep_default_na=False, na_values=[""])
 
@@ -523,7 +524,7 @@ def test_timestamps_with_a_utc_offset_are_iso_8601_too(exported, tmp_path):
     assert _import(tmp_path / "here", f"trials={tmp_path / 't.csv'}").returncode == 0
 
 
-# -- trial_file names only the harness's trial files ------------------------------------------------
+# -- trial_file names only the harness's trial files ----------------------------------------------
 @pytest.mark.parametrize("value", [
     "segmenter.pt", "locks/S01.lock", "/etc/passwd", "trials/S01/../../segmenter.pt",
     "trials\\S01\\s01-b01-t01-a1.trial.zip", "trials/S02/s01-b01-t01-a1.trial.zip",

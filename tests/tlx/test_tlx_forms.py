@@ -326,7 +326,7 @@ def test_study_tlx_validates_against_the_studys_form_and_keeps_what_is_recorded(
         assert prompt["tlx_form"] == "raw-step1-scales" and prompt["raw_tlx"] == 42.0
 
 
-# -- the session runner ------------------------------------------------------------------------------
+# -- the session runner ---------------------------------------------------------------------------
 class _Player:
     """Plays every trial as a success without the simulator (the runner records it as real)."""
 

@@ -12,7 +12,8 @@ from study.sim.operators.config import DeviceOperatorConfig, SyntheticOperatorCo
 if TYPE_CHECKING:  # the simulator (MuJoCo) is imported when an operator is built, not before:
     # the verbs' schemas import study.sim.operators.config, which imports this package
     from study.sim.apparatus import Apparatus
-    from study.sim.operators.synthetic import SyntheticOperator, TaskKnowledge
+    # SyntheticOperator: declared for type checkers, the name __getattr__ gives at run time
+    from study.sim.operators.synthetic import SyntheticOperator, TaskKnowledge  # noqa: F401
 
 
 def __getattr__(name: str):
