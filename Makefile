@@ -15,7 +15,7 @@ SYSTEM_PACKAGES := xvfb xdotool chromium poppler-utils texlive-latex-base texliv
 # The programs they provide, which `system-packages` checks for (and booktabs.sty).
 SYSTEM_PROGRAMS := Xvfb xdotool chromium pdftotext pdflatex
 
-.PHONY: setup system-packages main test bench clean-venv
+.PHONY: setup system-packages main test lint bench clean-venv
 
 setup: system-packages $(VENV)/.installed
 
@@ -45,10 +45,14 @@ $(VENV)/.installed: pyproject.toml
 main: setup
 	$(BIN)/study main
 
-# two workers, each test file on one of them (its module fixtures are built once); a single
-# file or test runs in one process as usual: `.venv/bin/python -m pytest -q tests/...`
-test: setup
+# the linter first (ruff, its rules in pyproject.toml), then the tests on two workers, each test
+# file on one of them (its module fixtures are built once); a single file or test runs in one
+# process as usual: `.venv/bin/python -m pytest -q tests/...`
+test: setup lint
 	$(BIN)/python -m pytest -q -n 2 --dist loadfile
+
+lint: setup
+	$(BIN)/ruff check .
 
 bench: setup
 	$(BIN)/python -m study.bench.sim_speed
