@@ -91,6 +91,7 @@ def test_a_kill_at_each_point_of_the_commit_path_loses_and_throws_away_nothing(t
         (row,) = conn.execute("SELECT id FROM trials WHERE block = 2 AND trial = 1").fetchall()
         actors = {a[0] for a in conn.execute(
             "SELECT actor FROM audit_log WHERE table_name = 'trials' AND row_id = ?", (row[0],))}
+        conn.close()
         assert actors == {"harness (recovery: study run resume=true)"}
     assert not list((tmp_path / "studies" / "S" / "trials").rglob("*.tmp"))
 
@@ -191,6 +192,7 @@ def test_a_stale_owner_is_named_and_taken_over_only_deliberately(tmp_path):
     conn = db(tmp_path)
     (entry,) = conn.execute("SELECT actor, reason FROM audit_log WHERE table_name = "
                             "'session_owners'").fetchall()
+    conn.close()
     assert "taken over from a stale owner" in entry["reason"]
 
 

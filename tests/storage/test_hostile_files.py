@@ -12,6 +12,7 @@ import sqlite3
 import time
 import tracemalloc
 import zipfile
+from contextlib import closing
 from pathlib import Path
 
 import numpy as np
@@ -374,10 +375,10 @@ def _garbage(path: Path) -> None:
 
 
 def _foreign(path: Path) -> None:
-    with sqlite3.connect(path) as c:
+    with closing(sqlite3.connect(path)) as c:
         c.execute("CREATE TABLE notes (id INTEGER PRIMARY KEY, text TEXT)")
         c.execute("INSERT INTO notes (text) VALUES ('not a study')")
-    c.close()
+        c.commit()
 
 
 def _foreign_wal(path: Path) -> None:

@@ -3,6 +3,7 @@ no formula text accepted where a field has a known form, and CSV exports safe to
 spreadsheet (Parquet keeps the exact value)."""
 import os
 import stat
+from contextlib import closing
 
 import pandas as pd
 import pytest
@@ -106,7 +107,7 @@ def test_a_checkpoint_puts_committed_records_into_the_database_file(tmp_path):
         def trials_in_file_alone():
             copy = tmp_path / "copy.sqlite"
             shutil.copyfile(folder / "study.sqlite", copy)
-            with sqlite3.connect(copy) as c:
+            with closing(sqlite3.connect(copy)) as c:
                 try:
                     return c.execute("SELECT COUNT(*) FROM trials").fetchone()[0]
                 except sqlite3.DatabaseError:

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import sqlite3
 import sys
+from contextlib import closing
 from pathlib import Path
 
 import pandas as pd
@@ -147,7 +148,7 @@ def test_an_import_never_merges_into_recorded_or_imported_studies(exported, tmp_
     assert _import(here, f"trials={out / 'trials.csv'}").returncode == 0
     r = _import(here, f"trials={out / 'trials.csv'}")
     assert r.returncode == 2 and "already holds records" in r.stderr
-    with sqlite3.connect(here / "ext" / "study.sqlite") as c:
+    with closing(sqlite3.connect(here / "ext" / "study.sqlite")) as c:
         assert c.execute("SELECT COUNT(*) FROM imports").fetchone()[0] == 1
 
 
@@ -695,7 +696,7 @@ def test_a_killed_import_is_all_or_nothing_files_included(exported, clean_import
     staged = list((root / "ext" / STAGING_DIR).rglob("*.trial.zip"))
     assert len(staged) == 24  # copied and synced, never at their final names before publishing
     assert not (root / "ext" / "trials").exists()
-    with sqlite3.connect(root / "ext" / "study.sqlite") if point == "import_committed" \
+    with closing(sqlite3.connect(root / "ext" / "study.sqlite")) if point == "import_committed" \
             else _no_db(root) as c:
         if c is not None:
             assert c.execute("SELECT COUNT(*) FROM imports").fetchone()[0] == 1
@@ -775,7 +776,7 @@ def test_a_refused_file_after_staging_leaves_nothing(exported, tmp_path):
     r = _run_study(tmp_path, *_import_args(root, out, lab))
     _one_line_refusal(r, out / "trials.csv", "already exists with other content")
     _nothing_left_over(root)
-    with sqlite3.connect(root / "ext" / "study.sqlite") as c:
+    with closing(sqlite3.connect(root / "ext" / "study.sqlite")) as c:
         assert c.execute("SELECT COUNT(*) FROM imports").fetchone()[0] == 0
 
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import sqlite3
+from contextlib import closing
 
 import pandas as pd
 import pytest
@@ -53,7 +54,7 @@ def test_database_settings(store):
 
 
 def test_newer_schema_is_refused(store, tmp_path):
-    with raw(store) as c:
+    with closing(raw(store)) as c:
         c.execute("INSERT INTO schema_version VALUES (99, 'x', 'from the future')")
     store.close()
     with pytest.raises(StorageError, match="schema version 99, newer than this harness"):
@@ -61,7 +62,7 @@ def test_newer_schema_is_refused(store, tmp_path):
     r = study_cli("status", f"storage.root={tmp_path / 'studies'}", "study=s1")
     assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1
     assert "newer than this harness" in r.stderr
-    with sqlite3.connect(store.db_path) as c:  # untouched
+    with closing(sqlite3.connect(store.db_path)) as c:  # untouched
         assert c.execute("SELECT MAX(version) FROM schema_version").fetchone()[0] == 99
 
 
@@ -124,8 +125,9 @@ def test_a_failed_migration_changes_nothing(store):
 
 def test_other_sqlite_files_are_refused(tmp_path):
     (tmp_path / "x").mkdir()
-    with sqlite3.connect(tmp_path / "x" / "study.sqlite") as c:
+    with closing(sqlite3.connect(tmp_path / "x" / "study.sqlite")) as c:
         c.execute("CREATE TABLE t (a)")
+        c.commit()
     with pytest.raises(StorageError, match="not a study database"):
         StudyStore.open(tmp_path, "x")
     with pytest.raises(StorageError, match="no study 'y'"):

@@ -3,6 +3,7 @@ the audit log, and a trial whose file was written but whose row was never commit
 by repair=true, in the audit log)."""
 import sqlite3
 import zipfile
+from contextlib import closing
 
 import pytest
 
@@ -64,9 +65,10 @@ def test_each_kind_of_damage_is_named(study, damage, words):
 
 def test_a_change_made_around_the_audit_log_is_found(study):
     root, _ = study
-    with sqlite3.connect(root / "v" / "study.sqlite") as c:
+    with closing(sqlite3.connect(root / "v" / "study.sqlite")) as c:
         c.execute("DROP TRIGGER trials_immutable")
         c.execute("UPDATE trials SET completion_time_s = 1.0 WHERE id = 2")
+        c.commit()
     r = _verify(root)
     assert r.returncode == 1
     assert "audit: trials row 2: completion_time_s is 1.0; the audit log says" in r.stdout
