@@ -384,13 +384,14 @@ class StudyStore:
 
     # -- tidy tables: .tables --------------------------------------------------------------------
     def trials_table(self):
-        """One row per recorded trial attempt (DESIGN.md tidy trials table, extended); for an
-        imported study, the imported table as it was read."""
+        """One row per recorded trial attempt (the tidy trials table of docs/design.md,
+        extended); for an imported study, the imported table as it was read."""
         return _tables.trials_table(self.db)
 
     def tlx_table(self, *, include_unconfirmed: bool = False):
-        """One row per NASA-TLX form that counts (DESIGN.md tidy TLX table, extended): forms from
-        the prompt or the model, and paper forms whose two entries agree (entry 1 is exported).
+        """One row per NASA-TLX form that counts (the tidy TLX table of docs/design.md,
+        extended): forms from the prompt or the model, and paper forms whose two entries agree
+        (entry 1 is exported).
         ``include_unconfirmed`` lists every entry, with its status."""
         return _tables.tlx_table(self.db, include_unconfirmed=include_unconfirmed)
 
