@@ -1,7 +1,8 @@
 """A rehearsal of a person's session (`study run ... operator=keyboard rehearse=true`): a
 scripted participant presses every key in the real window (SDL's dummy driver here; the window
-under a real X server is tested in tests/station/test_station_x11.py), through every screen, both
-trials and the on-screen NASA-TLX; the records go to the rehearsal's own study."""
+under a real X server is tested in tests/station/test_station_x11.py), through every screen,
+the trial and the on-screen NASA-TLX; the records go to the rehearsal's own study. (The order
+of the screens over a session of several blocks is tested in tests/session/test_runner.py.)"""
 import io
 
 import pytest
@@ -14,15 +15,15 @@ from study.sim.measures import orientation_corrections
 from study.sim.result import read_result
 from study.storage import StudyStore
 
-BLOCKS = ("protocol.blocks=[{phase:familiarisation,condition:unassisted,trials:1,tlx:false},"
-          "{phase:test,condition:unassisted,trials:1,tlx:true}]")
+BLOCKS = "protocol.blocks=[{phase:test,condition:unassisted,trials:1,tlx:true}]"
 REHEARSAL = ["operator=keyboard", "rehearse=true", "rehearse_pace_s=0", "consent=confirmed",
              "+metadata.age_band=18-24", "+metadata.handedness=right",
              "+metadata.surgical_experience=none", "+metadata.teleoperation_experience=none",
              "operator.window.width=320", "operator.window.height=240",
              "operator.window.render_width=160", "operator.window.render_height=120",
+             "operator.window.display_hz=10",
              "apparatus.frames.enabled=false", "apparatus.realtime=false",
-             "protocol.rest_between_blocks_s=1", BLOCKS]
+             BLOCKS]
 
 
 def _cfg(tmp_path, *extra):
@@ -41,16 +42,16 @@ def test_a_rehearsal_runs_the_whole_session_through_the_window(tmp_path):
     res = run_participant(_cfg(tmp_path), player=make, ask=scripted_answers([]), out=out)
     text = out.getvalue()
     assert "records go to study pilot-rehearsal" in text
-    assert res["trials_run"] == 2
+    assert res["trials_run"] == 1
     assert not (tmp_path / "pilot").exists()          # nothing in the study itself
     rehearsal = made["player"].rehearsal
-    assert rehearsal.ready_presses >= 6   # welcome, 2 instructions, 2 ready, 2 complete screens
+    assert rehearsal.ready_presses >= 4   # welcome, instructions, ready and complete screens
     with StudyStore.open(tmp_path, "pilot-rehearsal", create=False) as store:
         trials = store.trials_table()
         session = store.latest_session("P01")
-        (form,) = store.tlx_forms(session.id, 2)
+        (form,) = store.tlx_forms(session.id, 1)
     assert session.status == "completed"
-    assert list(trials.outcome) == ["success", "success"]
+    assert list(trials.outcome) == ["success"]
     assert (trials.orientation_corrections > 0).all()       # measured from the recording
     for row in trials.itertuples():     # the same count recomputed from the trial's file
         result = read_result(tmp_path / "pilot-rehearsal" / row.trial_file, skip=("frames",))
@@ -58,7 +59,7 @@ def test_a_rehearsal_runs_the_whole_session_through_the_window(tmp_path):
     (answered,) = rehearsal.answers
     assert form["entered_by"] == "participant"
     assert {k: form[k] for k in answered["ratings"]} == answered["ratings"]
-    assert "NASA-TLX block 2: review" in text              # the terminal follows the form
+    assert "NASA-TLX block 1: review" in text              # the terminal follows the form
 
 
 def test_a_rehearsal_needs_the_keyboard():

@@ -263,3 +263,59 @@ def test_a_protocol_stored_before_a_key_existed_reads_as_its_default(tmp_path):
     assert with_schema_defaults(old) == given
     changed = dict(old, n_left_pegs=given["n_left_pegs"] + 1)
     assert with_schema_defaults(changed) != given
+
+
+class ScreenPlayer(ScriptedPlayer):
+    """A person's player with the participant's screens: records each screen it is asked to
+    show, in order, beside the trials it plays."""
+
+    def __init__(self, events):
+        super().__init__()
+        self.events = events
+
+    def play(self, trial):
+        self.events.append(f"trial {trial.seq}")
+        return super().play(trial)
+
+    def show_instructions(self, phase):
+        self.events.append(f"instructions {phase}")
+        return True
+
+    def show_rest(self, seconds):
+        self.events.append(f"rest {seconds:g}")
+        return True
+
+    def show_questionnaire(self, block):
+        self.events.append(f"questionnaire {block}")
+
+    def show_end(self):
+        self.events.append("end")
+
+
+def test_a_persons_screens_come_in_the_sessions_order(tmp_path):
+    """Each phase's instructions before its first trial, the questionnaire screen while a form
+    is taken at the prompt, a rest between blocks (the protocol's time), the end screen last."""
+    events = []
+    blocks = ("protocol.blocks=[{phase:familiarisation,condition:unassisted,trials:1,tlx:false},"
+              "{phase:test,condition:unassisted,trials:2,tlx:true}]")
+    cfg = _cfg(tmp_path, "P01", *PERSON, blocks, "protocol.rest_between_blocks_s=30",
+               "protocol.tlx.where=experimenter_prompt")
+    run_participant(cfg, player=lambda *a: ScreenPlayer(events),
+                    ask=scripted_answers(form_answers(0, 2)), out=io.StringIO())
+    assert events == ["instructions familiarisation", "trial 1", "rest 30", "instructions test",
+                      "trial 2", "trial 3", "questionnaire 2", "end"]
+
+
+def test_a_window_closed_at_the_instructions_stops_before_the_trial(tmp_path):
+    events = []
+
+    class Closed(ScreenPlayer):
+        def show_instructions(self, phase):
+            super().show_instructions(phase)
+            return False
+
+    res = run_participant(_cfg(tmp_path, "P01", *PERSON), player=lambda *a: Closed(events),
+                          ask=scripted_answers([]), out=io.StringIO())
+    assert res["stopped"] and res["trials_run"] == 0 and events == ["instructions test"]
+    _, _, session = _trials(tmp_path)
+    assert session.status == "running"        # resume=true goes on from the first trial
