@@ -23,6 +23,7 @@ from typing import Iterable, Mapping
 import numpy as np
 import pandas as pd
 
+from contracts.files import POWER_DIR   # study power's folder: not the report's, kept by it
 from contracts.tlx_form import TlxFormSpec
 
 from . import figures, labels, methods, stats, tables, units
@@ -35,8 +36,6 @@ from .results_table import LATEX_HEADERS, other_tests_table, results_table
 from .schema import TLX_SCALES, tlx_form_of, validate_tlx, validate_trials
 
 MANIFEST = "manifest.json"
-#: ``study power``'s folder inside a report folder: not the report's, never replaced by it.
-POWER_DIR = "power"
 MANIFEST_SCHEMA = "assistance-study/report"
 MANIFEST_VERSION = 1
 #: Above this many participants, per-participant tables show only their "All" row in the report

@@ -1,7 +1,9 @@
 """The names of the files inside a study's folder (``<storage.root>/<study>/``), shared by the verbs
 that write them and the ones that read them: the database and trial files (``study run``), the
 segmenter model (``study fit``, read by ``study run`` and ``study report``) and the evaluation
-(``study evaluate``, read by ``study report``)."""
+(``study evaluate``, read by ``study report``); and the study's report folder
+(``reports/<study>/``: ``study report``, with ``study power``'s and ``study calibrate``'s
+sections in their subfolders)."""
 from __future__ import annotations
 
 from pathlib import Path
@@ -45,3 +47,19 @@ def model_file(root: str | Path, study: str, override: str | None = None) -> Pat
 def evaluation_dir(root: str | Path, study: str) -> Path:
     """The study's evaluation folder."""
     return Path(root) / study / EVALUATION_DIR
+
+
+#: The folder of the reports, one subfolder per study (relative to where the verb runs).
+REPORTS_DIR = "reports"
+#: ``study power``'s subfolder of a study's report folder (read into ``study report``).
+POWER_DIR = "power"
+#: ``study calibrate``'s subfolder of a study's report folder.
+CALIBRATE_DIR = "calibrate"
+
+
+def report_dir(study: str, out: str | None = None, section: str | None = None) -> Path:
+    """``out`` when given, else ``reports/<study>`` (with ``section``: its subfolder)."""
+    if out:
+        return Path(out)
+    base = Path(REPORTS_DIR) / study
+    return base / section if section else base

@@ -168,7 +168,7 @@ class KinematicConfig:
     canonical_quaternion: bool = True
 
     def __post_init__(self) -> None:
-        from segmenter.data import KINEMATIC_FIELDS
+        from contracts.kinematics import KINEMATIC_FIELDS
 
         bad = [f for f in self.fields if f not in KINEMATIC_FIELDS]
         _require(not bad, "kinematic.fields", list(self.fields),

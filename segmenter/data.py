@@ -16,16 +16,9 @@ from typing import Optional, Sequence
 
 import numpy as np
 
+from contracts.kinematics import KINEMATIC_FIELDS
 from segmenter.errors import DataError
 
-#: The kinematic fields, in column order (the trial file's ``KINEMATIC_FIELDS``).
-KINEMATIC_FIELDS: tuple[str, ...] = (
-    "tip_x", "tip_y", "tip_z",
-    "vel_x", "vel_y", "vel_z",
-    "angvel_x", "angvel_y", "angvel_z",
-    "quat_w", "quat_x", "quat_y", "quat_z",
-    "grip",
-)
 N_KINEMATIC = len(KINEMATIC_FIELDS)
 GRIP_COLUMN = KINEMATIC_FIELDS.index("grip")
 

@@ -11,7 +11,7 @@ Arrays (``N`` kinematic samples at ``rates.kinematics_hz``, ``F`` frames at ``ra
 name               shape, dtype    meaning
 =================  ==============  =====================================================
 t                  (N,) float64    simulated time of each kinematic sample, s
-kinematics         (N, 14) f64     ``KINEMATIC_FIELDS`` (tip pos m, lin vel m/s, ang vel
+kinematics         (N, 14) f64     ``contracts.kinematics`` (tip pos m, lin vel m/s, ang vel
                                    rad/s, orientation quaternion wxyz, gripper angle rad)
 labels             (N,) int16      ground-truth segment id per kinematic sample
 rcm_error          (N,) float64    distance of the shaft from the trocar point, m
@@ -65,15 +65,6 @@ SCHEMA = "assistance-study/trial"
 SCHEMA_VERSION = 1
 SUFFIX = ".trial.zip"
 
-KINEMATIC_FIELDS: tuple[str, ...] = (
-    "tip_x", "tip_y", "tip_z",
-    "vel_x", "vel_y", "vel_z",
-    "angvel_x", "angvel_y", "angvel_z",
-    "quat_w", "quat_x", "quat_y", "quat_z",
-    "grip",
-)
-KINEMATIC_UNITS: tuple[str, ...] = (("m",) * 3 + ("m/s",) * 3 + ("rad/s",) * 3 + ("1",) * 4
-                                    + ("rad",))
 
 #: Arrays every trial file has; the frame arrays may be empty (F = 0) when frames are off.
 REQUIRED_ARRAYS = (

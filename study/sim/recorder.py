@@ -6,7 +6,7 @@ from typing import Sequence
 
 import numpy as np
 
-from study.trialfile import KINEMATIC_FIELDS
+from contracts.kinematics import KINEMATIC_FIELDS
 
 #: Event names; an event's code in the trial file is its index here.
 EVENT_NAMES: tuple[str, ...] = (
@@ -93,7 +93,7 @@ class TrialRecorder:
         t : float
             Simulated time after the step, s.
         kinematics : ndarray
-            The kinematic sample (:data:`study.trialfile.KINEMATIC_FIELDS`).
+            The kinematic sample (:data:`contracts.kinematics.KINEMATIC_FIELDS`).
         label : int
             The true segment.
         rcm_error, tip_error : float

@@ -15,10 +15,11 @@ from typing import Any, Optional
 
 import numpy as np
 
+from contracts.kinematics import KINEMATIC_FIELDS, KINEMATIC_UNITS
 from contracts.labels import vocabulary
 from contracts.outcomes import Outcome
 from study.sim.recorder import EVENT_NAMES
-from study.trialfile import KINEMATIC_FIELDS, KINEMATIC_UNITS, TrialRecord, read_trial
+from study.trialfile import TrialRecord, read_trial
 
 UNITS = {"time": "s", "length": "m", "angle": "rad"}
 #: Manifest entries the trial file's writer adds; not part of the result.

@@ -41,6 +41,7 @@ from typing import Any, List, Optional
 from omegaconf import MISSING
 
 from contracts.errors import require
+from contracts.files import CALIBRATE_DIR, report_dir
 from study.errors import UserError
 from study.protocol.schema import ProtocolConfig
 from study.sim.config import ApparatusConfig, AssistanceConfig
@@ -184,7 +185,7 @@ def run_member(cfg: CalibrateConfig) -> dict:
 
 def output_folder(cfg: CalibrateConfig) -> Path:
     """``out`` or ``reports/<study>/calibrate``."""
-    return Path(cfg.out) if cfg.out else Path("reports") / str(cfg.study) / "calibrate"
+    return report_dir(str(cfg.study), cfg.out, CALIBRATE_DIR)
 
 
 def read_population(cfg: CalibrateConfig):

@@ -21,6 +21,7 @@ from typing import List, Optional
 from omegaconf import MISSING
 
 from contracts.errors import require
+from contracts.files import POWER_DIR, report_dir
 from study.errors import UserError
 from study.storage.config import StorageConfig
 from study.verbs._records import open_store, require_study
@@ -112,7 +113,7 @@ def read_pilot(cfg: PowerConfig):
 
 def output_folder(cfg: PowerConfig) -> Path:
     """``out`` or ``reports/<study>/power``."""
-    return Path(cfg.out) if cfg.out else Path("reports") / str(cfg.study) / "power"
+    return report_dir(str(cfg.study), cfg.out, POWER_DIR)
 
 
 def run(cfg: PowerConfig) -> Path:

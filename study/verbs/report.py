@@ -26,11 +26,8 @@ from study.errors import UserError
 from study.storage.config import StorageConfig
 from study.verbs._records import open_store, require_study
 
-from contracts.files import EVALUATION_DIR, MODEL_FILE
+from contracts.files import EVALUATION_DIR, MODEL_FILE, POWER_DIR, report_dir
 from contracts.files import EvaluationFiles as EF
-
-#: The folder of ``study power``'s analysis inside the report folder (kept by the report).
-POWER_DIR = "power"
 
 
 @dataclass
@@ -97,7 +94,7 @@ def run(cfg: ReportConfig) -> Path:
     from study.closed_loop import stored_measures
 
     study = require_study(cfg.study)
-    out = Path(cfg.out) if cfg.out else Path("reports") / study
+    out = report_dir(study, cfg.out)
     with open_store(cfg.storage, study, create=False) as store:
         from study.measures_read import trials_table
 

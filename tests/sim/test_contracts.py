@@ -117,15 +117,6 @@ def test_partial_writes_of_dead_writers_are_removed_and_live_ones_kept(tmp_path)
     assert not stale.exists() and live.exists() and kept.exists()
 
 
-def test_the_segmenter_reads_the_kinematic_columns_the_trial_file_writes():
-    """``segmenter`` never imports ``study``, so it keeps its own copy of the column order; the
-    two must stay one contract."""
-    from segmenter.data import KINEMATIC_FIELDS as SEGMENTER_FIELDS
-    from study.trialfile import KINEMATIC_FIELDS
-
-    assert SEGMENTER_FIELDS == KINEMATIC_FIELDS
-
-
 def test_the_per_trial_metrics_are_one_list():
     """The measures computed at trial end, the trials table's metric columns, the import's
     optional columns and the codebook all follow contracts.metrics."""
