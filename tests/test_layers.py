@@ -79,3 +79,27 @@ def test_nothing_below_the_command_line_imports_a_verb():
              for name, line in _imports(f)
              if name.startswith(("study.verbs", "study.cli"))]
     assert not wrong, "\n".join(wrong)
+
+
+def _all_imports(path: Path):
+    """Every project import of a file, those under ``if TYPE_CHECKING:`` included."""
+    for node in ast.walk(ast.parse(path.read_text(), str(path))):
+        if isinstance(node, ast.Import):
+            yield from (a.name for a in node.names if a.name.split(".")[0] in PROJECT)
+        elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module and \
+                node.module.split(".")[0] in PROJECT:
+            yield node.module
+
+
+def test_no_two_layers_import_each_other_not_even_for_annotations():
+    """An import kept under TYPE_CHECKING still ties two layers together: none goes both ways."""
+    layers = sorted(ALLOWED, key=len, reverse=True)   # the most specific layer of a module
+
+    def layer(name):
+        return next((p for p in layers if name == p or name.startswith(p + ".")), None)
+
+    edges = {(package, layer(name)) for package in ALLOWED for f in _files(package)
+             for name in _all_imports(f)}
+    both = sorted({tuple(sorted((a, b))) for a, b in edges
+                   if b is not None and a != b and (b, a) in edges})
+    assert not both, both

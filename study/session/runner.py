@@ -34,7 +34,7 @@ from study.session.trials import (SimulatedTrials, StationTrials, TrialPlayer,
                                   trial_to_play)
 from study.sim.config import ApparatusConfig, AssistanceConfig
 from study.storage.config import StorageConfig, check_study_name
-from study.tlx.model import model_form
+from study.session.model_forms import model_form
 
 
 @dataclass

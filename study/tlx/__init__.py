@@ -1,9 +1,9 @@
 """NASA-TLX: subscales and scoring (:mod:`.scales`), the command-line form (:mod:`.form`), paper
-forms with double data entry (:mod:`.paper`) and the synthetic response model (:mod:`.model`,
-with :func:`model_form` taking its form for a block into the study)."""
+forms with double data entry (:mod:`.paper`) and the synthetic response model (:mod:`.model`;
+:func:`study.session.model_forms.model_form` takes its form for a block into the study)."""
 from study.tlx.form import run_form
 from study.tlx.model import (BlockObservations, ParticipantTraits, TlxModelConfig,
-                             TlxResponseModel, block_rng, model_form, participant_rng)
+                             TlxResponseModel, block_rng, participant_rng)
 from study.tlx.paper import paper_form_yaml, read_paper_form
 from study.tlx.scales import (KEYS, PAIRS, SUBSCALES, Pick, TlxError, TlxForm, compare_forms,
                               presentation, presentation_rng, raw_tlx, weighted_workload,
@@ -14,5 +14,5 @@ __all__ = [
     "presentation_rng",
     "raw_tlx", "weighted_workload", "weights_from_picks", "run_form", "read_paper_form",
     "paper_form_yaml", "BlockObservations", "ParticipantTraits", "TlxModelConfig",
-    "TlxResponseModel", "block_rng", "model_form", "participant_rng",
+    "TlxResponseModel", "block_rng", "participant_rng",
 ]

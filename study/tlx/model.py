@@ -7,7 +7,8 @@ assistance state or the segmenter's output: if assisted blocks get lower workloa
 because they went faster or with fewer corrections, not because they were labelled assisted.
 Forms it produces are stored with ``source = 'model'`` and ``model_output = 1``, with the model's
 parameters, inputs and traits (``model_json``), so they are never mistaken for a person's;
-:func:`model_form` takes a block's form from the model and stores it that way.
+:func:`study.session.model_forms.model_form` takes a block's form from the model and stores it
+that way (the model takes observations and returns forms; storing them is its caller's job).
 
 Ratings. With ``T`` the mean completion time of the block, ``C`` the mean orientation corrections
 per trial, ``D`` and ``R`` the mean drops and regrasps per trial::
@@ -43,15 +44,13 @@ from __future__ import annotations
 
 import math
 from dataclasses import asdict, dataclass, field
-from typing import TYPE_CHECKING, Mapping, Optional
+from typing import Mapping, Optional
 
 import numpy as np
 
 from contracts.tlx_form import DEFAULT_FORM, TlxFormSpec
 from study.tlx.scales import KEYS, Pick, TlxForm, presentation
 
-if TYPE_CHECKING:  # the store imports this module: no import of study.storage at run time
-    from study.storage import StudyStore, TlxResult
 
 MODEL_NAME = "tlx-response-model"
 MODEL_VERSION = 1
@@ -226,40 +225,3 @@ def _recorded(v: float, spec: TlxFormSpec) -> int | float:
     return int(spec.step * round(v / spec.step))
 
 
-def model_form(store: "StudyStore", session_id: int, block: int,
-               model: Optional[TlxResponseModel] = None, *, actor: str = "harness"
-               ) -> "TlxResult":
-    """Take the response model's form for a synthetic participant's block and store it.
-
-    The observations come from the block's trials (``store.block_observations``), the traits
-    from (study seed, participant index), the form from (study seed, participant index, block);
-    it is stored with ``store.add_tlx`` as model output (``source='model'``), with its
-    provenance, in the form the session's protocol declares.
-
-    Parameters
-    ----------
-    store : StudyStore
-        The study.
-    session_id : int
-        The session (of a synthetic participant: the store refuses a person's).
-    block : int
-        The block just finished, one that takes a NASA-TLX form.
-    model : TlxResponseModel, optional
-        The model (default: :class:`TlxResponseModel` with its documented configuration and the
-        session's NASA-TLX form; a model of another form is refused by the store).
-    actor : str
-        Who stores the form, for the audit log.
-
-    Returns
-    -------
-    TlxResult
-        What ``store.add_tlx`` returned (a model form is ``confirmed`` at once).
-    """
-    s = store.session(session_id)
-    model = model or TlxResponseModel(form=store.tlx_form_spec(session_id))
-    seed = s.study_seed or 0
-    obs = store.block_observations(session_id, block)
-    traits = model.traits(participant_rng(seed, s.participant_index))
-    form, provenance = model.respond(obs, traits, block_rng(seed, s.participant_index, block))
-    return store.add_tlx(session_id, block, form, source="model", model_info=provenance,
-                         entered_by="model", actor=actor)

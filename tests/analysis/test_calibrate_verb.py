@@ -31,7 +31,7 @@ def population_root(tmp_path_factory):
     from study.config import load_protocol
     from study.protocol import make_plan, plan_rng
     from study.storage import StudyStore
-    from study.tlx import model_form
+    from study.session.model_forms import model_form
 
     protocol = load_protocol("calibrate", [BLOCKS])
     root = tmp_path_factory.mktemp("population") / "studies"

@@ -260,7 +260,7 @@ def pilot_root(tmp_path_factory):
     when assisted, with seeded noise; model NASA-TLX forms."""
     from harness_helpers import enroll_and_start, run_trial
     from study.storage import StudyStore
-    from study.tlx import model_form
+    from study.session.model_forms import model_form
 
     root = tmp_path_factory.mktemp("lab") / "studies"
     rng = np.random.default_rng(0)

@@ -8,7 +8,7 @@ from analysis.codebook import CODEBOOK, codebook, data_dictionary
 from analysis.schema import TLX_COLUMNS, TRIAL_COLUMNS, TRIAL_OPTIONAL_COLUMNS
 from harness_helpers import enroll_and_start, run_session
 from study.storage import StudyStore
-from study.tlx import model_form
+from study.session.model_forms import model_form
 from study.verbs.export import export_tables
 
 REPO = Path(__file__).resolve().parents[2]

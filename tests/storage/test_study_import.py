@@ -13,7 +13,7 @@ import pytest
 from harness_helpers import enroll_and_start, run_session, study_cli
 from study.storage import StudyStore
 from study.storage.store import StorageError
-from study.tlx import model_form
+from study.session.model_forms import model_form
 
 
 @pytest.fixture(scope="module")

@@ -10,11 +10,11 @@ import numpy as np
 import pytest
 from harness_helpers import enroll_and_start, run_session, study_cli
 
+from study.session.model_forms import model_form
 from study.storage import StorageError, StudyStore
 from study.tlx import (KEYS, PAIRS, SUBSCALES, BlockObservations, Pick, TlxError, TlxForm,
-                       TlxResponseModel, block_rng, compare_forms, model_form,
-                       paper_form_yaml, participant_rng, presentation, presentation_rng,
-                       read_paper_form, run_form)
+                       TlxResponseModel, block_rng, compare_forms, paper_form_yaml,
+                       participant_rng, presentation, presentation_rng, read_paper_form, run_form)
 
 RANK = ["mental", "effort", "temporal", "performance", "frustration", "physical"]
 RATINGS = {"mental": 70, "physical": 20, "temporal": 50, "performance": 30, "effort": 60,

@@ -17,9 +17,10 @@ from contracts.errors import ConfigError
 from contracts.tlx_form import DEFAULT_FORM, FORM_IDS, TlxFormSpec
 from study.config import compose, to_object
 from study.protocol import make_plan, plan_rng
+from study.session.model_forms import model_form
 from study.storage import StorageError, StudyStore
 from study.tlx import (KEYS, PAIRS, BlockObservations, Pick, TlxError, TlxForm, TlxResponseModel,
-                       block_rng, compare_forms, model_form, paper_form_yaml, participant_rng,
+                       block_rng, compare_forms, paper_form_yaml, participant_rng,
                        read_paper_form, run_form)
 from study.tlx.paper import template
 
