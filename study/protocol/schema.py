@@ -16,8 +16,10 @@ rejects bad values with one line naming the key (``protocol.blocks[2].condition=
 """
 from __future__ import annotations
 
+import dataclasses
+import json
 import re
-from dataclasses import dataclass, field
+from dataclasses import asdict, dataclass, field
 from typing import Optional
 
 from omegaconf import MISSING
@@ -218,3 +220,38 @@ class ProtocolConfig:
 
 def register(cs) -> None:
     cs.store(group="protocol", name="base_protocol", node=ProtocolConfig)
+
+
+def with_schema_defaults(stored: dict) -> dict:
+    """A protocol as a session stored it, with the schema's defaults for the keys it predates
+    (``tlx``, ``trial_seeds``, ...): a study begun before a key existed keeps its meaning.
+
+    Parameters
+    ----------
+    stored : dict
+        The protocol of a session's stored config (plain JSON).
+
+    Returns
+    -------
+    dict
+        ``stored`` with every schema field it lacks at its default, as JSON.
+    """
+    out = dict(stored)
+    for f in dataclasses.fields(ProtocolConfig):
+        if f.default is not dataclasses.MISSING:
+            value = f.default
+        elif f.default_factory is not dataclasses.MISSING:
+            value = f.default_factory()
+        else:
+            continue
+        if value == MISSING:   # a required key has no default to assume
+            continue
+        if f.name in out:
+            if dataclasses.is_dataclass(value) and isinstance(out[f.name], dict):
+                # a section the session stored before one of its keys existed (tlx.where)
+                default = json.loads(json.dumps(asdict(value), default=str))
+                out[f.name] = {**default, **out[f.name]}
+            continue
+        value = asdict(value) if dataclasses.is_dataclass(value) else value
+        out[f.name] = json.loads(json.dumps(value, default=str))
+    return out

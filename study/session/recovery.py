@@ -85,7 +85,7 @@ def promote_complete_temporaries(store, session) -> list:
 
     Returns
     -------
-    list of TrialSpec
+    list of StartedTrial
         The attempts whose file was linked into place.
     """
     from contracts.processes import pid_alive

@@ -27,7 +27,7 @@ from contracts.files import model_file
 from contracts.outcomes import Outcome
 from study.errors import UserError
 from study.faults import kill_point
-from study.protocol.schema import ProtocolConfig
+from study.protocol.schema import ProtocolConfig, with_schema_defaults
 from study.session.conditions import needs_segmenter
 from study.session.lock import SessionLock
 from study.session.trials import (SimulatedTrials, StationTrials, TrialPlayer,
@@ -339,44 +339,6 @@ def _require_study_protocol(cfg: RunConfig) -> None:
                         f"{'' if name != given.get('name') else ' with other settings'}); run "
                         f"it with protocol={name} and the same protocol.* keys, or use another "
                         f"study=")
-
-
-def with_schema_defaults(stored: dict) -> dict:
-    """A protocol as a session stored it, with the schema's defaults for the keys it predates
-    (``tlx``, ``trial_seeds``, ...): a study begun before a key existed keeps its meaning.
-
-    Parameters
-    ----------
-    stored : dict
-        The protocol of a session's stored config (plain JSON).
-
-    Returns
-    -------
-    dict
-        ``stored`` with every schema field it lacks at its default, as JSON.
-    """
-    import dataclasses
-    import json
-
-    out = dict(stored)
-    for f in dataclasses.fields(ProtocolConfig):
-        if f.default is not dataclasses.MISSING:
-            value = f.default
-        elif f.default_factory is not dataclasses.MISSING:
-            value = f.default_factory()
-        else:
-            continue
-        if value == MISSING:   # a required key has no default to assume
-            continue
-        if f.name in out:
-            if dataclasses.is_dataclass(value) and isinstance(out[f.name], dict):
-                # a section the session stored before one of its keys existed (tlx.where)
-                default = json.loads(json.dumps(asdict(value), default=str))
-                out[f.name] = {**default, **out[f.name]}
-            continue
-        value = asdict(value) if dataclasses.is_dataclass(value) else value
-        out[f.name] = json.loads(json.dumps(value, default=str))
-    return out
 
 
 def _enrol(store, cfg: RunConfig, index: int, ask, out, ensure_prompt_possible):

@@ -82,7 +82,7 @@ def trial_to_play(spec, participant_id: str, assistance_cfg: AssistanceConfig,
 
     Parameters
     ----------
-    spec : study.storage.lifecycle.TrialStart
+    spec : study.storage.records.StartedTrial
         The started trial: block, trial, attempt, pegs, seed, condition, place in the session.
     participant_id : str
         The participant's pseudonymous ID.

@@ -6,8 +6,8 @@ config (:mod:`.config`)."""
 from study.storage.config import StorageConfig, check_study_name
 from study.storage.schema import LATEST_VERSION
 from study.storage.store import (DB_NAME, Participant, Session, StorageError, StudyStatus,
-                                 StudyStore, TlxResult, TrialInProgressError, TrialSpec, now_iso)
+                                 StudyStore, TlxResult, TrialInProgressError, StartedTrial, now_iso)
 
 __all__ = ["StorageConfig", "check_study_name", "LATEST_VERSION", "DB_NAME", "Participant",
            "Session", "StorageError", "StudyStatus", "StudyStore", "TlxResult",
-           "TrialInProgressError", "TrialSpec", "now_iso"]
+           "TrialInProgressError", "StartedTrial", "now_iso"]

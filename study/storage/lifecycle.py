@@ -24,7 +24,7 @@ from study.storage import records as R
 from study.storage.database import StudyDb, now_iso, to_json, write
 from study.storage.errors import StorageError, TrialInProgressError
 from study.storage.imports import refuse_imported
-from study.storage.records import Participant, Session, TrialSpec
+from study.storage.records import Participant, Session, StartedTrial
 from study.storage.version import code_version as _code_version
 
 CONSENT_METHODS = ("prompt", "command_line")
@@ -167,21 +167,21 @@ def abandon_session(db: StudyDb, session_id: int, reason: str, *, actor: str = "
 # ------------------------------------------------------------------------------------------------
 # Trials
 # ------------------------------------------------------------------------------------------------
-def in_progress(db: StudyDb, session_id: int) -> list[TrialSpec]:
+def in_progress(db: StudyDb, session_id: int) -> list[StartedTrial]:
     """Attempts started and never recorded (the process died during them)."""
     s = R.session(db, session_id)
     return [R.trial_spec(db, s, r["block"], r["trial"], r["attempt"], r["started_at"])
             for r in R.starts(db, session_id) if r["trial_id"] is None]
 
 
-def next_unfinished_trial(db: StudyDb, session_id: int) -> Optional[TrialSpec]:
+def next_unfinished_trial(db: StudyDb, session_id: int) -> Optional[StartedTrial]:
     """The next planned trial without a final (success or failed) record, as the attempt to
     run next (after aborted attempts: same seed, attempt + 1); None when all are done.
     Read-only: :func:`begin_trial` records the start."""
     return _next(db, R.session(db, session_id))
 
 
-def _next(db: StudyDb, s: Session) -> Optional[TrialSpec]:
+def _next(db: StudyDb, s: Session) -> Optional[StartedTrial]:
     final = R.final_trials(db, s.id)
     attempts: dict[tuple[int, int], int] = {}
     for r in R.starts(db, s.id):
@@ -203,7 +203,7 @@ def _next(db: StudyDb, s: Session) -> Optional[TrialSpec]:
 
 
 def begin_trial(db: StudyDb, session_id: int, *, actor: str = "harness"
-                ) -> Optional[TrialSpec]:
+                ) -> Optional[StartedTrial]:
     """Record the start of the next unfinished trial and return it (None when the plan is
     done). Refused while an earlier start was never recorded: call
     :func:`mark_aborted_in_progress` first (``resume`` does)."""
@@ -232,7 +232,7 @@ def begin_trial(db: StudyDb, session_id: int, *, actor: str = "harness"
 
 
 def mark_aborted_in_progress(db: StudyDb, session_id: int, reason: str = "crash", *,
-                             actor: str = "harness") -> list[TrialSpec]:
+                             actor: str = "harness") -> list[StartedTrial]:
     """Record every started-but-unrecorded attempt of the session as aborted (``reason``),
     so the trial is run again (same seed, next attempt). Returns those attempts."""
     if not reason:
@@ -250,7 +250,7 @@ def mark_aborted_in_progress(db: StudyDb, session_id: int, reason: str = "crash"
     return marked
 
 
-def commit_trial(db: StudyDb, spec: TrialSpec, outcome: Outcome, *,
+def commit_trial(db: StudyDb, spec: StartedTrial, outcome: Outcome, *,
                  completion_time_s: Optional[float] = None,
                  trial_file: Optional[str | os.PathLike] = None,
                  file_sha256: Optional[str] = None,
@@ -291,7 +291,7 @@ def commit_trial(db: StudyDb, spec: TrialSpec, outcome: Outcome, *,
                              completion_time_s, rel, sha, dict(metrics or {}), ended_at)
 
 
-def rebuild_trial(db: StudyDb, spec: TrialSpec, outcome: Outcome, *, started_at: str,
+def rebuild_trial(db: StudyDb, spec: StartedTrial, outcome: Outcome, *, started_at: str,
                   ended_at: str, completion_time_s: Optional[float], file_sha256: str,
                   metrics: Mapping[str, Any], why: str, actor: str = "harness") -> int:
     """Record an attempt whose start and row were both lost (the write-ahead log was lost after
@@ -299,7 +299,7 @@ def rebuild_trial(db: StudyDb, spec: TrialSpec, outcome: Outcome, *, started_at:
 
     Parameters
     ----------
-    spec : TrialSpec
+    spec : StartedTrial
         The attempt its file's name and manifest name (``study.storage.recovery``).
     started_at, ended_at : str
         ISO times as the file shows them (written time less the trial's wall time).
@@ -333,7 +333,7 @@ def rebuild_trial(db: StudyDb, spec: TrialSpec, outcome: Outcome, *, started_at:
                              completion_time_s, rel, sha, dict(metrics), ended_at)
 
 
-def _checked_record(db: StudyDb, spec: TrialSpec, outcome: Outcome,
+def _checked_record(db: StudyDb, spec: StartedTrial, outcome: Outcome,
                     completion_time_s: Optional[float],
                     trial_file: Optional[str | os.PathLike], file_sha256: Optional[str]):
     """The completion time, the file's path relative to the study folder and its SHA-256 of a
@@ -379,7 +379,7 @@ def _checked_record(db: StudyDb, spec: TrialSpec, outcome: Outcome,
     return completion_time_s, rel, sha
 
 
-def _insert_trial(db: StudyDb, spec: TrialSpec, start_id: int, started_at: str,
+def _insert_trial(db: StudyDb, spec: StartedTrial, start_id: int, started_at: str,
                   outcome: Outcome, completion_time_s: Optional[float], rel: Optional[str],
                   sha: Optional[str], metrics: dict, ended_at: Optional[str] = None) -> int:
     conn = db.conn

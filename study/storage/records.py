@@ -2,7 +2,7 @@
 results), built from database rows, and the plain reads that return them: no write here.
 
 The name of an attempt's trial file (:func:`trial_file_rel`, under :data:`TRIALS_DIR` beside the
-database) is decided here, once, and carried by its :class:`TrialSpec`.
+database) is decided here, once, and carried by its :class:`StartedTrial`.
 """
 from __future__ import annotations
 
@@ -64,8 +64,9 @@ class Session:
 
 
 @dataclass(frozen=True)
-class TrialSpec:
-    """One attempt of one planned trial: what to run and where to write its file."""
+class StartedTrial:
+    """A started trial: one attempt of one planned trial, what to run and where to write its
+    file (``StudyStore.begin_trial``)."""
 
     session_id: int
     participant: str
@@ -148,7 +149,7 @@ def trial_file_rel(s: Session, block: int, trial: int, attempt: int) -> str:
 
 
 def trial_spec(db: StudyDb, s: Session, block: int, trial: int, attempt: int,
-               started_at: Optional[str] = None) -> TrialSpec:
+               started_at: Optional[str] = None) -> StartedTrial:
     """Attempt ``attempt`` of planned trial ``trial`` of ``block`` in session ``s``.
 
     Parameters
@@ -164,11 +165,11 @@ def trial_spec(db: StudyDb, s: Session, block: int, trial: int, attempt: int,
 
     Returns
     -------
-    TrialSpec
+    StartedTrial
     """
     b = s.block(block)
     t = b["trials"][trial - 1]
-    return TrialSpec(s.id, s.participant, s.number, block, trial, t["seq"], attempt,
+    return StartedTrial(s.id, s.participant, s.number, block, trial, t["seq"], attempt,
                      b["phase"], b["condition"], t["peg_from"], t["peg_to"], t["seed"],
                      s.n_trials, len(b["trials"]), bool(b["tlx"]),
                      float(b.get("rest_after_s", 0.0)), trial_file_rel(s, block, trial, attempt),

@@ -23,7 +23,7 @@ from typing import Optional
 
 from contracts.files import TRIALS_DIR
 from study.storage import records as R
-from study.storage.records import Session, TrialSpec
+from study.storage.records import Session, StartedTrial
 
 #: The harness's trial file names (``study.storage.records.trial_file_rel``).
 FILE_NAME = re.compile(r"^s(\d{2,})-b(\d{2,})-t(\d{2,})-a(\d+)\.trial\.zip$")
@@ -37,7 +37,7 @@ UNRECORDED = "unrecorded"
 class Recoverable:
     """An attempt whose row can be recovered from its intact trial file."""
 
-    spec: TrialSpec
+    spec: StartedTrial
     kind: str   # UNCOMMITTED or UNRECORDED
 
     @property
@@ -58,7 +58,7 @@ class Unrecoverable:
     message: str
 
 
-def file_mismatch(spec: TrialSpec, manifest: dict) -> Optional[str]:
+def file_mismatch(spec: StartedTrial, manifest: dict) -> Optional[str]:
     """What in a trial file's manifest differs from the planned attempt, or None."""
     pegs = manifest.get("pegs") or {}
     want = {"trial_id": spec.trial_id, "seed": spec.seed, "condition": spec.condition,
@@ -70,7 +70,7 @@ def file_mismatch(spec: TrialSpec, manifest: dict) -> Optional[str]:
     return None if not bad else "it is not the planned attempt: " + ", ".join(bad)
 
 
-def _check(spec: TrialSpec) -> Optional[str]:
+def _check(spec: StartedTrial) -> Optional[str]:
     """Why the attempt's file cannot be recovered, or None when it can."""
     from study.trialfile import TrialFileError, read_trial
 

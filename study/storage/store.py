@@ -56,7 +56,7 @@ from study.storage.config import StorageConfig, check_study_name
 from study.storage.database import DB_NAME, StudyDb, migrate, now_iso
 from study.storage.errors import StorageError, TrialInProgressError
 from study.storage.lifecycle import CONSENT_METHODS
-from study.storage.records import TRIALS_DIR, Participant, Session, TlxResult, TrialSpec
+from study.storage.records import TRIALS_DIR, Participant, Session, TlxResult, StartedTrial
 from study.storage.status import ParticipantStatus, SessionStatus, StudyStatus
 from study.storage.tables import TRIAL_METRIC_COLUMNS
 from study.storage.tlx_entry import TLX_SOURCES
@@ -65,7 +65,7 @@ from study.tlx.scales import TlxForm
 
 __all__ = ["StudyStore", "DB_NAME", "TRIALS_DIR", "CONSENT_METHODS", "TLX_SOURCES",
            "TRIAL_METRIC_COLUMNS", "StorageError", "TrialInProgressError", "now_iso", "migrate",
-           "Participant", "Session", "TrialSpec", "TlxResult", "SessionStatus",
+           "Participant", "Session", "StartedTrial", "TlxResult", "SessionStatus",
            "ParticipantStatus", "StudyStatus"]
 
 
@@ -262,17 +262,17 @@ class StudyStore:
         _ownership.require_owner(self.db, session_id, self._owned.get(session_id))
 
     # -- trials: .lifecycle, .records ------------------------------------------------------------
-    def in_progress(self, session_id: int) -> list[TrialSpec]:
+    def in_progress(self, session_id: int) -> list[StartedTrial]:
         """Attempts started and never recorded (the process died during them)."""
         return _lifecycle.in_progress(self.db, session_id)
 
-    def next_unfinished_trial(self, session_id: int) -> Optional[TrialSpec]:
+    def next_unfinished_trial(self, session_id: int) -> Optional[StartedTrial]:
         """The next planned trial without a final (success or failed) record, as the attempt to
         run next (after aborted attempts: same seed, attempt + 1); None when all are done.
         Read-only: :meth:`begin_trial` records the start."""
         return _lifecycle.next_unfinished_trial(self.db, session_id)
 
-    def begin_trial(self, session_id: int, *, actor: str = "harness") -> Optional[TrialSpec]:
+    def begin_trial(self, session_id: int, *, actor: str = "harness") -> Optional[StartedTrial]:
         """Record the start of the next unfinished trial and return it (None when the plan is
         done). Refused while an earlier start was never recorded: call
         :meth:`mark_aborted_in_progress` first (``resume`` does)."""
@@ -280,13 +280,13 @@ class StudyStore:
         return _lifecycle.begin_trial(self.db, session_id, actor=actor)
 
     def mark_aborted_in_progress(self, session_id: int, reason: str = "crash", *,
-                                 actor: str = "harness") -> list[TrialSpec]:
+                                 actor: str = "harness") -> list[StartedTrial]:
         """Record every started-but-unrecorded attempt of the session as aborted (``reason``),
         so the trial is run again (same seed, next attempt). Returns those attempts."""
         self._require_owner(session_id)
         return _lifecycle.mark_aborted_in_progress(self.db, session_id, reason, actor=actor)
 
-    def commit_trial(self, spec: TrialSpec, outcome: Outcome, *,
+    def commit_trial(self, spec: StartedTrial, outcome: Outcome, *,
                      completion_time_s: Optional[float] = None,
                      trial_file: Optional[str | os.PathLike] = None,
                      file_sha256: Optional[str] = None,
@@ -303,7 +303,7 @@ class StudyStore:
                                        metrics=metrics, ended_at=ended_at, why=why,
                                        actor=actor)
 
-    def rebuild_trial(self, spec: TrialSpec, outcome: Outcome, *, started_at: str,
+    def rebuild_trial(self, spec: StartedTrial, outcome: Outcome, *, started_at: str,
                       ended_at: str, completion_time_s: Optional[float], file_sha256: str,
                       metrics: Mapping[str, Any], why: str, actor: str = "harness") -> int:
         """Record an attempt whose start and row were lost with the write-ahead log, from its

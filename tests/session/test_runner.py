@@ -256,7 +256,7 @@ def test_a_protocol_stored_before_a_key_existed_reads_as_its_default(tmp_path):
     import json
     from dataclasses import asdict
 
-    from study.session.runner import with_schema_defaults
+    from study.protocol.schema import with_schema_defaults
 
     given = json.loads(json.dumps(asdict(_cfg(tmp_path).protocol), default=str))
     old = {k: v for k, v in given.items() if k not in ("tlx", "trial_seeds")}
