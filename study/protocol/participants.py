@@ -123,3 +123,67 @@ def ask_consent(ask: Callable[[str], str] = input, out: Optional[TextIO] = None)
                       "start.\n")
             return False
         out.write(f"  not understood: {answer!r}; type the whole word yes to confirm, or no\n")
+
+
+def enrol(store, participant: str, *, index: int, protocol, synthetic: bool,
+          metadata: Mapping[str, str], consent_confirmed: bool,
+          ask: Callable[[str], str] = input, out: Optional[TextIO] = None,
+          ensure_prompt_possible: Callable[[], None] = lambda: None):
+    """Enrol a participant in the study: for a person, informed consent first (nothing is asked
+    or stored before it), then the protocol's participant fields not given, then the record.
+
+    Parameters
+    ----------
+    store : study.storage.StudyStore
+        The study (its ``enroll_participant`` stores the participant).
+    participant : str
+        The pseudonymous ID.
+    index : int
+        The counterbalancing index.
+    protocol : ProtocolConfig
+        Its ``participant_fields`` and ``participant_id_pattern``.
+    synthetic : bool
+        A synthetic participant: no consent, no questions.
+    metadata : mapping
+        Fields given on the command line (``metadata.FIELD=VALUE``).
+    consent_confirmed : bool
+        The experimenter confirmed consent on the command line (``consent=confirmed``).
+    ask, out
+        The experimenter's prompt and where it writes.
+    ensure_prompt_possible : callable
+        Called before the first question; raises where nobody can answer.
+
+    Returns
+    -------
+    study.storage.records.Participant
+
+    Raises
+    ------
+    UserError
+        Consent not confirmed, or the fields not completed (nothing recorded).
+    """
+    fields = list(protocol.participant_fields)
+    if synthetic:
+        return store.enroll_participant(participant, synthetic=True, metadata=dict(metadata),
+                                        fields=fields, participant_index=index,
+                                        id_pattern=protocol.participant_id_pattern)
+    given = dict(metadata)
+    missing = [f for f in fields if f.name not in given]
+    if missing or not consent_confirmed:
+        ensure_prompt_possible()
+    if consent_confirmed:
+        consent = "command_line"
+    else:
+        if not ask_consent(ask, out):
+            raise UserError(f"informed consent was not confirmed for {participant}; nothing "
+                            f"was asked or recorded")
+        consent = "prompt"
+    if missing:
+        answers = ask_metadata(missing, ask, out)
+        if answers is None:
+            raise UserError(f"the participant fields of {participant} were not completed; "
+                            f"nothing was recorded")
+        given.update(answers)
+    return store.enroll_participant(participant, synthetic=False, metadata=given,
+                                    fields=fields, consent=consent, participant_index=index,
+                                    id_pattern=protocol.participant_id_pattern)

@@ -27,6 +27,7 @@ from contracts.files import model_file
 from contracts.outcomes import Outcome
 from study.errors import UserError
 from study.faults import kill_point
+from study.protocol.participants import enrol
 from study.protocol.schema import ProtocolConfig, with_schema_defaults
 from study.session.conditions import needs_segmenter
 from study.session.lock import SessionLock
@@ -234,7 +235,10 @@ def run_participant(cfg: RunConfig, *, ask=input, out=None,
         lock.acquire()   # one owner per participant's session, released when this process ends
         p = store.get_participant(cfg.participant)
         if p is None:
-            p = _enrol(store, cfg, index, ask, out, ensure)
+            p = enrol(store, cfg.participant, index=index, protocol=cfg.protocol,
+                      synthetic=cfg.synthetic, metadata=cfg.metadata,
+                      consent_confirmed=cfg.consent == "confirmed", ask=ask, out=out,
+                      ensure_prompt_possible=ensure)
         elif p.index != index and cfg.participant_index is not None:
             raise UserError(f"participant {cfg.participant} was enrolled with index {p.index}, "
                             f"not {index}")
@@ -339,37 +343,6 @@ def _require_study_protocol(cfg: RunConfig) -> None:
                         f"{'' if name != given.get('name') else ' with other settings'}); run "
                         f"it with protocol={name} and the same protocol.* keys, or use another "
                         f"study=")
-
-
-def _enrol(store, cfg: RunConfig, index: int, ask, out, ensure_prompt_possible):
-    from study.protocol import ask_consent, ask_metadata
-
-    fields = list(cfg.protocol.participant_fields)
-    if cfg.synthetic:
-        return store.enroll_participant(cfg.participant, synthetic=True, metadata=cfg.metadata,
-                                        fields=fields, participant_index=index,
-                                        id_pattern=cfg.protocol.participant_id_pattern)
-    metadata = dict(cfg.metadata)
-    missing = [f for f in fields if f.name not in metadata]
-    if missing or cfg.consent != "confirmed":
-        ensure_prompt_possible()
-    # consent comes first: nothing is asked or stored before it
-    if cfg.consent == "confirmed":
-        consent = "command_line"
-    else:
-        if not ask_consent(ask, out):
-            raise UserError(f"informed consent was not confirmed for {cfg.participant}; nothing "
-                            f"was asked or recorded")
-        consent = "prompt"
-    if missing:
-        answers = ask_metadata(missing, ask, out)
-        if answers is None:
-            raise UserError(f"the participant fields of {cfg.participant} were not completed; "
-                            f"nothing was recorded")
-        metadata.update(answers)
-    return store.enroll_participant(cfg.participant, synthetic=False, metadata=metadata,
-                                    fields=fields, consent=consent, participant_index=index,
-                                    id_pattern=cfg.protocol.participant_id_pattern)
 
 
 def _snapshot(cfg: RunConfig) -> dict:
