@@ -15,17 +15,56 @@ import sys
 import time
 from concurrent.futures import ProcessPoolExecutor
 from concurrent.futures.process import BrokenProcessPool
-from dataclasses import asdict, replace
+from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 
 import numpy as np
 
-from study.config.schema import DemosConfig
+from omegaconf import MISSING
+
+from study.config.schema import MAX_SEED
 from study.errors import UserError
 from study.progress import Reporter, Stage
+from study.sim.config import ApparatusConfig
+from study.sim.operators.config import SyntheticOperatorConfig
 from study.trialfile import SUFFIX, write_trial
 
 DATASET_INDEX = "dataset.json"
+
+
+@dataclass
+class DemosConfig:
+    """``study demos``: record a demonstration dataset with synthetic operators."""
+
+    apparatus: ApparatusConfig = MISSING
+    operator: SyntheticOperatorConfig = MISSING
+    #: Number of demonstrations, 1..100000.
+    n: int = 14
+    #: Output folder (created; an existing trial file in it is never overwritten).
+    out: str = "demos"
+    #: Seed of the dataset: operator skills, peg pairs and noise all derive from it; 0..2**32-1.
+    seed: int = 0
+    #: Spread of the operators' skill (a multiplier drawn from [1 - spread, 1 + spread]),
+    #: [0, 1).
+    skill_spread: float = 0.35
+    #: Worker processes recording in parallel, 1..256.
+    workers: int = 1
+    #: No progress: neither the line per demonstration (with elapsed time and time left) nor
+    #: the bar on a terminal.
+    quiet: bool = False
+
+    def __post_init__(self) -> None:
+        from contracts.errors import require, require_finite_range
+
+        require(1 <= self.n <= 100_000, "n", self.n, "must be 1..100000")
+        require(bool(self.out), "out", self.out, "must be a folder path")
+        require(0 <= self.seed <= MAX_SEED, "seed", self.seed, f"must be 0..{MAX_SEED}")
+        require_finite_range("skill_spread", self.skill_spread, 0, 1, hi_open=True)
+        require(1 <= self.workers <= 256, "workers", self.workers, "must be 1..256")
+
+
+def register(cs) -> None:
+    cs.store(name="base_demos", node=DemosConfig)
 
 
 def plan_demos(cfg: DemosConfig) -> list[dict]:

@@ -116,7 +116,7 @@ def _power(cfg: MainConfig):
 
 
 def run(cfg: MainConfig) -> Path:
-    from study.config.schema import DemosConfig
+    from study.verbs.demos import DemosConfig
     from study.progress import Reporter
     from study.session.runner import RunConfig
     from study.verbs import demos as demos_verb

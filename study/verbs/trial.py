@@ -7,12 +7,53 @@ overwritten.
 """
 from __future__ import annotations
 
+from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
-from study.config.schema import TrialVerbConfig
+from omegaconf import MISSING
+
+from study.config.schema import MAX_SEED
 from study.errors import UserError
+from study.sim.config import ApparatusConfig, AssistanceConfig
 from study.sim.operators.config import DeviceOperatorConfig
 from study.trialfile import SUFFIX, write_trial
+
+
+@dataclass
+class TrialVerbConfig:
+    """``study trial``: one trial of the apparatus, written as a trial file."""
+
+    apparatus: ApparatusConfig = MISSING
+    operator: Any = MISSING
+    assistance: AssistanceConfig = MISSING
+    #: Left peg the tube starts on (an index into apparatus.board's left pegs).
+    origin: int = 0
+    #: Right peg it goes to (an index into apparatus.board's right pegs).
+    target: int = 0
+    #: The operator's noise seed, 0..2**32-1.
+    seed: int = 0
+    #: How many trials the operator has done before (learning), 0..100000.
+    trial_index: int = 0
+    #: Output folder of the trial file.
+    out: str = "trials"
+
+    def __post_init__(self) -> None:
+        from contracts.errors import require
+
+        n_left = len(self.apparatus.board.left_pegs)
+        n_right = len(self.apparatus.board.right_pegs)
+        require(0 <= self.origin < n_left, "origin", self.origin,
+                 f"must be a left peg index 0..{n_left - 1}")
+        require(0 <= self.target < n_right, "target", self.target,
+                 f"must be a right peg index 0..{n_right - 1}")
+        require(0 <= self.seed <= MAX_SEED, "seed", self.seed, f"must be 0..{MAX_SEED}")
+        require(0 <= self.trial_index <= 100_000, "trial_index", self.trial_index,
+                "must be 0..100000")
+
+
+def register(cs) -> None:
+    cs.store(name="base_trial", node=TrialVerbConfig)
 
 
 def run(cfg: TrialVerbConfig) -> dict:

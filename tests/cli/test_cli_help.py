@@ -83,8 +83,25 @@ def test_help_with_a_bad_override_is_one_line():
     assert "'nokey'" in line and "study, storage" in line
 
 
+def test_the_verb_registry_is_the_one_list_of_verbs():
+    """Each verb of the registry has its primary config ``protocols/<verb>.yaml`` and its schema
+    module's ``register``; no primary config lacks a verb."""
+    import importlib
+    from importlib import resources
+
+    from study.verbs.registry import VERBS, schema_modules
+
+    yamls = {p.name[:-5] for p in resources.files("protocols").iterdir()
+             if p.name.endswith(".yaml") and not p.name.startswith("_")}
+    assert yamls == set(VERBS)
+    for name, verb in VERBS.items():
+        module = importlib.import_module(verb.module)
+        assert callable(module.run) and callable(module.register), name
+        assert verb.module in schema_modules()
+
+
 def test_every_verb_has_help():
-    from study.cli import VERBS
+    from study.verbs.registry import VERBS
 
     for verb in VERBS:
         lines = _help(verb)
@@ -95,7 +112,7 @@ def test_every_verb_has_help():
 def test_every_key_of_every_verb_is_described():
     """Each top-level key of each verb's config has a description in its schema (a ``#:``
     comment above the field) or, for a config group, in its option's YAML header."""
-    from study.cli import VERBS
+    from study.verbs.registry import VERBS
     from study.cli_help import key_rows
     from study.cli_overrides import compose_verb
 
