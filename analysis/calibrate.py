@@ -50,7 +50,7 @@ import numpy as np
 import pandas as pd
 from scipy import stats as sps
 
-from . import reml
+from . import batched, reml
 from .population import MIXED_OUTCOME, Population, disjoint_studies, draw_studies, largest_study
 from .schema import REFERENCE
 
@@ -96,15 +96,9 @@ class CalibrateInputError(ValueError):
 # -- rates and their intervals ------------------------------------------------------------------
 
 def wilson(hits, trials) -> tuple[np.ndarray, np.ndarray]:
-    """95% Wilson interval of hits / trials (trials may be fractional: an effective count)."""
-    hits, trials = np.asarray(hits, float), np.asarray(trials, float)
-    z = sps.norm.ppf(0.975)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        p = hits / trials
-        centre = (p + z * z / (2 * trials)) / (1 + z * z / trials)
-        half = z * np.sqrt(p * (1 - p) / trials + z * z / (4 * trials ** 2)) / (1 + z * z / trials)
-    # at 0 or all hits the bound is the rate itself, up to rounding
-    return np.clip(np.minimum(centre - half, p), 0, 1), np.clip(np.maximum(centre + half, p), 0, 1)
+    """95% Wilson interval of hits / trials (trials may be fractional: an effective count;
+    :func:`analysis.batched.wilson`)."""
+    return batched.wilson(hits, trials)
 
 
 def nominal_range(alpha: float, replicates: int) -> tuple[float, float]:
@@ -222,37 +216,17 @@ class Tests:
 
 
 def paired_t(differences: np.ndarray, studies: np.ndarray, confidence: float = 0.95) -> Tests:
-    """The paired t-test of every study (:func:`analysis.stats.paired_ttest` on the members'
+    """The paired t-test of every study (:func:`analysis.batched.paired_t` on the members'
     differences; a member without a pair is left out of that study, as the report leaves it
     out)."""
-    d = differences[studies]
-    k = np.sum(~np.isnan(d), axis=1)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        mean = np.where(k > 0, np.nansum(d, axis=1) / np.maximum(k, 1), np.nan)
-        sd = np.sqrt(np.nansum((d - mean[:, None]) ** 2, axis=1) / (k - 1))
-        se = sd / np.sqrt(k)
-        t = mean / se
-        df = k - 1
-        ok = (k >= 2) & (se > 0)
-        p = np.where(ok, 2 * sps.t.sf(np.abs(t), np.maximum(df, 1)), np.nan)
-        q = sps.t.ppf(0.5 + confidence / 2, np.maximum(df, 1))
-    return Tests(p, np.where(ok, mean - q * se, np.nan), np.where(ok, mean + q * se, np.nan))
+    t = batched.paired_t(differences[studies], axis=1, confidence=confidence)
+    return Tests(t.p, t.ci_low, t.ci_high)
 
 
 def holm_pairs(p: np.ndarray) -> np.ndarray:
-    """Holm-adjusted p along the last axis, NaN not counted in the family (as
-    :func:`analysis.stats.holm`)."""
-    p = np.asarray(p, float)
-    m = np.sum(~np.isnan(p), axis=-1, keepdims=True)
-    filled = np.where(np.isnan(p), np.inf, p)
-    order = np.argsort(filled, axis=-1, kind="stable")
-    ps = np.take_along_axis(filled, order, axis=-1)
-    factor = m - np.arange(p.shape[-1])
-    scaled = np.where(np.isinf(ps), -np.inf, np.where(np.isinf(ps), 0.0, ps) * factor)
-    adj = np.minimum(np.maximum.accumulate(scaled, axis=-1), 1.0)
-    out = np.empty_like(adj)
-    np.put_along_axis(out, order, adj, axis=-1)
-    return np.where(np.isnan(p), np.nan, out)
+    """Holm-adjusted p along the last axis, NaN not counted in the family
+    (:func:`analysis.batched.holm`)."""
+    return batched.holm(p)
 
 
 #: The ``random`` value of the paired t-test's rows (it has no random effects).

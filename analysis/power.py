@@ -42,7 +42,7 @@ import numpy as np
 import pandas as pd
 from scipy import stats as sps
 
-from . import reml, stats, units
+from . import batched, reml, stats, units
 from .compare import PRIMARY_MEASURES, analyse
 from .schema import PRIMARY_COMPARISON, REFERENCE, tlx_form_of
 
@@ -384,7 +384,8 @@ def mixed_pilot(trials: pd.DataFrame, phase: str | None = "test",
 # -- the paired t-test, vectorised ---------------------------------------------------------------
 
 def ttest_p(diffs: np.ndarray) -> np.ndarray:
-    """Two-sided paired t-test p-values for many samples at once.
+    """Two-sided paired t-test p-values for many samples at once
+    (:func:`analysis.batched.paired_t`).
 
     Parameters
     ----------
@@ -394,35 +395,15 @@ def ttest_p(diffs: np.ndarray) -> np.ndarray:
     Returns
     -------
     numpy.ndarray
-        Shape (replicates,) or (replicates, outcomes): ``2 * t.sf(|t|, n - 1)`` with
-        ``t = mean / (sd / sqrt(n))``, as :func:`analysis.stats.paired_ttest`.
+        Shape (replicates,) or (replicates, outcomes), as :func:`analysis.stats.paired_ttest`.
     """
-    n = diffs.shape[1]
-    t = diffs.mean(axis=1) / (diffs.std(axis=1, ddof=1) / math.sqrt(n))
-    return 2.0 * sps.t.sf(np.abs(t), n - 1)
+    return batched.paired_t(diffs, axis=1).p
 
 
 def holm_p(p: np.ndarray) -> np.ndarray:
-    """Holm's step-down adjusted p-values along the last axis (each row one family), as
-    statsmodels ``multipletests(method="holm")``.
-
-    Parameters
-    ----------
-    p : numpy.ndarray
-        Shape (..., m).
-
-    Returns
-    -------
-    numpy.ndarray
-        Same shape: sorted p times (m - k), running maximum, capped at 1, in the original order.
-    """
-    m = p.shape[-1]
-    order = np.argsort(p, axis=-1, kind="stable")
-    ps = np.take_along_axis(p, order, axis=-1) * np.arange(m, 0, -1)
-    adj = np.minimum(np.maximum.accumulate(ps, axis=-1), 1.0)
-    out = np.empty_like(adj)
-    np.put_along_axis(out, order, adj, axis=-1)
-    return out
+    """Holm's adjusted p-values along the last axis, each row one family
+    (:func:`analysis.batched.holm`)."""
+    return batched.holm(p)
 
 
 def draw_differences(means: np.ndarray, sds: np.ndarray, corr: float, n: int, replicates: int,
@@ -444,16 +425,11 @@ def draw_differences(means: np.ndarray, sds: np.ndarray, corr: float, n: int, re
 
 
 def power_ci(hits: np.ndarray | int, replicates: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Power (hits / replicates) and its 95% Wilson interval (statsmodels
-    ``proportion_confint``)."""
-    from statsmodels.stats.proportion import proportion_confint
-
+    """Power (hits / replicates) and its 95% Wilson interval (:func:`analysis.batched.wilson`,
+    as statsmodels ``proportion_confint``)."""
     hits = np.asarray(hits, dtype=float)
-    low, high = proportion_confint(hits, replicates, alpha=0.05, method="wilson")
-    power = hits / replicates
-    # at 0 or all hits the Wilson bound is the power itself, up to rounding
-    return (power, np.minimum(np.asarray(low, float), power),
-            np.maximum(np.asarray(high, float), power))
+    low, high = batched.wilson(hits, replicates)
+    return hits / replicates, low, high
 
 
 def paired_power(means, sds, corr: float, n: int, replicates: int, rng: np.random.Generator,
