@@ -10,13 +10,15 @@ from __future__ import annotations
 
 import pandas as pd
 
+from contracts.metrics import PRIMARY_MEASURES
+
 from . import stats, units
 from .results_table import comparison_name
 from .schema import PRIMARY_COMPARISON, REFERENCE
 from .settings import AnalysisSettings
 
-#: The measures the brief reports, in order.
-BRIEF_MEASURES: tuple[str, ...] = ("completion_time_s", "wwl")
+#: The measures the brief reports, in order: the primary outcomes.
+BRIEF_MEASURES: tuple[str, ...] = PRIMARY_MEASURES
 
 
 def _label(comparison: str, measure: str) -> str:

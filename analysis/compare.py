@@ -26,12 +26,12 @@ from dataclasses import dataclass, field, replace
 
 import pandas as pd
 
+from contracts.metrics import PRIMARY_MEASURES, PRIMARY_TIME
+
 from . import stats, units
 from .schema import PRIMARY_COMPARISON, REFERENCE, TRIAL_OPTIONAL_COLUMNS
 from .settings import AnalysisSettings
 from .stats import empty_statistics
-
-PRIMARY_MEASURES: tuple[str, ...] = ("completion_time_s", "wwl")
 
 
 @dataclass
@@ -148,7 +148,7 @@ def analyse(trials: pd.DataFrame, tlx: pd.DataFrame | None = None,
         len(e) for e in excl_parts) else units.empty_exclusions()
 
     primary = statistics[(statistics["test"] == "paired_t")
-                         & (statistics["outcome"] == "completion_time_s")]
+                         & (statistics["outcome"] == PRIMARY_TIME)]
     primary = (primary[primary["comparison"] == f"{PRIMARY_COMPARISON} - {REFERENCE}"]
                if len(primary) else primary)
     n_primary = int(primary["n"].iloc[0]) if len(primary) else 0

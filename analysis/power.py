@@ -43,7 +43,9 @@ import pandas as pd
 from scipy import stats as sps
 
 from . import batched, reml, stats, units
-from .compare import PRIMARY_MEASURES, analyse
+from contracts.metrics import PRIMARY_FAMILY, PRIMARY_TIME
+
+from .compare import analyse
 from .schema import PRIMARY_COMPARISON, REFERENCE, tlx_form_of
 
 #: Columns of the power table, in this order.
@@ -201,7 +203,7 @@ def primary_measures(tlx: pd.DataFrame | None) -> tuple[str, str]:
     workload measure (``wwl`` for a weighted form, ``raw_tlx`` for a raw one; ``wwl`` without
     forms), as :func:`analysis.report.write_report` takes them."""
     workload = tlx_form_of(tlx).workload_measure if tlx is not None and len(tlx) else "wwl"
-    return ("completion_time_s", workload)
+    return (PRIMARY_TIME, workload)
 
 
 def primary_pairs(trials: pd.DataFrame, tlx: pd.DataFrame | None, phase: str | None = "test",
@@ -281,11 +283,10 @@ def check_outcomes(outcomes: Sequence[str] | None, pilots: dict[str, PairedPilot
     """
     if not outcomes:
         return list(pilots)
-    family = tuple(dict.fromkeys(PRIMARY_MEASURES + ("raw_tlx",)))
     for m in outcomes:
-        if m not in family:
+        if m not in PRIMARY_FAMILY:
             raise PowerInputError(f"outcomes={m!r} is invalid: the primary family holds "
-                                  f"{', '.join(family)}")
+                                  f"{', '.join(PRIMARY_FAMILY)}")
         if m not in pilots:
             raise PowerInputError(f"outcomes={m!r} is invalid: the pilot has no {m} values "
                                   f"(it has: {', '.join(pilots)})")

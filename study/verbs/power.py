@@ -21,6 +21,7 @@ from typing import List, Optional
 from omegaconf import MISSING
 
 from contracts.errors import require
+from contracts.metrics import PRIMARY_FAMILY
 from contracts.files import POWER_DIR, report_dir
 from study.errors import UserError
 from study.storage.config import StorageConfig
@@ -28,7 +29,7 @@ from study.verbs._records import open_store, require_study
 
 #: The outcomes a power analysis can model (the report's primary family: completion time and
 #: the NASA-TLX form's workload measure, WWL for a weighted form, raw TLX for a raw one).
-OUTCOMES = ("completion_time_s", "wwl", "raw_tlx")
+OUTCOMES = PRIMARY_FAMILY
 
 
 @dataclass
