@@ -23,7 +23,7 @@ from __future__ import annotations
 import os
 import sys
 
-from study.verbs.registry import VERBS
+from study.verb_registry import VERBS
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 os.environ.setdefault("PYOPENGL_PLATFORM", os.environ["MUJOCO_GL"])

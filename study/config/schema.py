@@ -1,5 +1,5 @@
 """The registration of every schema with Hydra's ConfigStore: the simulator's groups here, then
-each module the verb registry names (:mod:`study.verbs.registry`: the config groups' modules and
+each module the verb registry names (:mod:`study.verb_registry`: the config groups' modules and
 each verb's, whose ``register(cs)`` stores its config dataclass).
 
 Groups (docs/design.md): protocol, apparatus, operator, segmenter, assistance, storage, report. A
@@ -14,7 +14,7 @@ from hydra.core.config_store import ConfigStore
 
 from study.sim.config import ApparatusConfig, AssistanceConfig
 from study.sim.operators.config import DeviceOperatorConfig, SyntheticOperatorConfig
-from study.verbs.registry import schema_modules
+from study.verb_registry import schema_modules
 
 _registered = False
 

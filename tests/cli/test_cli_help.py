@@ -89,7 +89,7 @@ def test_the_verb_registry_is_the_one_list_of_verbs():
     import importlib
     from importlib import resources
 
-    from study.verbs.registry import VERBS, schema_modules
+    from study.verb_registry import VERBS, schema_modules
 
     yamls = {p.name[:-5] for p in resources.files("protocols").iterdir()
              if p.name.endswith(".yaml") and not p.name.startswith("_")}
@@ -101,7 +101,7 @@ def test_the_verb_registry_is_the_one_list_of_verbs():
 
 
 def test_every_verb_has_help():
-    from study.verbs.registry import VERBS
+    from study.verb_registry import VERBS
 
     for verb in VERBS:
         lines = _help(verb)
@@ -112,7 +112,7 @@ def test_every_verb_has_help():
 def test_every_key_of_every_verb_is_described():
     """Each top-level key of each verb's config has a description in its schema (a ``#:``
     comment above the field) or, for a config group, in its option's YAML header."""
-    from study.verbs.registry import VERBS
+    from study.verb_registry import VERBS
     from study.cli_help import key_rows
     from study.cli_overrides import compose_verb
 
