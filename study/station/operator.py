@@ -324,7 +324,7 @@ class DeviceOperator:
             self._controls(actions)  # raises AbortTrial
             return "resumed" if self.paused is None else None
 
-        st.wait(draw, handle, hz=20.0)
+        st.wait(draw, handle, hz=20.0, screen="paused")
 
     # --- overlay --------------------------------------------------------------------------------
     def _overlay(self, p: Optional[Perception]) -> list[tuple[str, tuple]]:

@@ -9,7 +9,8 @@ keyboard is; nothing else of the session knows it is a rehearsal.
 :class:`RehearsalParticipant` is the station's ``autopilot``:
 
 - on a screen that waits for the participant (welcome, instructions, ready, trial complete,
-  rest over), it presses the ``ready`` key once the screen has been up for ``pace_s``;
+  rest over), it presses the ``ready`` key once the screen has been up for ``pace_s``; the
+  experimenter's pause it leaves to the experimenter;
 - in a trial, :meth:`trial_driver` follows the seed's task with
   :class:`~study.station.scripted.ScriptedParticipant` and
   :class:`~study.station.scripted.KeyDriver` (held keys, as a person's);
@@ -59,11 +60,14 @@ class RehearsalParticipant:
         self._presses = 0
 
     # --- screens that wait for ready -------------------------------------------------------------
-    def on_wait(self, station, elapsed: float) -> None:
+    def on_wait(self, station, elapsed: float, screen: str = "") -> None:
         """Called by :meth:`Station.wait` each time round with the seconds since that wait
         began: press ready once the screen has been up for ``pace_s``, and again each
         ``pace_s`` while it stays up (a screen that ignores ready, such as a rest, goes on when
-        its own time is over)."""
+        its own time is over). The experimenter's pause (``screen="paused"``) is left to the
+        experimenter: the participant does not resume it."""
+        if screen == "paused":
+            return
         if station.waits != self._wait:      # a new wait began
             self._wait, self._presses = station.waits, 0
         if elapsed >= self.pace_s * (1 + self._presses):

@@ -451,14 +451,15 @@ class Station:
         return out
 
     def wait(self, draw: Callable[[], None], handle: Callable[[list[str]], Optional[str]],
-             hz: float = 30.0) -> str:
+             hz: float = 30.0, screen: str = "") -> str:
         """Show ``draw`` and pump events until ``handle(actions)`` returns a result (a
-        rehearsal's scripted participant, :attr:`autopilot`, presses its keys here)."""
+        rehearsal's scripted participant, :attr:`autopilot`, presses its keys here; ``screen``
+        names the screen for it, ``paused`` the experimenter's pause, which it leaves alone)."""
         t0 = time.perf_counter()
         self.waits += 1
         while True:
             if self.autopilot is not None:
-                self.autopilot.on_wait(self, time.perf_counter() - t0)
+                self.autopilot.on_wait(self, time.perf_counter() - t0, screen)
             draw()
             res = handle(self.pump())
             if res is not None:

@@ -68,3 +68,24 @@ def test_a_rehearsal_needs_the_keyboard():
                                         r"operator=keyboard \(not operator=gamepad\)"):
         to_object(compose("run", ["study=pilot", "participant=P01", "operator=gamepad",
                                   "rehearse=true"]), "run")
+
+
+def test_the_scripted_participant_presses_ready_but_leaves_a_pause_to_the_experimenter():
+    from study.sim.operators.config import DeviceOperatorConfig
+    from study.station import Station
+    from study.station._pygame import pygame
+    from study.station.rehearsal import RehearsalParticipant
+
+    cfg = DeviceOperatorConfig(kind="keyboard")
+    cfg.window.width, cfg.window.height = 160, 120
+    st = Station(cfg, max_wait_s=5.0)
+    try:
+        st.autopilot = RehearsalParticipant(0, pace_s=0.0)
+        pygame.event.clear()
+        st.waits += 1                                      # the experimenter's pause
+        st.autopilot.on_wait(st, 10.0, "paused")
+        assert st.pump() == [] and st.autopilot.ready_presses == 0
+        assert st.wait(lambda: None, lambda a: "ready" if "ready" in a else None) == "ready"
+        assert st.autopilot.ready_presses == 1             # any other waiting screen goes on
+    finally:
+        st.close()
