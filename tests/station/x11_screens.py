@@ -90,7 +90,8 @@ def main(display: str, out_dir: str) -> None:
     # the ready screen of a practice trial: the operator's own, drawn once
     st.phase = "familiarisation"
     st.set_trial(1, 12)
-    st.wait = lambda draw, handle, hz=30.0: (draw(), grab("ready", st), handle(["ready"]))[2]
+    st.wait = lambda draw, handle, hz=30.0, screen="": (draw(), grab("ready", st),
+                                                       handle(["ready"]))[2]
     ap.reset(ap.pegs["left"][1])
     op.reset(0, np.random.default_rng(0))
     del st.wait   # the class's own wait from here on
@@ -144,7 +145,7 @@ def main(display: str, out_dir: str) -> None:
     st2 = Station(cfg, max_wait_s=30.0)
     op2 = DeviceOperator(cfg, ap2, st2)
     op2.set_task(1, 2)
-    st2.wait = lambda draw, handle, hz=30.0: handle(["ready"])
+    st2.wait = lambda draw, handle, hz=30.0, screen="": handle(["ready"])
     ap2.reset(ap2.pegs["left"][1])
     op2.reset(0, np.random.default_rng(0))
     st2.set_trial(1, 12)
@@ -155,11 +156,11 @@ def main(display: str, out_dir: str) -> None:
     # pause, trial complete (a failed trial: its reason never shows), rest, questionnaire, end
     # the pause screen as the operator's pause loop draws it (once)
     op2.paused = "experimenter"
-    st2.wait = lambda draw, handle, hz=30.0: (draw(), grab("paused", st2), "resumed")[2]
+    st2.wait = lambda draw, handle, hz=30.0, screen="": (draw(), grab("paused", st2), "resumed")[2]
     op2._pause_loop()
     notes: list[str] = []
     st2.experimenter = notes.append
-    st2.wait = lambda draw, handle, hz=30.0: (draw(), grab("complete", st2), "go")[2]
+    st2.wait = lambda draw, handle, hz=30.0, screen="": (draw(), grab("complete", st2), "go")[2]
     st2.complete_screen({"outcome": {"kind": "failed", "reason": "timeout"},
                          "completion_time_s": None})
     del st2.wait
