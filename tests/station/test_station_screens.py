@@ -34,11 +34,8 @@ EXPERIMENTER_WORDS = ("Reason", "timeout", "failed", "aborted", "Escape", "Esc",
                       "Abort", "[experimenter]")
 
 
-@pytest.fixture(scope="module")
-def screens(tmp_path_factory):
-    require_tools()
+def _capture(out):
     xs = XServer()
-    out = tmp_path_factory.mktemp("screens")
     try:
         r = subprocess.run([sys.executable, str(HERE / "x11_screens.py"), xs.display, str(out)],
                            env=xs.env(MUJOCO_GL="egl", PYOPENGL_PLATFORM="egl",
@@ -46,6 +43,20 @@ def screens(tmp_path_factory):
                            capture_output=True, text=True, timeout=300)
     finally:
         xs.close()
+    return r
+
+
+@pytest.fixture(scope="module")
+def screens(tmp_path_factory):
+    require_tools()
+    out = tmp_path_factory.mktemp("screens")
+    r = _capture(out)
+    if r.returncode != 0 and "could not be opened" in r.stderr:
+        # the X server itself went away during the capture (seen once in four full runs with
+        # another worker's Xvfb beside it): capture again on a fresh one, and say so
+        print(f"x11_screens: the X server was lost ({r.stderr.strip().splitlines()[-1]}); "
+              "capturing again on a fresh one", file=sys.stderr)
+        r = _capture(out)
     assert r.returncode == 0 and "done" in r.stdout, r.stderr[-3000:]
     imgs = {n: np.asarray(Image.open(out / f"{n}.png").convert("RGB")) for n in SCREENS}
     texts = json.loads((out / "texts.json").read_text())
