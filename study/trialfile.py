@@ -59,6 +59,7 @@ from typing import Any, Optional
 
 import numpy as np
 
+from contracts.processes import pid_alive
 from study.faults import kill_point
 
 SCHEMA = "assistance-study/trial"
@@ -305,7 +306,7 @@ def remove_stale_partial_writes(folder: str | os.PathLike) -> list[Path]:
             pid = int(tmp.name.rsplit(".", 2)[-2])
         except ValueError:
             continue
-        if pid == os.getpid() or _alive(pid):
+        if pid == os.getpid() or pid_alive(pid):
             continue
         try:
             tmp.unlink()
@@ -313,16 +314,6 @@ def remove_stale_partial_writes(folder: str | os.PathLike) -> list[Path]:
         except FileNotFoundError:
             pass
     return removed
-
-
-def _alive(pid: int) -> bool:
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except PermissionError:
-        return True
-    return True
 
 
 def read_manifest(path: str | os.PathLike) -> dict[str, Any]:
