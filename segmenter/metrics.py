@@ -17,7 +17,6 @@ from __future__ import annotations
 from typing import Optional, Sequence
 
 import numpy as np
-from sklearn.metrics import normalized_mutual_info_score
 
 
 def frame_accuracy(y_true: np.ndarray, y_pred: np.ndarray) -> float:
@@ -154,6 +153,8 @@ def transition_scores(y_true: Sequence[np.ndarray], y_pred: Sequence[np.ndarray]
 
 def nmi(y_true: np.ndarray, clusters: np.ndarray) -> float:
     """Normalized mutual information of cluster ids against labels (0-1)."""
+    from sklearn.metrics import normalized_mutual_info_score   # scikit-learn: 1.4 s to import
+
     return float(normalized_mutual_info_score(np.asarray(y_true), np.asarray(clusters)))
 
 

@@ -157,6 +157,9 @@ def load_online_segmenter(path: Path):
         model = load_model(path)
     except (ModelFileError, SegmenterError) as exc:
         raise UserError(f"{path}: {exc}; retrain it with 'study fit'") from None
+    import torch
+
+    torch.set_num_threads(1)      # one participant per worker: one thread for the segmenter
     return model.online()
 
 

@@ -25,10 +25,7 @@ def register(cs) -> None:
 
 
 def run(cfg: RunConfig) -> dict:
-    import torch
-
     from study.verbs._records import require_prompt_possible
 
-    torch.set_num_threads(1)
     return run_participant(cfg, ensure_prompt_possible=lambda: require_prompt_possible(
         "run", cfg.allow_piped_input))

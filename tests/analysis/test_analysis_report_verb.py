@@ -53,7 +53,7 @@ def test_study_report_of_a_study_with_a_stored_protocol_and_no_evaluation(tmp_pa
                                    trial_file=spec.file_rel, file_sha256=written.file_sha256,
                                    metrics={"drops": int(rng.integers(0, 2)), "regrasps": 1})
     r = study_cli("report", f"storage.root={tmp_path / 'studies'}", "study=rv",
-                  f"out={tmp_path / 'rep'}", cwd=tmp_path, timeout=300)
+                  f"out={tmp_path / 'rep'}", cwd=tmp_path)
     assert r.returncode == 0, r.stderr
     if shutil.which("chromium"):       # the report prints itself (analysis.print_pdf)
         assert (tmp_path / "rep" / "report.pdf").stat().st_size > 10_000

@@ -57,11 +57,10 @@ def population_root(tmp_path_factory):
     return root
 
 
-def _calibrate(root, cwd, *args, timeout=240):
+def _calibrate(root, cwd, *args):
     from harness_helpers import study_cli
 
-    return study_cli("calibrate", f"storage.root={root}", "study=pop", *args, cwd=cwd,
-                     timeout=timeout)
+    return study_cli("calibrate", f"storage.root={root}", "study=pop", *args, cwd=cwd)
 
 
 def test_calibrate_writes_the_tables_figure_and_section(population_root, tmp_path):
@@ -115,7 +114,7 @@ def test_calibrate_writes_the_tables_figure_and_section(population_root, tmp_pat
     (["study=nosuch"], "study 'nosuch' has no records"),
 ])
 def test_bad_input_is_one_line_and_writes_nothing(population_root, tmp_path, args, says):
-    r = _calibrate(population_root, tmp_path, *args, timeout=120)
+    r = _calibrate(population_root, tmp_path, *args)
     assert r.returncode == 2, r.stderr
     assert "Traceback" not in r.stderr and len(r.stderr.strip().splitlines()) == 1, r.stderr
     assert says in r.stderr

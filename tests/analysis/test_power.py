@@ -282,7 +282,7 @@ def test_study_power_end_to_end(pilot_root, tmp_path):
     from harness_helpers import study_cli
 
     r = study_cli("power", f"storage.root={pilot_root}", "study=pilot", "replicates=500",
-                  "mixed_replicates=20", cwd=tmp_path, timeout=120)
+                  "mixed_replicates=20", cwd=tmp_path)
     assert r.returncode == 0, r.stderr
     out = tmp_path / "reports" / "pilot" / "power"
     t = pd.read_csv(out / "power.csv")
@@ -307,8 +307,7 @@ def test_study_power_end_to_end(pilot_root, tmp_path):
 
     # the report includes the section, and keeps power/ when it is replaced
     for extra in ([], ["overwrite=true"]):
-        r = study_cli("report", f"storage.root={pilot_root}", "study=pilot", *extra, cwd=tmp_path,
-                      timeout=180)
+        r = study_cli("report", f"storage.root={pilot_root}", "study=pilot", *extra, cwd=tmp_path)
         assert r.returncode == 0, r.stderr
     md = (tmp_path / "reports" / "pilot" / "report.md").read_text()
     assert "Sample size (simulated from this study as a pilot)" in md

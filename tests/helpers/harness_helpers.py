@@ -21,11 +21,69 @@ def env() -> dict:
     return e
 
 
-def study_cli(*args: str, cwd=None, input: str | None = None, timeout: float = 60):
-    """Run ``study VERB ...`` as a real subprocess."""
-    return subprocess.run([sys.executable, "-m", "study.cli", *args], cwd=cwd or REPO,
-                          env=env(), input=input, capture_output=True, text=True,
-                          timeout=timeout)
+def study_process(*args: str, cwd=None, input: str | None = None, timeout: float = 120,
+                  kill_at: str | None = None) -> subprocess.CompletedProcess:
+    """``study VERB ...`` as a real subprocess, for tests whose subject is the process: its
+    exit by a signal (``kill_at``: ``STUDY_KILL_AT``, a kill point of ``study.faults``), its
+    pipes or terminal, its start-up, its owner-only files under the console script's umask."""
+    e = env()
+    e.pop("STUDY_KILL_AT", None)
+    if kill_at:
+        e["STUDY_KILL_AT"] = kill_at
+    return subprocess.run([sys.executable, "-m", "study.cli", *args], cwd=cwd or REPO, env=e,
+                          input=input, capture_output=True, text=True, timeout=timeout)
+
+
+def study_popen(*args: str, cwd=None, **kw) -> subprocess.Popen:
+    """``study VERB ...`` started as a real subprocess, its stdout and stderr one text pipe."""
+    return subprocess.Popen([sys.executable, "-m", "study.cli", *args], cwd=cwd or REPO,
+                            env=env(), stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                            text=True, **kw)
+
+
+def study_cli(*args: str, cwd=None, input: str | None = None) -> subprocess.CompletedProcess:
+    """``study VERB ...`` run as the console script runs it (``study.cli.main``: the same
+    parsing, composition, checks, Hydra app and one-line errors) but in this process, with its
+    exit status, stdout and stderr captured and ``input`` as its stdin. A second of start-up
+    saved per call; what only a real process shows is :func:`study_process`'s job. The
+    process-wide state the console script sets (umask, working folder, ``sys.argv``, SIGINT
+    handler, logging, Hydra's global state) is put back afterwards."""
+    import contextlib
+    import io
+    import logging
+    import signal
+    import traceback
+
+    from hydra.core.global_hydra import GlobalHydra
+
+    from study.cli import main
+
+    out, err = io.StringIO(), io.StringIO()
+    root = logging.getLogger()
+    saved = (os.umask(0o022), list(sys.argv), signal.getsignal(signal.SIGINT), sys.stdin,
+             list(root.handlers), root.level)
+    os.umask(saved[0])
+    code = 0
+    try:
+        sys.stdin = io.StringIO(input or "")
+        with contextlib.chdir(cwd or REPO), contextlib.redirect_stdout(out), \
+                contextlib.redirect_stderr(err):
+            try:
+                main(list(args))
+            except SystemExit as exc:
+                code = exc.code if isinstance(exc.code, int) else (0 if exc.code is None else 1)
+            except BaseException:  # what the interpreter would print before exiting with 1
+                traceback.print_exc()
+                code = 1
+    finally:
+        os.umask(saved[0])
+        sys.argv[:] = saved[1]
+        signal.signal(signal.SIGINT, saved[2])
+        sys.stdin = saved[3]
+        root.handlers[:] = saved[4]
+        root.setLevel(saved[5])
+        GlobalHydra.instance().clear()
+    return subprocess.CompletedProcess(["study", *args], code, out.getvalue(), err.getvalue())
 
 
 def seed_protocol():

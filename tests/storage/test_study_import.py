@@ -86,7 +86,7 @@ def test_parquet_round_trip_keeps_types_and_an_import_without_files_gets_a_repor
                                       pd.read_parquet(out / f"{name}.parquet"))
     reports = tmp_path / "reports"
     r = study_cli("report", f"storage.root={here}", "study=ext", f"out={reports}",
-                  cwd=tmp_path, timeout=180)
+                  cwd=tmp_path)
     assert r.returncode == 0, r.stderr
     md = (reports / "report.md").read_text()
     assert "imported" in md and "sha256" in md and "Workload" in md
