@@ -332,8 +332,12 @@ def _require_study_protocol(cfg: RunConfig) -> None:
     import json
 
     from study.storage import DB_NAME, StudyStore
+    from study.storage.database import BLANK, inspect_file
 
-    if not (Path(cfg.storage.root) / cfg.study / DB_NAME).is_file():
+    path = Path(cfg.storage.root) / cfg.study / DB_NAME
+    # a blank file is a study another process is creating (a --multirun's first jobs), or one
+    # whose first session was killed before its schema: no session has stored a protocol yet
+    if not path.is_file() or inspect_file(path) == BLANK:
         return
     with StudyStore.from_config(cfg.storage, cfg.study, create=False) as store:
         sessions = store.sessions()

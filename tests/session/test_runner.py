@@ -109,6 +109,16 @@ def test_a_synthetic_session_records_every_trial_with_its_file_and_measures(tmp_
     assert "trial 4 of 4" in out.getvalue() and "session 1 finished" in out.getvalue()
 
 
+def test_a_study_file_another_session_is_creating_is_joined_not_refused(tmp_path):
+    # what a --multirun's first job leaves for a second while it gives the new file its schema
+    (tmp_path / "s").mkdir(mode=0o700)
+    (tmp_path / "s" / "study.sqlite").touch(mode=0o600)
+    make, _, _ = _players()
+    assert run_participant(_cfg(tmp_path), player=make, out=io.StringIO())["trials_run"] == 4
+    trials, _, session = _trials(tmp_path)
+    assert len(trials) == 4 and session.status == "completed"
+
+
 def test_counterbalancing_and_shared_trials_follow_the_participant_index(tmp_path):
     for pid in ("P01", "P02"):
         make, log, _ = _players()
