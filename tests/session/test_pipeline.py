@@ -1,28 +1,27 @@
 """The whole pipeline as the main job runs it, on tiny settings: demos -> fit -> evaluate ->
-an assisted session driven by the online segmenter -> report. Real subprocesses throughout."""
+an assisted session driven by the online segmenter -> report, each verb through the console
+script's ``main`` in this process (as ``study main`` runs them; the processes themselves are
+tested in tests/cli and tests/session/test_run_session.py)."""
+import contextlib
+import io
 import json
-import os
-import subprocess
-import sys
 
 import pandas as pd
 import pytest
+from harness_helpers import study_cli
 
 from study.demodata import load_demonstrations
 from study.storage import StudyStore
 from study.trialfile import read_trial
 
-STUDY = [sys.executable, "-m", "study.cli"]
 FRAMES = ["apparatus.frames.width=64", "apparatus.frames.height=64", "apparatus.frames.hz=4"]
 TINY = ["segmenter.visual.image_size=32", "segmenter.visual.epochs=1",
         "segmenter.visual.frames_per_epoch=100", "segmenter.autoencoder.epochs=4",
         "segmenter.clustering.visual_k_max=4", "segmenter.clustering.kinematic_k_max=3"]
 
 
-def _run(args, cwd, timeout=600):
-    env = dict(os.environ, MUJOCO_GL="egl", OMP_NUM_THREADS="1")
-    r = subprocess.run(STUDY + args, cwd=cwd, capture_output=True, text=True, env=env,
-                       timeout=timeout)
+def _run(args, cwd):
+    r = study_cli(*args, cwd=cwd)
     assert r.returncode == 0, (args, r.stdout[-2000:], r.stderr[-2000:])
     return r
 
@@ -38,11 +37,8 @@ def test_demos_fit_evaluate_run_report(tmp_path):
         assert {k: d.conditions[k] for k in ("origin", "target")} == {
             k: by_name[d.name][k] for k in ("origin", "target")}
         assert isinstance(d.conditions["had_drop"], bool)
-    bad = subprocess.run(STUDY + ["evaluate", "study=p", "demos=demos",
-                                  "segmenter.evaluation.n_test=1",
-                                  "segmenter.evaluation.stratify_by=[operator]", *TINY],
-                         cwd=tmp_path, capture_output=True, text=True, timeout=300,
-                         env=dict(os.environ, MUJOCO_GL="egl", OMP_NUM_THREADS="1"))
+    bad = study_cli("evaluate", "study=p", "demos=demos", "segmenter.evaluation.n_test=1",
+                    "segmenter.evaluation.stratify_by=[operator]", *TINY, cwd=tmp_path)
     assert bad.returncode == 2 and bad.stderr.count("\n") == 1, bad.stderr
     assert "stratify_by names 'operator'" in bad.stderr and "origin" in bad.stderr
     assert not (tmp_path / "studies" / "p").exists() or not any(
@@ -55,8 +51,7 @@ def test_demos_fit_evaluate_run_report(tmp_path):
     evaluate = ["evaluate", "study=p", "demos=demos", "segmenter.evaluation.n_test=1",
                 "segmenter.evaluation.min_train=2", "segmenter.evaluation.latency_frames=30",
                 "segmenter.evaluation.methods=[gripper_rule]", "deploy=true", *TINY]
-    r = subprocess.run(STUDY + evaluate, cwd=tmp_path, capture_output=True, text=True,
-                       env=dict(os.environ, MUJOCO_GL="egl"), timeout=600)
+    r = study_cli(*evaluate, cwd=tmp_path)
     assert r.returncode == 2 and "overwrite=true" in r.stderr  # never replaces a model silently
     _run(evaluate + ["overwrite=true"], tmp_path)
     ev = tmp_path / "studies" / "p" / "evaluation"
@@ -71,21 +66,22 @@ def test_demos_fit_evaluate_run_report(tmp_path):
     assert deployed["n_train"] == 2 and "deployed_from" in deployed
     assert not set(deployed["training_demonstrations"]) & set(test_names)
     # the README's cross-validation benchmark on the same recordings
-    cv = subprocess.run(
-        [sys.executable, "-m", "study.bench.segmenter_cv", "demos", "--folds", "3",
-         "--gmm-seeds", "0", "1", "--methods", "hierarchical", "gripper_rule", "--threads", "1",
-         "--out", "cv.csv", "--decoders", "", "min_duration_fraction=0.5",
-         "--set", *[t.removeprefix("segmenter.") for t in TINY]],
-        cwd=tmp_path, capture_output=True, text=True, timeout=600,
-        env=dict(os.environ, MUJOCO_GL="egl", OMP_NUM_THREADS="1"))
-    assert cv.returncode == 0, cv.stderr[-2000:]
+    from study.bench import segmenter_cv
+
+    cv_out = io.StringIO()
+    with contextlib.chdir(tmp_path), contextlib.redirect_stdout(cv_out):
+        code = segmenter_cv.main([
+            "demos", "--folds", "3", "--gmm-seeds", "0", "1", "--methods", "hierarchical",
+            "gripper_rule", "--threads", "1", "--out", "cv.csv", "--decoders", "",
+            "min_duration_fraction=0.5", "--set", *[t.removeprefix("segmenter.") for t in TINY]])
+    assert code == 0
     rows = pd.read_csv(tmp_path / "cv.csv")
     assert len(rows) == 3 * 2 * 2 * 2 and set(rows.fold) == {0, 1, 2}  # folds x methods x
     assert set(rows.decoder) == {"preset", "min_duration_fraction=0.5"}  # seeds x decoders
     assert rows.accuracy_mean.between(0, 1).all() and (rows.n_test == 1).all()
     assert (rows.early_activations >= 0).all() and (rows.false_activations >= 0).all()
-    assert "open-loop activations" in cv.stdout
-    assert "hierarchical" in cv.stdout and "overall" in cv.stdout
+    assert "open-loop activations" in cv_out.getvalue()
+    assert "hierarchical" in cv_out.getvalue() and "overall" in cv_out.getvalue()
     blocks = ("protocol.blocks=[{phase:test,condition:unassisted,trials:1,tlx:true},"
               "{phase:test,condition:assisted,trials:1,tlx:true}]")
     _run(["run", "study=p", "participant=P01", blocks, *FRAMES], tmp_path)
