@@ -14,7 +14,7 @@ import time
 from pathlib import Path
 
 import pytest
-from cli_helpers import REPO, env, one_line_error, study
+from harness_helpers import REPO, env, one_line_error, study_cli
 
 sys.path.insert(0, str(REPO / "tests" / "helpers"))
 from harness_helpers import enroll_and_start, run_session  # noqa: E402
@@ -99,20 +99,20 @@ def test_an_unquoted_value_with_a_semicolon_says_how_to_quote_it(mismatched):
 
 @pytest.mark.parametrize("override", ["reason=a)b", "reason=[a,b", "reason=it's"])
 def test_every_grammar_error_is_one_line_with_the_quoting(override):
-    line = one_line_error(study("correct", "study=s", override))
+    line = one_line_error(study_cli("correct", "study=s", override))
     assert f"cannot read {override!r}" in line and "inside the shell's quotes" in line
 
 
 def test_a_grammar_error_in_a_multirun_or_help_is_the_same_line():
     for extra in (["--multirun"], ["--help"]):
-        line = one_line_error(study("correct", "study=s", "reason=a;b", *extra))
+        line = one_line_error(study_cli("correct", "study=s", "reason=a;b", *extra))
         assert "cannot read 'reason=a;b'" in line and """'reason="a;b"'""" in line
 
 
 # --- 9: a session paused in a form says how it goes on -----------------------------------------
 
 def _session_lines(root: Path) -> list[str]:
-    r = study("status", f"storage.root={root}", "study=pilot")
+    r = study_cli("status", f"storage.root={root}", "study=pilot")
     assert r.returncode == 0, r.stderr
     return r.stdout.splitlines()
 
@@ -173,7 +173,7 @@ def test_plan_shows_each_trials_seed_and_what_the_pegs_mean():
     from study.config import load_protocol
     from study.protocol import make_plan, plan_rng
 
-    r = study("plan", "participant_index=1")
+    r = study_cli("plan", "participant_index=1")
     assert r.returncode == 0, r.stderr
     lines = r.stdout.splitlines()
     assert lines[0] == "plan for index 1 (protocol seed, order assisted -> unassisted, 12 trials)"
@@ -189,23 +189,23 @@ def test_plan_shows_each_trials_seed_and_what_the_pegs_mean():
 def test_plan_names_protocol_keys_overridden_on_the_command_line():
     blocks = ("protocol.blocks=[{phase:test,condition:unassisted,trials:2,tlx:true},"
               "{phase:test,condition:assisted,trials:2}]")
-    r = study("plan", blocks)
+    r = study_cli("plan", blocks)
     assert r.returncode == 0, r.stderr
     assert r.stdout.splitlines()[0] == ("plan for index 0 (protocol seed, blocks overridden on "
                                         "the command line, order unassisted -> assisted, "
                                         "4 trials)")
-    r = study("plan", "protocol=validity")   # a protocol file as it is: nothing overridden
+    r = study_cli("plan", "protocol=validity")   # a protocol file as it is: nothing overridden
     assert r.returncode == 0 and "overridden" not in r.stdout.splitlines()[0]
-    r = study("plan", "protocol.rest_between_blocks_s=30")
+    r = study_cli("plan", "protocol.rest_between_blocks_s=30")
     assert "rest_between_blocks_s overridden on the command line" in r.stdout.splitlines()[0]
 
 
 # --- 11: a name for a participant, a mistyped key ----------------------------------------------
 
 def test_a_name_as_participant_gets_the_pseudonym_message():
-    line = one_line_error(study("run", "study=s", "participant=John"))
+    line = one_line_error(study_cli("run", "study=s", "participant=John"))
     assert "participant='John' is not a valid pseudonymous ID" in line and "P01" in line
-    line = one_line_error(study("plan", "participant=John"))
+    line = one_line_error(study_cli("plan", "participant=John"))
     assert "unknown config key 'participant' (did you mean 'participant_index'?)" in line
 
 
@@ -215,11 +215,11 @@ def test_a_name_as_participant_gets_the_pseudonym_message():
     (["run", "study=s", "participant=P01", "protocol.blokcs=[]"], "protocol.blocks"),
 ])
 def test_an_unknown_key_suggests_the_nearest_allowed_one(args, near):
-    assert f"(did you mean {near!r}?)" in one_line_error(study(*args))
+    assert f"(did you mean {near!r}?)" in one_line_error(study_cli(*args))
 
 
 def test_a_key_like_no_allowed_one_gets_no_suggestion():
-    assert "did you mean" not in one_line_error(study("status", "study=s", "zzzz=1"))
+    assert "did you mean" not in one_line_error(study_cli("status", "study=s", "zzzz=1"))
 
 
 # --- 12: refused commands import no model or simulator -----------------------------------------

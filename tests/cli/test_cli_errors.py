@@ -9,38 +9,38 @@ import sys
 import time
 
 import pytest
-from cli_helpers import REPO, env, one_line_error, study
+from harness_helpers import REPO, env, one_line_error, study_cli
 
 
 def test_multirun_unknown_key_is_one_line_naming_what_is_allowed(tmp_path):
-    r = study("status", "--multirun", "study=a,b", "bad_key=1", cwd=tmp_path)
+    r = study_cli("status", "--multirun", "study=a,b", "bad_key=1", cwd=tmp_path)
     line = one_line_error(r)
     assert "'bad_key'" in line and "allowed: study, storage" in line
     assert r.stdout == "" and list(tmp_path.iterdir()) == []  # no job ran, no sweep folder
 
 
 def test_multirun_bad_value_in_a_later_sweep_value_is_one_line(tmp_path):
-    r = study("plan", "-m", "participant_index=0,1,-1", cwd=tmp_path)
+    r = study_cli("plan", "-m", "participant_index=0,1,-1", cwd=tmp_path)
     line = one_line_error(r)
     assert line.startswith("study plan: error: participant_index=-1")
     assert r.stdout == ""  # the jobs with good values did not run either
-    line = one_line_error(study("plan", "-m", "protocol=seed,nosuch", cwd=tmp_path))
+    line = one_line_error(study_cli("plan", "-m", "protocol=seed,nosuch", cwd=tmp_path))
     assert "'protocol/nosuch'" in line and "seed" in line and "validity" in line
-    line = one_line_error(study("plan", "-m", "protocol.blocks.0.trails=1,2", cwd=tmp_path))
+    line = one_line_error(study_cli("plan", "-m", "protocol.blocks.0.trails=1,2", cwd=tmp_path))
     assert "'protocol.blocks.0.trails'" in line and "trials" in line
 
 
 def test_multirun_good_sweep_still_runs(tmp_path):
-    r = study("plan", "-m", "participant_index=0,1", cwd=tmp_path)
+    r = study_cli("plan", "-m", "participant_index=0,1", cwd=tmp_path)
     assert r.returncode == 0, r.stderr
     assert "plan for index 0" in r.stdout and "plan for index 1" in r.stdout
 
 
 def test_single_run_errors_name_what_is_allowed():
-    line = one_line_error(study("plan", "protocol.blocks.0.trails=3"))
+    line = one_line_error(study_cli("plan", "protocol.blocks.0.trails=3"))
     assert "protocol.blocks.0.trails" in line
     assert "phase, condition, trials" in line
-    line = one_line_error(study("status", "study=a,b"))
+    line = one_line_error(study_cli("status", "study=a,b"))
     assert "--multirun" in line
 
 

@@ -5,7 +5,8 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Optional
 
-from cli_helpers import REPO, one_line_error, study
+from harness_helpers import REPO, one_line_error
+from harness_helpers import study_cli
 
 from study.cli_help import field_docs, group_options
 
@@ -45,7 +46,7 @@ def test_group_options_are_the_yaml_files_of_the_group_folder():
 
 
 def _help(verb: str, *overrides: str) -> list[str]:
-    r = study(verb, "--help", *overrides)
+    r = study_cli(verb, "--help", *overrides)
     assert r.returncode == 0, r.stderr
     return r.stdout.splitlines()
 
@@ -79,7 +80,7 @@ def test_help_follows_overrides_and_describes_status():
 
 
 def test_help_with_a_bad_override_is_one_line():
-    line = one_line_error(study("status", "--help", "nokey=1"))
+    line = one_line_error(study_cli("status", "--help", "nokey=1"))
     assert "'nokey'" in line and "study, storage" in line
 
 

@@ -2,7 +2,7 @@
 ``metadata.FIELD=VALUE`` of ``study run`` composes (a free dict in RunConfig)."""
 from __future__ import annotations
 
-from cli_helpers import study
+from harness_helpers import study_cli
 
 from study.cli_overrides import compose_verb, rewrite_overrides
 from study.config import to_object
@@ -30,8 +30,8 @@ def test_only_free_dict_fields_are_rewritten():
 
 
 def test_metadata_override_through_the_command_line():
-    r = study("run", "--cfg", "job", *RUN, "metadata.age_band=25-34")
+    r = study_cli("run", "--cfg", "job", *RUN, "metadata.age_band=25-34")
     assert r.returncode == 0, r.stderr
     assert "metadata:\n  age_band: 25-34" in r.stdout
-    r = study("run", "--multirun", "--cfg", "job", *RUN)  # sanity: still one-line refusals
+    r = study_cli("run", "--multirun", "--cfg", "job", *RUN)  # sanity: still one-line refusals
     assert r.returncode == 2

@@ -7,7 +7,7 @@ import subprocess
 import sys
 
 import pytest
-from cli_helpers import REPO, env
+from harness_helpers import REPO, env
 
 HEAVY = ("torch", "mujoco", "matplotlib", "scipy", "sklearn", "pandas", "pyarrow", "OpenGL")
 

@@ -9,6 +9,7 @@ import re
 import subprocess
 import sys
 
+from harness_helpers import study_cli
 from rich.console import Console
 
 from study.progress import ENV_EVERY_S, Reporter
@@ -150,12 +151,18 @@ def _run(args, cwd):
     return r.stdout
 
 
+def _ok(r) -> str:
+    assert r.returncode == 0, (r.args, r.stdout[-2000:], r.stderr[-2000:])
+    return r.stdout
+
+
 def test_demos_and_fit_show_progress_in_a_pipe_and_quiet_removes_it(tmp_path):
     out = _run(["demos", "n=2", "out=d", *FRAMES], tmp_path)
     assert re.search(r"^  \[1/2\] demo_000: success in [\d.]+ s \(.*\); "
                      r"elapsed \d+ s, about \d+ s left$", out, re.M), out
     assert re.search(r"^  \[2/2\] demo_001: .*; elapsed \d+ s$", out, re.M), out
-    quiet = _run(["demos", "n=1", "out=q", "quiet=true", *FRAMES], tmp_path)
+    # quiet=true, here through the console script's main in this process (output not a terminal)
+    quiet = _ok(study_cli("demos", "n=1", "out=q", "quiet=true", *FRAMES, cwd=tmp_path))
     assert "[1/1]" not in quiet and "elapsed" not in quiet
     assert quiet.startswith("recording 1 demonstrations") and "done: 1/1 succeeded" in quiet
 
@@ -172,5 +179,6 @@ def test_demos_and_fit_show_progress_in_a_pipe_and_quiet_removes_it(tmp_path):
     assert re.search(r"^fit: visual k candidate (\d+)/\1, done in \d+ s$", out, re.M), out
     assert not [s for s in lines if "\x1b" in s or "━" in s]  # no terminal codes in a pipe
 
-    quiet = _run(["fit", "study=p", "demos=d", "overwrite=true", "quiet=true", *TINY], tmp_path)
+    quiet = _ok(study_cli("fit", "study=p", "demos=d", "overwrite=true", "quiet=true", *TINY,
+                          cwd=tmp_path))
     assert [s.split(" ")[0] for s in quiet.splitlines()] == ["fit:", "fitting", "saved"], quiet

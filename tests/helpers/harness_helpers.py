@@ -15,18 +15,32 @@ PERSON_META = {"age_band": "18-24", "handedness": "right", "surgical_experience"
                "teleoperation_experience": "none"}
 
 
-def env() -> dict:
+def env(**extra: str) -> dict:
+    """The environment of a ``study`` subprocess: this one's, the repository and these helpers
+    on the path, and ``extra``."""
     e = dict(os.environ)
     e["PYTHONPATH"] = os.pathsep.join([str(REPO), str(HERE), e.get("PYTHONPATH", "")])
+    e.update(extra)
     return e
 
 
+def one_line_error(r: subprocess.CompletedProcess) -> str:
+    """The single stderr line of a user error (exit status 2, no traceback)."""
+    assert r.returncode == 2, (r.returncode, r.stdout, r.stderr)
+    assert "Traceback" not in r.stderr, r.stderr
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1, r.stderr
+    return lines[0]
+
+
 def study_process(*args: str, cwd=None, input: str | None = None, timeout: float = 120,
-                  kill_at: str | None = None) -> subprocess.CompletedProcess:
+                  kill_at: str | None = None, environ: dict | None = None
+                  ) -> subprocess.CompletedProcess:
     """``study VERB ...`` as a real subprocess, for tests whose subject is the process: its
     exit by a signal (``kill_at``: ``STUDY_KILL_AT``, a kill point of ``study.faults``), its
-    pipes or terminal, its start-up, its owner-only files under the console script's umask."""
-    e = env()
+    pipes or terminal, its start-up, its environment (``environ``, default :func:`env`), its
+    owner-only files under the console script's umask."""
+    e = dict(environ) if environ is not None else env()
     e.pop("STUDY_KILL_AT", None)
     if kill_at:
         e["STUDY_KILL_AT"] = kill_at

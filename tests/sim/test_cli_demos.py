@@ -1,21 +1,17 @@
-"""`study demos` and `study trial` as a user runs them: real subprocesses, real files."""
+"""`study demos` and `study trial` as a user runs them, through the console script's main in this
+process (its exit status, output and files), real simulator, real files."""
 import json
-import os
-import subprocess
-import sys
 
 import numpy as np
+from harness_helpers import study_cli
 
 from study.trialfile import read_trial
 
-STUDY = [sys.executable, "-m", "study.cli"]
 SMALL = ["apparatus.frames.width=64", "apparatus.frames.height=64", "apparatus.frames.hz=4"]
 
 
 def _run(args, cwd):
-    env = dict(os.environ, MUJOCO_GL="egl")
-    return subprocess.run(STUDY + args, cwd=cwd, capture_output=True, text=True, env=env,
-                          timeout=300)
+    return study_cli(*args, cwd=cwd)
 
 
 def test_demos_records_a_dataset_and_never_overwrites(tmp_path):
