@@ -87,6 +87,9 @@ class RunConfig:
     #: In a rehearsal: how long each waiting screen stays up before the scripted participant
     #: goes on, s, [0, 60] (its form keys come at a tenth of it).
     rehearse_pace_s: float = 1.0
+    #: In a rehearsal: run its trials on the wall clock as a person's are (true), or as fast as
+    #: the simulator (false: the whole session's screens, trials and records in seconds).
+    rehearse_realtime: bool = True
 
     def __post_init__(self) -> None:
         check_study_name(self.study)
@@ -108,6 +111,9 @@ class RunConfig:
                  "allowed: confirmed (the experimenter confirmed informed consent)")
         require(0 <= self.skill_sd <= 1, "skill_sd", self.skill_sd, "must be in [0, 1]")
         require_finite_range("rehearse_pace_s", self.rehearse_pace_s, 0, 60, unit="s")
+        require(self.rehearse or self.rehearse_realtime, "rehearse_realtime",
+                self.rehearse_realtime, "a person's trials run on the wall clock; only a "
+                "rehearsal's scripted participant (rehearse=true) can run them faster")
         if self.rehearse:
             kind = getattr(self.operator, "kind", "")
             require(kind == "keyboard", "rehearse", self.rehearse,
@@ -130,7 +136,7 @@ def rehearsal_study(study: str) -> str:
 def rehearsal_config(cfg: RunConfig) -> RunConfig:
     """A rehearsal's config: its records in :func:`rehearsal_study`, the study's own model."""
     return replace(cfg, study=rehearsal_study(cfg.study), model=cfg.model or str(model_path(cfg)),
-                   rehearse=False)   # the rehearsal's player is made with its pace
+                   rehearse=False, rehearse_realtime=True)   # the player has its pace and clock
 
 
 def default_index(participant: str) -> int:
@@ -205,7 +211,8 @@ def run_participant(cfg: RunConfig, *, ask=input, out=None,
     make_player = player or default_player
     if cfg.rehearse:
         if player is None:
-            make_player = partial(default_player, rehearse_pace_s=cfg.rehearse_pace_s)
+            make_player = partial(default_player, rehearse_pace_s=cfg.rehearse_pace_s,
+                                  rehearse_realtime=cfg.rehearse_realtime)
         cfg = rehearsal_config(cfg)
         say(f"rehearsal: a scripted participant presses the keys in the window; its records go "
             f"to study {cfg.study}")
@@ -359,7 +366,8 @@ def _snapshot(cfg: RunConfig) -> dict:
 
 
 def default_player(cfg: RunConfig, participant, out, *,
-                   rehearse_pace_s: Optional[float] = None) -> TrialPlayer:
+                   rehearse_pace_s: Optional[float] = None,
+                   rehearse_realtime: bool = True) -> TrialPlayer:
     """The player of a participant's trials: the simulator for a synthetic participant (with the
     participant's skill), the station for a person.
 
@@ -373,6 +381,8 @@ def default_player(cfg: RunConfig, participant, out, *,
     rehearse_pace_s : float, optional
         A rehearsal: a scripted participant presses the person's keys, each waiting screen up
         for this long (:class:`study.station.rehearsal.RehearsalParticipant`).
+    rehearse_realtime : bool
+        A rehearsal's trials on the wall clock (default), or as fast as the simulator.
 
     Returns
     -------
@@ -388,7 +398,8 @@ def default_player(cfg: RunConfig, participant, out, *,
         rehearsal = RehearsalParticipant([cfg.seed, participant.index], pace_s=rehearse_pace_s)
     return StationTrials(cfg.apparatus, cfg.operator, out=out,
                          experimenter_view=cfg.experimenter_view, protocol=cfg.protocol,
-                         rehearsal=rehearsal)
+                         rehearsal=rehearsal,
+                         wall_clock=rehearsal is None or rehearse_realtime)
 
 
 @dataclass

@@ -176,6 +176,9 @@ class StationTrials:
     rehearsal : RehearsalParticipant, optional
         A scripted participant who presses the keys (``study run ... rehearse=true``): every
         screen, trial and on-screen form as at a real session, its keys posted into the window.
+    wall_clock : bool
+        Trials paced to the wall clock (a person's always are); False only with ``rehearsal``
+        (``rehearse_realtime=false``): the trials run as fast as the simulator.
 
     Raises
     ------
@@ -185,12 +188,17 @@ class StationTrials:
     """
 
     def __init__(self, apparatus_cfg, operator_cfg, *, out, experimenter_view: bool = True,
-                 protocol=None, rehearsal=None) -> None:
+                 protocol=None, rehearsal=None, wall_clock: bool = True) -> None:
         from study.sim.apparatus import Apparatus
         from study.station import require_display
 
+        if not wall_clock and rehearsal is None:
+            raise ValueError("a person's trials run on the wall clock: wall_clock=False is "
+                             "for a rehearsal's scripted participant")
         require_display(operator_cfg.kind)
-        self.apparatus = Apparatus(apparatus_cfg)
+        self.wall_clock = wall_clock
+        self.apparatus = Apparatus(apparatus_cfg if wall_clock
+                                   else replace(apparatus_cfg, realtime=False))
         self.operator_cfg = operator_cfg
         self.out = out
         self.experimenter_view = experimenter_view
@@ -248,7 +256,8 @@ class StationTrials:
 
         ep = trial.episode
         st = self.station()
-        operator = make_operator(self.operator_cfg, self.apparatus, ep.origin, ep.target)
+        operator = make_operator(self.operator_cfg, self.apparatus, ep.origin, ep.target,
+                                 wall_clock=self.wall_clock)
         assist = trial.assistance
         if trial.segmenter is not None:
             assist = replace(assist, prediction_delay_s=0.0)

@@ -366,11 +366,18 @@ class DeviceOperator:
         return s
 
 
-def device_operator(cfg: DeviceOperatorConfig, apparatus):
+def device_operator(cfg: DeviceOperatorConfig, apparatus, *, wall_clock: bool = True):
     """The operator of a person's device in the process's station window.
 
-    A person is in the loop, so the trial runs on the wall clock: an apparatus configured
-    otherwise is switched to ``realtime`` with a note on stderr.
+    Parameters
+    ----------
+    cfg : DeviceOperatorConfig
+    apparatus : Apparatus
+    wall_clock : bool
+        A person is in the loop, so the trial runs on the wall clock: an apparatus configured
+        otherwise is switched to ``realtime`` with a note on stderr. False only for a
+        rehearsal's scripted participant (``rehearse_realtime=false``): the apparatus's own
+        setting is kept.
 
     Returns
     -------
@@ -378,7 +385,7 @@ def device_operator(cfg: DeviceOperatorConfig, apparatus):
     """
     import sys
 
-    if not apparatus.cfg.realtime:
+    if wall_clock and not apparatus.cfg.realtime:
         print(f"operator={cfg.kind}: pacing the trial to the wall clock "
               f"(apparatus.realtime=true)", file=sys.stderr)
         apparatus.cfg.realtime = True

@@ -35,7 +35,8 @@ def test_a_rehearsal_runs_the_whole_session_through_the_window(tmp_path):
     made = {}
 
     def make(cfg, participant, out):
-        made["player"] = default_player(cfg, participant, out, rehearse_pace_s=0.0)
+        made["player"] = default_player(cfg, participant, out, rehearse_pace_s=0.0,
+                                        rehearse_realtime=False)
         return made["player"]
 
     out = io.StringIO()
@@ -56,10 +57,20 @@ def test_a_rehearsal_runs_the_whole_session_through_the_window(tmp_path):
     for row in trials.itertuples():     # the same count recomputed from the trial's file
         result = read_result(tmp_path / "pilot-rehearsal" / row.trial_file, skip=("frames",))
         assert orientation_corrections(result) == row.orientation_corrections
+        assert result.paced_realtime is False     # rehearse_realtime=false: simulator speed
     (answered,) = rehearsal.answers
     assert form["entered_by"] == "participant"
     assert {k: form[k] for k in answered["ratings"]} == answered["ratings"]
     assert "NASA-TLX block 1: review" in text              # the terminal follows the form
+
+
+def test_only_a_rehearsal_may_leave_the_wall_clock(tmp_path):
+    with pytest.raises(ConfigError, match=r"^rehearse_realtime=False is invalid: a person's "
+                                        r"trials run on the wall clock"):
+        to_object(compose("run", ["study=pilot", "participant=P01", "operator=keyboard",
+                                  "rehearse_realtime=false"]), "run")
+    cfg = _cfg(tmp_path)       # a rehearsal's default: its trials on the wall clock
+    assert cfg.rehearse_realtime is True
 
 
 def test_a_rehearsal_needs_the_keyboard():

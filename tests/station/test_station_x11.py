@@ -155,7 +155,8 @@ def test_a_rehearsal_from_the_command_line_with_piped_answers(xserver, tmp_path)
     answers.write_text("yes\n1\n1\n1\n1\n")   # consent, then each field's first choice
     proc = subprocess.Popen(
         [sys.executable, "-m", "study.cli", "run", "study=pilot", "participant=P01",
-         "operator=keyboard", "rehearse=true", "rehearse_pace_s=0.2", "allow_piped_input=true",
+         "operator=keyboard", "rehearse=true", "rehearse_pace_s=0.2", "rehearse_realtime=false",
+         "allow_piped_input=true",
          "apparatus.frames.enabled=false", "apparatus.realtime=false",
          "protocol.blocks=[{phase:test,condition:unassisted,trials:1,tlx:true}]"],
         cwd=tmp_path, env=env, stdin=answers.open(), stdout=subprocess.PIPE,
