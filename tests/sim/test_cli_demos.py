@@ -1,9 +1,10 @@
 """`study demos` and `study trial` as a user runs them, through the console script's main in this
-process (its exit status, output and files), real simulator, real files."""
+process (its exit status, output and files; a real process for two workers), real simulator,
+real files."""
 import json
 
 import numpy as np
-from harness_helpers import study_cli
+from harness_helpers import study_cli, study_process
 
 from study.trialfile import read_trial
 
@@ -15,7 +16,9 @@ def _run(args, cwd):
 
 
 def test_demos_records_a_dataset_and_never_overwrites(tmp_path):
-    r = _run(["demos", "n=2", "out=d", "workers=2", *SMALL], tmp_path)
+    # two workers: a real process (a process pool forked from this test process would inherit
+    # its threads, e.g. a GL driver's from an earlier test, and may hang)
+    r = study_process("demos", "n=2", "out=d", "workers=2", *SMALL, cwd=tmp_path, timeout=300)
     assert r.returncode == 0, r.stderr
     files = sorted((tmp_path / "d").glob("*.trial.zip"))
     assert [f.name for f in files] == ["demo_000.trial.zip", "demo_001.trial.zip"]
