@@ -9,6 +9,7 @@ imports ``study``. Entry points::
     model = Segmenter(SegmenterConfig(), method="hierarchical").fit(train_demos, segment_names)
     online = model.online()            # reset(); step(frame, kinematics, t)
     save_model(model, "models/x.pt"); load_model("models/x.pt", expected=config)
+    from segmenter.evaluate import evaluate  # the module's name: segmenter.evaluate is a module
     evaluate(demos, segment_names, config)   # Table I; latency_table(model, demos) Table II
 """
 import os
@@ -30,8 +31,10 @@ from segmenter.errors import (DataError, ModelFileError, SegmenterConfigError,  
 
 # The rest is imported on first use (PEP 562): ``import segmenter.config`` (what every ``study``
 # verb does to register its schemas) must not pay for torch and scikit-learn, about 2 s.
+# ``evaluate`` is not among them: once the submodule segmenter.evaluate is imported, that name is
+# the module.
 _LAZY = {
-    "Demonstration": "segmenter.data", "evaluate": "segmenter.evaluate",
+    "Demonstration": "segmenter.data",
     "latency_table": "segmenter.evaluate", "latency_from_timings": "segmenter.evaluate",
     "Segmenter": "segmenter.model", "load_model": "segmenter.model_file",
     "save_model": "segmenter.model_file", "OnlineSegmenter": "segmenter.online",
@@ -50,6 +53,6 @@ def __getattr__(name: str):
 
 
 __all__ = ["SegmenterConfig", "register", "Demonstration", "DataError", "ModelFileError",
-           "SegmenterConfigError", "SegmenterError", "evaluate", "latency_table",
+           "SegmenterConfigError", "SegmenterError", "latency_table",
            "latency_from_timings", "Segmenter", "load_model", "save_model", "OnlineSegmenter",
            "Timings"]

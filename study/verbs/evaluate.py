@@ -76,8 +76,8 @@ def run(cfg: EvaluateConfig) -> Path:
     import pandas as pd
     import torch
 
-    from segmenter import Segmenter, SegmenterError, evaluate, latency_table
-    from segmenter.evaluate import table_one
+    from segmenter import Segmenter, SegmenterError
+    from segmenter.evaluate import evaluate, latency_table, table_one
     from segmenter.splits import configured_split
     from study.demodata import load_demonstrations
     from study.progress import Reporter
