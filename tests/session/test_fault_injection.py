@@ -1,6 +1,7 @@
 """Fault injection on the commit path, with real processes: ``study run`` SIGKILLed at every named
-kill point (``study.faults``), then resumed, then ``study verify``; the write-ahead log deleted
-after a kill; the lock file removed under a live session; a stale owner; hostile IDs.
+kill point (``study.faults``), then resumed, then ``study verify`` (in this process: what it reads
+is the subject); the write-ahead log deleted after a kill; the lock file removed under a live
+session; a stale owner; hostile IDs.
 
 Each run is a 4-trial session (two blocks of two, each with a NASA-TLX form) of a synthetic
 participant, frames off and a short trial timeout, so a trial takes a fraction of a second; what
@@ -13,13 +14,10 @@ import os
 import signal
 import socket
 import sqlite3
-import subprocess
-import sys
 import time
-from pathlib import Path
 
 import pytest
-from harness_helpers import env
+from harness_helpers import study_cli, study_popen, study_process
 
 from study.faults import POINTS
 
@@ -29,17 +27,9 @@ SESSION = ("study=S", "protocol=validity", "apparatus.frames.enabled=false",
            "operator.skill=5", BLOCKS)
 
 
-def study(cwd: Path, *args: str, kill_at: str | None = None, timeout: float = 120):
-    e = env()
-    e.pop("STUDY_KILL_AT", None)
-    if kill_at:
-        e["STUDY_KILL_AT"] = kill_at
-    return subprocess.run([sys.executable, "-m", "study.cli", *args], cwd=cwd, env=e,
-                          capture_output=True, text=True, timeout=timeout)
-
-
 def run(cwd, *extra, participant="P01", kill_at=None):
-    return study(cwd, "run", f"participant={participant}", *SESSION, *extra, kill_at=kill_at)
+    return study_process("run", f"participant={participant}", *SESSION, *extra, cwd=cwd,
+                         kill_at=kill_at)
 
 
 def db(cwd) -> sqlite3.Connection:
@@ -67,7 +57,7 @@ def check_complete(cwd, files_before_resume: set[str]) -> list[sqlite3.Row]:
     forms = conn.execute("SELECT block FROM tlx_forms ORDER BY block").fetchall()
     assert [f[0] for f in forms] == [1, 2]
     conn.close()
-    v = study(cwd, "verify", "study=S")
+    v = study_cli("verify", "study=S", cwd=cwd)     # in this process: what it reads is the subject
     assert v.returncode == 0, v.stdout + v.stderr
     return rows
 
@@ -97,10 +87,7 @@ def test_a_kill_at_each_point_of_the_commit_path_loses_and_throws_away_nothing(t
 
 
 def test_a_kill_mid_trial_records_the_attempt_as_aborted_and_runs_it_again(tmp_path):
-    proc = subprocess.Popen([sys.executable, "-m", "study.cli", "run", "participant=P01",
-                             *SESSION[:3], BLOCKS],
-                            cwd=tmp_path, env=env(), stdout=subprocess.PIPE,
-                            stderr=subprocess.STDOUT, text=True)
+    proc = study_popen("run", "participant=P01", *SESSION[:3], BLOCKS, cwd=tmp_path)
     for line in proc.stdout:
         if "trial 1 of 4" in line:
             time.sleep(0.5)          # inside trial 2, before its file
@@ -135,9 +122,9 @@ def test_verify_repair_rebuilds_after_a_lost_log_and_names_the_lost_form(tmp_pat
     assert run(tmp_path, kill_at="tlx_form_stored:1").returncode == -signal.SIGKILL
     for suffix in ("-wal", "-shm"):
         (tmp_path / "studies" / "S" / f"study.sqlite{suffix}").unlink(missing_ok=True)
-    v = study(tmp_path, "verify", "study=S")
+    v = study_cli("verify", "study=S", cwd=tmp_path)
     assert v.returncode == 1 and "start and row were lost" in v.stdout
-    r = study(tmp_path, "verify", "study=S", "repair=true", "by=AB")   # storage.root relative
+    r = study_cli("verify", "study=S", "repair=true", "by=AB", cwd=tmp_path)   # relative root
     assert r.returncode == 0, r.stdout + r.stderr
     assert r.stdout.count("recovered: P01 session 1 block 1") == 2
     assert "block 1's NASA-TLX form is not in the database" in r.stdout
@@ -146,7 +133,7 @@ def test_verify_repair_rebuilds_after_a_lost_log_and_names_the_lost_form(tmp_pat
 
 def test_verify_repair_with_the_default_relative_root(tmp_path):
     assert run(tmp_path, kill_at="trial_folder_synced:2").returncode == -signal.SIGKILL
-    r = study(tmp_path, "verify", "study=S", "repair=true", "by=XX")
+    r = study_cli("verify", "study=S", "repair=true", "by=XX", cwd=tmp_path)
     assert r.returncode == 0, r.stdout + r.stderr
     assert "recovered: P01 session 1 block 1 trial 2 attempt 1" in r.stdout
     resumed = run(tmp_path, "resume=true")
@@ -155,10 +142,7 @@ def test_verify_repair_with_the_default_relative_root(tmp_path):
 
 
 def test_a_running_session_is_not_taken_over_when_its_lock_file_is_removed(tmp_path):
-    first = subprocess.Popen([sys.executable, "-m", "study.cli", "run", "participant=P01",
-                              *SESSION[:3], BLOCKS],
-                             cwd=tmp_path, env=env(), stdout=subprocess.PIPE,
-                             stderr=subprocess.STDOUT, text=True)
+    first = study_popen("run", "participant=P01", *SESSION[:3], BLOCKS, cwd=tmp_path)
     try:
         for line in first.stdout:
             if "trial 1 of 4" in line:
