@@ -7,8 +7,6 @@ from __future__ import annotations
 
 import json
 import math
-import sys
-from pathlib import Path
 
 import numpy as np
 import pandas as pd
@@ -21,7 +19,6 @@ from analysis import stats
 from analysis.schema import validate_tlx, validate_trials
 from analysis_testdata import seed_tlx, seed_trials, trial_row
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "helpers"))
 
 
 def _binomial_se(p: float, n: int) -> float:

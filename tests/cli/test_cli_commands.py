@@ -16,8 +16,7 @@ from pathlib import Path
 import pytest
 from harness_helpers import REPO, env, one_line_error, study_cli
 
-sys.path.insert(0, str(REPO / "tests" / "helpers"))
-from harness_helpers import enroll_and_start, run_session  # noqa: E402
+from harness_helpers import enroll_and_start, run_session
 
 README = REPO / "README.md"
 REASON = "typo; checked against the paper sheet"

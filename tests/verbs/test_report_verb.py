@@ -5,21 +5,18 @@ from __future__ import annotations
 
 import json
 import shutil
-import sys
 from dataclasses import asdict
-from pathlib import Path
 
 import numpy as np
 import pandas as pd
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "helpers"))
-from harness_helpers import make_record, study_cli  # noqa: E402
+from harness_helpers import make_record, study_cli
 
-from contracts.outcomes import SUCCESS  # noqa: E402
-from study.config import load_protocol  # noqa: E402
-from study.protocol import make_plan, plan_rng  # noqa: E402
-from study.storage import StudyStore  # noqa: E402
-from study.trialfile import write_and_verify  # noqa: E402
+from contracts.outcomes import SUCCESS
+from study.config import load_protocol
+from study.protocol import make_plan, plan_rng
+from study.storage import StudyStore
+from study.trialfile import write_and_verify
 
 
 def _segmenter_streams(rec, rng, n_frames=30):

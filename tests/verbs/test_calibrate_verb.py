@@ -5,16 +5,13 @@ from __future__ import annotations
 
 import json
 import re
-import sys
-from pathlib import Path
 
 import numpy as np
 import pandas as pd
 import pytest
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "helpers"))
 
-from analysis.calibrate import CALIBRATE_COLUMNS, COMPARISON_COLUMNS  # noqa: E402
+from analysis.calibrate import CALIBRATE_COLUMNS, COMPARISON_COLUMNS
 
 BLOCKS = ("protocol.blocks=[{phase:test,condition:unassisted,trials:2,tlx:true},"
           "{phase:test,condition:placebo,trials:2,tlx:true},"
