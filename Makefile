@@ -10,10 +10,10 @@ export PYOPENGL_PLATFORM ?= egl
 # Debian packages the tests use: Xvfb and xdotool (the participant's window on a real X server);
 # Chromium and poppler-utils (the HTML report printed to PDF, its text read back); pdflatex with
 # booktabs (the report's LaTeX tables compiled: texlive-latex-recommended is the smallest set that
-# has booktabs).
-SYSTEM_PACKAGES := xvfb xdotool chromium poppler-utils texlive-latex-base texlive-latex-recommended fonts-wqy-microhei
+# has booktabs); slurm-wlm and munge (a single-node Slurm cluster started by the cluster tests).
+SYSTEM_PACKAGES := xvfb xdotool chromium poppler-utils texlive-latex-base texlive-latex-recommended fonts-wqy-microhei slurm-wlm munge
 # The programs they provide, which `system-packages` checks for (and booktabs.sty).
-SYSTEM_PROGRAMS := Xvfb xdotool chromium pdftotext pdflatex
+SYSTEM_PROGRAMS := Xvfb xdotool chromium pdftotext pdflatex slurmctld slurmd sbatch munged mungekey
 
 .PHONY: setup system-packages main test lint bench clean-venv
 
@@ -30,7 +30,7 @@ system-packages:
 	      apt-get install -y -qq --no-install-recommends $(SYSTEM_PACKAGES) >/dev/null; \
 	  else \
 	    echo "note: missing$$missing (Debian: apt-get install $(SYSTEM_PACKAGES));" \
-	         "the real-X window tests and the report's print and LaTeX tests will be skipped"; \
+	         "the real-X window, report print and LaTeX, and Slurm cluster tests will be skipped"; \
 	  fi; \
 	fi
 

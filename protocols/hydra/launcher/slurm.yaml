@@ -3,7 +3,9 @@
 #   study run --multirun hydra/launcher=slurm study=S participant=P01,P02,...,P40 \
 #       hydra.launcher.partition=YOUR_PARTITION
 # Every job writes into the same study database (SQLite serialises the writers), so the study
-# folder (storage.root) must be on a file system shared by the nodes that supports POSIX locks.
+# folder (storage.root) must be on a file system shared by the nodes with working POSIX locks;
+# SQLite's write-ahead log does not work across the nodes of a network file system
+# (docs/calibrate.md). Tested against a single-node cluster: tests/session/test_slurm_cluster.py.
 defaults:
   - submitit_slurm
 
