@@ -339,13 +339,10 @@ def _require_study_protocol(cfg: RunConfig) -> None:
     import json
 
     from study.storage import DB_NAME, StudyStore
-    from study.storage.database import BLANK, inspect_file
+    from study.storage.database import holds_records
 
-    path = Path(cfg.storage.root) / cfg.study / DB_NAME
-    # a blank file is a study another process is creating (a --multirun's first jobs), or one
-    # whose first session was killed before its schema: no session has stored a protocol yet
-    if not path.is_file() or inspect_file(path) == BLANK:
-        return
+    if not holds_records(Path(cfg.storage.root) / cfg.study / DB_NAME):
+        return   # no study yet, or one being created: no session has stored a protocol
     with StudyStore.from_config(cfg.storage, cfg.study, create=False) as store:
         sessions = store.sessions()
         stored = store.session_config(sessions[0].id).get("protocol") if sessions else None

@@ -197,6 +197,15 @@ def inspect_file(path: Path) -> str:
                        "changed)")
 
 
+def holds_records(path: Path) -> bool:
+    """Whether the study database file ``path`` exists and is not blank. A blank file is a study
+    another process is creating (a ``--multirun``'s first jobs, before the first gives it its
+    schema) or one whose first session was killed before its schema: nothing is stored yet.
+    Raises :class:`StorageError` for a file that is not a study database (:func:`inspect_file`).
+    """
+    return path.is_file() and inspect_file(path) != BLANK
+
+
 def _read_only_header(path: Path) -> tuple[int, int, int]:
     """``application_id``, ``user_version`` and the schema cookie as SQLite reads them (with
     the ``-wal`` file's frames), on a read-only connection."""

@@ -145,9 +145,10 @@ def member_state(cfg: CalibrateConfig, pid: str) -> str:
     """``new``, ``complete``, ``interrupted`` (its session is running) or ``abandoned``, from
     what the study's database committed."""
     from contracts.files import DB_NAME
+    from study.storage.database import holds_records
 
-    if not (Path(cfg.storage.root) / str(cfg.study) / DB_NAME).is_file():
-        return "new"
+    if not holds_records(Path(cfg.storage.root) / str(cfg.study) / DB_NAME):
+        return "new"     # no study yet, or one another job is creating
     with open_store(cfg.storage, str(cfg.study)) as store:
         session = store.latest_session(pid)
     if session is None:

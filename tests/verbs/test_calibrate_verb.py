@@ -116,3 +116,15 @@ def test_bad_input_is_one_line_and_writes_nothing(population_root, tmp_path, arg
     assert "Traceback" not in r.stderr and len(r.stderr.strip().splitlines()) == 1, r.stderr
     assert says in r.stderr
     assert not (tmp_path / "reports").exists()
+
+
+def test_a_member_of_a_study_another_job_is_creating_is_new(tmp_path):
+    # what a --multirun's first job leaves for the others while it gives the new file its schema
+    from study.config import compose, to_object
+    from study.verbs.calibrate import member_state
+
+    (tmp_path / "pop").mkdir(mode=0o700)
+    (tmp_path / "pop" / "study.sqlite").touch(mode=0o600)
+    cfg = to_object(compose("calibrate", [f"storage.root={tmp_path}", "study=pop",
+                                          "participant=1"]), "calibrate")
+    assert member_state(cfg, "P00001") == "new"
