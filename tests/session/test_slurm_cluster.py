@@ -107,8 +107,11 @@ def test_a_population_cancelled_with_scancel_resumes_when_resubmitted(cluster, t
             f"hydra.sweep.dir={tmp_path / 'sweep'}"]
     e = env(SLURM_CONF=str(cluster.conf))
     db = tmp_path / "studies" / "cal" / "study.sqlite"
+    # Ctrl-C as at a terminal (a test runner's worker may ignore SIGINT, which its children
+    # would inherit)
     first = subprocess.Popen([sys.executable, "-m", "study.cli", *args], cwd=tmp_path, env=e,
-                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                             preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     try:
         job = _running_member_job(cluster, db)
         # one job at a time: the running one is the member with a committed trial; its
