@@ -13,7 +13,6 @@ import json
 import os
 import sys
 import time
-from concurrent.futures import ProcessPoolExecutor
 from concurrent.futures.process import BrokenProcessPool
 from dataclasses import asdict, dataclass, replace
 from pathlib import Path
@@ -28,6 +27,7 @@ from study.progress import Reporter, Stage
 from study.sim.config import ApparatusConfig
 from study.sim.operators.config import SyntheticOperatorConfig
 from study.trialfile import SUFFIX, write_trial
+from study.worker_pool import process_pool
 
 DATASET_INDEX = "dataset.json"
 
@@ -142,7 +142,7 @@ def run(cfg: DemosConfig) -> list[dict]:
                     summaries.append(s)
                     _report(rep, stage, s)
             else:
-                with ProcessPoolExecutor(max_workers=workers) as pool:
+                with process_pool(workers) as pool:
                     for s in pool.map(record_one, [cfg] * len(plans), plans,
                                       [str(out)] * len(plans)):
                         summaries.append(s)

@@ -27,7 +27,6 @@ from __future__ import annotations
 import json
 import os
 import time
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
@@ -39,6 +38,7 @@ from contracts.files import MAIN_TIMINGS
 from study.errors import UserError
 from study.sim.config import ApparatusConfig, AssistanceConfig
 from study.storage.config import StorageConfig, check_study_name
+from study.worker_pool import process_pool
 
 
 @dataclass
@@ -166,7 +166,7 @@ def run(cfg: MainConfig) -> Path:
             if workers == 1:
                 return [_participant_done(rep, done, _participant((run_cfg, p, 1)))
                         for p in pids]
-            with ProcessPoolExecutor(max_workers=workers) as pool:
+            with process_pool(workers) as pool:
                 return [_participant_done(rep, done, r)
                         for r in pool.map(_participant, [(run_cfg, p, 1) for p in pids])]
 

@@ -8,7 +8,7 @@ import json
 
 import pandas as pd
 import pytest
-from harness_helpers import study_cli, study_process
+from harness_helpers import study_cli
 
 from study.demodata import load_demonstrations
 from study.storage import StudyStore
@@ -28,11 +28,7 @@ def _run(args, cwd):
 
 @pytest.mark.slow
 def test_demos_fit_evaluate_run_report(tmp_path):
-    # two workers: a real process (a process pool forked from this test process would inherit
-    # its threads, e.g. a GL driver's from an earlier test, and may hang)
-    r = study_process("demos", "n=3", "out=demos", "workers=2", *FRAMES, cwd=tmp_path,
-                      timeout=300)
-    assert r.returncode == 0, r.stderr[-2000:]
+    _run(["demos", "n=3", "out=demos", "workers=2", *FRAMES], tmp_path)
     # each demonstration's recording conditions, which every split must cover
     plans = json.loads((tmp_path / "demos" / "dataset.json").read_text())["plans"]
     loaded, _, _ = load_demonstrations(tmp_path / "demos", frames=False)

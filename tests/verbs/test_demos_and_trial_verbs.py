@@ -1,10 +1,10 @@
 """`study demos` and `study trial` as a user runs them, through the console script's main in this
-process (its exit status, output and files; a real process for two workers), real simulator,
-real files."""
+process (its exit status, output and files), real simulator, real files; and two workers started
+after the caller has rendered, in a process of its own."""
 import json
 
 import numpy as np
-from harness_helpers import study_cli, study_process
+from harness_helpers import study_cli
 
 from study.trialfile import read_trial
 
@@ -16,9 +16,7 @@ def _run(args, cwd):
 
 
 def test_demos_records_a_dataset_and_never_overwrites(tmp_path):
-    # two workers: a real process (a process pool forked from this test process would inherit
-    # its threads, e.g. a GL driver's from an earlier test, and may hang)
-    r = study_process("demos", "n=2", "out=d", "workers=2", *SMALL, cwd=tmp_path, timeout=300)
+    r = _run(["demos", "n=2", "out=d", "workers=2", *SMALL], tmp_path)
     assert r.returncode == 0, r.stderr
     files = sorted((tmp_path / "d").glob("*.trial.zip"))
     assert [f.name for f in files] == ["demo_000.trial.zip", "demo_001.trial.zip"]
@@ -92,3 +90,23 @@ def test_demos_says_how_many_demonstrations_include_a_drop():
         "seen a dropped tube or a re-grasp")
     assert drop_coverage([{"outcome": ok, "drops": 1}, {"outcome": ok, "drops": 0}]) == (
         "1 of the 2 successful demonstrations include a drop")
+
+
+def test_two_workers_start_after_the_caller_has_rendered(tmp_path):
+    # a caller that has rendered holds a GL driver's threads; a worker forked from it hung
+    # (timeout) before the pool's workers came from a fork server (study/worker_pool.py)
+    import subprocess
+    import sys
+
+    from harness_helpers import env
+
+    script = ("from study.sim.apparatus import Apparatus\n"
+              "from study.sim.config import ApparatusConfig\n"
+              "Apparatus(ApparatusConfig()).render(64, 64)\n"
+              "from study.cli import main\n"
+              "main(['demos', 'n=2', 'workers=2', 'out=d', " + ", ".join(
+                  repr(a) for a in SMALL) + "])\n")
+    r = subprocess.run([sys.executable, "-c", script], cwd=tmp_path, env=env(),
+                       capture_output=True, text=True, timeout=180)
+    assert r.returncode == 0, r.stderr[-2000:]
+    assert "done: 2/2 succeeded" in r.stdout
