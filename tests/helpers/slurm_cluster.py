@@ -19,6 +19,8 @@ from pathlib import Path
 
 import pytest
 
+from contracts.processes import pid_alive
+
 TOOLS = ("munged", "mungekey", "slurmctld", "slurmd", "sinfo", "sbatch", "squeue", "scancel")
 PARTITION = "debug"
 
@@ -181,13 +183,11 @@ PartitionName={PARTITION} Nodes={self.node} Default=YES MaxTime=INFINITE State=U
 
 
 def _alive(pid: int) -> bool:
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
+    """:func:`contracts.processes.pid_alive`, a zombie counted as gone (a daemon that exited but
+    whose parent, this machine's init, has not reaped it yet)."""
+    if not pid_alive(pid):
         return False
-    except PermissionError:
-        return True
-    try:   # a zombie child of this process counts as gone
+    try:
         return Path(f"/proc/{pid}/stat").read_text().split()[2] != "Z"
     except OSError:
         return False

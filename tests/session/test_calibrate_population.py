@@ -13,6 +13,7 @@ import time
 from contextlib import closing
 
 import pytest
+from harness_helpers import study_process
 
 from study.storage import StudyStore
 
@@ -26,8 +27,7 @@ def _env():
 
 
 def _run(args, cwd, timeout=600):
-    return subprocess.run(STUDY + args, cwd=cwd, capture_output=True, text=True, env=_env(),
-                          timeout=timeout)
+    return study_process(*args, cwd=cwd, timeout=timeout)
 
 
 def _committed(db) -> int:

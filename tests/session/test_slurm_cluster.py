@@ -5,6 +5,13 @@ participants run in this process; a ``study calibrate`` population with one job 
 ``scancel`` mid-member, resubmitted, against the same members run with joblib."""
 from __future__ import annotations
 
+import signal
+import sqlite3
+import subprocess
+import sys
+import time
+from contextlib import closing
+
 import pandas as pd
 import pytest
 from harness_helpers import env, study_cli, study_process
@@ -75,10 +82,6 @@ def _finals(root, study):
 
 def _running_member_job(cluster, db, timeout_s=240):
     """The Slurm job id of a member whose first trial is committed (it is then in its second)."""
-    import sqlite3
-    import time
-    from contextlib import closing
-
     deadline = time.monotonic() + timeout_s
     while time.monotonic() < deadline:
         if db.exists():
@@ -96,11 +99,6 @@ def _running_member_job(cluster, db, timeout_s=240):
 
 
 def test_a_population_cancelled_with_scancel_resumes_when_resubmitted(cluster, tmp_path):
-    import signal
-    import subprocess
-    import sys
-    import time
-
     args = ["calibrate", "--multirun", "study=cal", "participant=1,2,3", CAL_BLOCKS,
             "hydra/launcher=slurm", f"hydra.launcher.partition={PARTITION}",
             "hydra.launcher.mem_gb=1", "hydra.launcher.array_parallelism=1",
